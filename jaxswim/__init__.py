@@ -1,0 +1,38 @@
+"""jaxswim: a differentiable JAX simulator and design optimiser for magnetic microswimmers
+that tow a cargo (Gutman & Or, Phys. Rev. E 93, 063105, 2016, and beyond).
+
+Importing jaxswim switches JAX to float64; every entry point refuses to run in float32.
+"""
+
+from . import _config  # noqa: F401  (must come first: enables float64)
+from . import _closed_form as closed_form
+from ._batch import nondimensional_metrics as nondimensional_metrics
+from ._batch import steady_state_batch as steady_state_batch
+from ._collocation import Collocation as Collocation
+from ._collocation import collocation_steady_state as steady_state
+from ._collocation import default_nodes as default_nodes
+from ._collocation import periodic_orbit as periodic_orbit
+from ._config import ensure_x64 as ensure_x64
+from ._dynamics import angle_rates as angle_rates
+from ._dynamics import assemble as assemble
+from ._dynamics import balance as balance
+from ._dynamics import dissipation as dissipation
+from ._dynamics import magnetic_power as magnetic_power
+from ._dynamics import rates as rates
+from ._dynamics import vector_field as vector_field
+from ._leading_order import LeadingOrder as LeadingOrder
+from ._leading_order import leading_order as leading_order
+from ._metrics import CONVERGED as CONVERGED
+from ._metrics import INVALID as INVALID
+from ._metrics import NOT_CONVERGED as NOT_CONVERGED
+from ._metrics import STATUS_NAMES as STATUS_NAMES
+from ._metrics import SteadyState as SteadyState
+from ._model import CASES as CASES
+from ._model import Nondimensional as Nondimensional
+from ._model import Scales as Scales
+from ._model import Swimmer as Swimmer
+from ._simulate import Trajectory as Trajectory
+from ._simulate import shooting_steady_state as shooting_steady_state
+from ._simulate import simulate as simulate
+
+__version__ = "0.1.0"

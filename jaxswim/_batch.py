@@ -1,0 +1,147 @@
+"""Many designs at once: validated, vmapped, chunked, with a per-design status."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from typing import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _config
+from ._collocation import Collocation, collocation_steady_state
+from ._metrics import CONVERGED, INVALID, NOT_CONVERGED, STATUS_NAMES
+from ._model import Swimmer, canonical_case
+
+_SAFE = dict(omega=1.0, alpha=1.0, delta=1.0, gamma=3.0, epsilon=0.1)
+METRICS = ("V", "X", "P", "eta")
+
+
+def nondimensional_metrics(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, config=None):
+    """``(V, X, P, eta, status)`` of the full steady state of one nondimensional design.
+
+    A thin, differentiable wrapper: ``jax.grad`` / ``jax.jacfwd`` in ``omega, alpha, delta,
+    gamma, epsilon`` give the exact time-averaged gradients (implicit-function theorem).
+    Results are in the paper's normalised units of ``case``.
+    """
+    sw = Swimmer.nondimensional(case, omega, alpha, delta, gamma, epsilon)
+    ss = collocation_steady_state(sw, config)
+    return ss.V, ss.X, ss.P, ss.eta, ss.status
+
+
+def invalid_reason(omega, alpha, delta, gamma, epsilon) -> np.ndarray:
+    """Per-design reason string ('' when valid) for arrays of nondimensional parameters."""
+    arrays = dict(omega=omega, alpha=alpha, delta=delta, gamma=gamma, epsilon=epsilon)
+    n = np.broadcast(*arrays.values()).size
+    reason = np.full(n, "", dtype=object)
+    rules = [("omega", "> 0"), ("alpha", ">= 0"), ("delta", "> 0"), ("gamma", "> 0"),
+             ("epsilon", "finite")]
+    for name, rule in rules[::-1]:
+        v = np.broadcast_to(np.asarray(arrays[name], dtype=float), (n,))
+        bad = ~np.isfinite(v)
+        if rule == "> 0":
+            bad |= ~(v > 0)
+        elif rule == ">= 0":
+            bad |= ~(v >= 0)
+        for i in np.flatnonzero(bad):
+            reason[i] = f"{name} must be {rule}; got {name}={v[i]!r}"
+    return reason
+
+
+@eqx.filter_jit
+def _chunk_eval(case, omega, alpha, delta, gamma, epsilon, config):
+    def one(w, a, d, g, e):
+        sw = Swimmer.nondimensional(case, w, a, d, g, e)
+        ss = collocation_steady_state(sw, config)
+        return ss.V, ss.X, ss.P, ss.eta, ss.status
+
+    return jax.vmap(one)(omega, alpha, delta, gamma, epsilon)
+
+
+def steady_state_batch(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, *, config=None,
+                       chunk: int = 2048, progress: bool | Callable | None = None) -> dict:
+    """Steady-state metrics of many nondimensional designs.
+
+    **Arguments:**
+
+    - ``case``: ``'i'``, ``'ii'`` or ``'iii'``.
+    - ``omega, alpha, delta, gamma, epsilon``: arrays broadcast to one shape ``(n,)``.
+    - ``config``: a :class:`Collocation`; by default its node count is chosen once from the
+      largest valid ``|epsilon|``, so every chunk reuses one compilation.
+    - ``chunk``: designs per vmapped call (the last is padded); memory is bounded by it.
+    - ``progress``: ``True`` for a progress line on stderr, or a callable ``(done, total)``.
+
+    **Returns:** a dict of numpy arrays ``V, X, P, eta`` (float64, NaN only where ``status``
+    is ``INVALID``), ``status`` (int: 0 converged, 1 not converged, 2 invalid) and
+    ``reason`` (object array of strings, '' when valid). Invalid designs never raise.
+    """
+    _config.ensure_x64()
+    case = canonical_case(case)
+    if int(chunk) < 1:
+        raise ValueError(f"chunk must be a positive integer; got chunk={chunk!r}")
+    chunk = int(chunk)
+    arrs = np.broadcast_arrays(*[np.atleast_1d(np.asarray(x, dtype=float))
+                                 for x in (omega, alpha, delta, gamma, epsilon)])
+    arrs = [a.ravel().copy() for a in arrs]
+    n = arrs[0].size
+    reason = invalid_reason(*arrs)
+    invalid = reason != ""
+    for a, key in zip(arrs, ("omega", "alpha", "delta", "gamma", "epsilon")):
+        a[invalid] = _SAFE[key]
+    if config is None:
+        eps_max = float(np.max(np.abs(arrs[4]))) if n else 0.0
+        config = Collocation(n=Collocation().nodes_for(eps_max))
+    out = {k: np.empty(n) for k in METRICS}
+    status = np.empty(n, dtype=np.int32)
+    report = _progress_reporter(progress, n)
+    for start in range(0, n, chunk):
+        stop = min(start + chunk, n)
+        padded = [np.concatenate([a[start:stop], np.full(chunk - (stop - start), _SAFE[k])])
+                  if n > chunk else a[start:stop]
+                  for a, k in zip(arrs, ("omega", "alpha", "delta", "gamma", "epsilon"))]
+        res = _chunk_eval(case, *[jnp.asarray(p) for p in padded], config)
+        m = stop - start
+        for k, v in zip(METRICS, res[:4]):
+            out[k][start:stop] = np.asarray(v)[:m]
+        status[start:stop] = np.asarray(res[4])[:m]
+        report(stop)
+    for k in METRICS:
+        out[k][invalid] = np.nan
+    nonfinite = ~invalid & ~np.all(np.isfinite(np.stack([out[k] for k in METRICS])), axis=0)
+    status[nonfinite] = NOT_CONVERGED
+    status[invalid] = INVALID
+    for i in np.flatnonzero((status == NOT_CONVERGED)):
+        reason[i] = "collocation did not converge (Newton step or harmonic tail too large)"
+    out["status"] = status
+    out["reason"] = reason
+    return out
+
+
+def _progress_reporter(progress, total):
+    if callable(progress):
+        return lambda done: progress(done, total)
+    if not progress:
+        return lambda done: None
+    t0 = time.perf_counter()
+
+    def report(done):
+        dt = time.perf_counter() - t0
+        rate = done / dt if dt > 0 else math.inf
+        left = (total - done) / rate if rate > 0 else math.inf
+        width = 30
+        fill = int(width * done / max(total, 1))
+        sys.stderr.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {done}/{total} designs "
+                         f"{rate:,.0f}/s, {left:,.0f} s left ")
+        if done >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return report
+
+
+__all__ = ["steady_state_batch", "nondimensional_metrics", "STATUS_NAMES", "CONVERGED",
+           "NOT_CONVERGED", "INVALID"]

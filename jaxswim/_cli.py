@@ -1,0 +1,217 @@
+"""Command-line interface: ``jaxswim leading-order | simulate | sweep``.
+
+Readable output by default, ``--json`` for machines. Bad input exits with code 2 and one
+line on stderr. The JSON keys are a stable interface.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+# Fig. 2(a) of the paper: the default design of `jaxswim simulate`.
+FIG2A = dict(case="i", omega=0.5, alpha=10.0, delta=2.0, gamma=3.0, epsilon=0.4)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit code 2, no usage dump
+        raise _UsageError(f"{self.prog}: error: {message}")
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _build_parser():
+    p = _Parser(prog="jaxswim", description="Cargo-towing magnetic microswimmer simulator "
+                "(Gutman & Or 2016): leading order, full steady state, sweeps.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def design(sp, need_eps):
+        sp.add_argument("--case", default=FIG2A["case"], help="i, ii or iii (default i)")
+        sp.add_argument("--omega", type=float, default=FIG2A["omega"],
+                        help="frequency in units of 1/t_m (default 0.5)")
+        sp.add_argument("--alpha", type=float, default=FIG2A["alpha"],
+                        help="stiffness t_m/t_k (default 10)")
+        sp.add_argument("--delta", type=float, default=FIG2A["delta"],
+                        help="size ratio l/r (default 2)")
+        sp.add_argument("--gamma", type=float, default=3.0, help="slenderness (default 3)")
+        if need_eps:
+            sp.add_argument("--epsilon", type=float, default=FIG2A["epsilon"],
+                            help="field amplitude [rad] (default 0.4)")
+        sp.add_argument("--json", action="store_true", help="print JSON")
+
+    lo = sub.add_parser("leading-order", help="epsilon^2 coefficients of V, X, P, eta")
+    design(lo, need_eps=False)
+    sim = sub.add_parser("simulate", help="full nonlinear periodic steady state")
+    design(sim, need_eps=True)
+    sim.add_argument("--engine", choices=("collocation", "shooting"), default="collocation",
+                     help="collocation (fast, default) or diffrax shooting (reference)")
+    sim.add_argument("--grad", action="store_true",
+                     help="also d(V, X, P, eta)/d(omega, alpha, delta) (implicit function thm)")
+    sw = sub.add_parser("sweep", help="evaluate a grid of designs, write CSV")
+    sw.add_argument("--case", default="i")
+    sw.add_argument("--epsilon", type=float, required=True)
+    sw.add_argument("--gamma", type=float, default=3.0)
+    for name in ("omega", "alpha", "delta"):
+        sw.add_argument(f"--{name}", required=True, metavar="LO:HI:N[:log]")
+    sw.add_argument("--out", required=True, help="output CSV file")
+    sw.add_argument("--chunk", type=int, default=2048, help="designs per compiled call")
+    sw.add_argument("--json", action="store_true", help="print a JSON summary")
+    return p
+
+
+def parse_range(name: str, text: str) -> np.ndarray:
+    """``LO:HI:N[:log]`` -> array of N values (geometric with ``:log``, else linear)."""
+    parts = text.split(":")
+    if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
+        raise ValueError(f"--{name} must be LO:HI:N or LO:HI:N:log; got --{name}={text!r}")
+    try:
+        lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise ValueError(f"--{name} must be LO:HI:N[:log] with numbers; got --{name}={text!r}")
+    if n < 1:
+        raise ValueError(f"--{name} needs N >= 1 points; got --{name}={text!r}")
+    if len(parts) == 4:
+        if not (lo > 0 and hi > 0):
+            raise ValueError(f"--{name} with :log needs LO, HI > 0; got --{name}={text!r}")
+        return np.geomspace(lo, hi, n)
+    return np.linspace(lo, hi, n)
+
+
+def _fmt(x):
+    return f"{x: .6e}"
+
+
+def _leading(args):
+    import jaxswim as js
+
+    sw = js.Swimmer.nondimensional(args.case, args.omega, args.alpha, args.delta, args.gamma)
+    lo = js.leading_order(sw)
+    out = {"case": js._model.canonical_case(args.case), "omega": args.omega,
+           "alpha": args.alpha, "delta": args.delta, "gamma": args.gamma,
+           "V": float(lo.V), "X": float(lo.X), "P": float(lo.P), "eta": float(lo.eta)}
+    _check_finite(out)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"leading order, case ({out['case']}): omega={args.omega:g} alpha={args.alpha:g}"
+              f" delta={args.delta:g} gamma={args.gamma:g}")
+        print("coefficients of epsilon^2, normalised units of the case (Table I):")
+        for k in ("V", "X", "P", "eta"):
+            print(f"  {k:<4}{_fmt(out[k])}")
+    return 0
+
+
+def _simulate(args):
+    import jax
+    import jax.numpy as jnp
+
+    import jaxswim as js
+
+    case = js._model.canonical_case(args.case)
+    sw = js.Swimmer.nondimensional(case, args.omega, args.alpha, args.delta, args.gamma,
+                                   args.epsilon)
+    ss = js.steady_state(sw) if args.engine == "collocation" else js.shooting_steady_state(sw)
+    lo = js.leading_order(sw)
+    e2 = args.epsilon**2
+    out = {"case": case, "omega": args.omega, "alpha": args.alpha, "delta": args.delta,
+           "gamma": args.gamma, "epsilon": args.epsilon, "V": float(ss.V), "X": float(ss.X),
+           "P": float(ss.P), "eta": float(ss.eta), "status": ss.status_name()}
+    if out["status"] == "converged":
+        _check_finite(out)
+    if args.grad:
+        def metrics(p):
+            s = js.Swimmer.nondimensional(case, p[0], p[1], p[2], args.gamma, args.epsilon)
+            r = js.steady_state(s)
+            return jnp.stack([r.V, r.X, r.P, r.eta])
+
+        jac = np.asarray(jax.jacfwd(metrics)(jnp.array([args.omega, args.alpha, args.delta])))
+        out["grad"] = {k: {p: float(jac[i, j]) for j, p in enumerate(("omega", "alpha",
+                                                                        "delta"))}
+                       for i, k in enumerate(("V", "X", "P", "eta"))}
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"steady state, case ({case}): omega={args.omega:g} alpha={args.alpha:g} "
+          f"delta={args.delta:g} gamma={args.gamma:g} epsilon={args.epsilon:g}")
+    print(f"engine {ss.method}, status {out['status']} (residual {float(ss.residual):.1e})")
+    print(f"  {'':<4}{'full model':>14}{'leading order':>15}{'ratio':>10}")
+    for k, lv in (("V", lo.V), ("X", lo.X), ("P", lo.P), ("eta", lo.eta)):
+        lv = float(lv) * e2
+        ratio = out[k] / lv if lv != 0 else math.nan
+        print(f"  {k:<4}{_fmt(out[k]):>14}{_fmt(lv):>15}{ratio:>10.5f}")
+    print("  (normalised units of the case; leading order = epsilon^2 x coefficient)")
+    if args.grad:
+        print("  gradients d/d(omega, alpha, delta):")
+        for k, g in out["grad"].items():
+            print(f"    {k:<4}" + "".join(f"{_fmt(v):>15}" for v in g.values()))
+    return 0
+
+
+def _sweep(args):
+    import jaxswim as js
+
+    case = js._model.canonical_case(args.case)
+    for name, value in (("epsilon", args.epsilon), ("gamma", args.gamma)):
+        if not math.isfinite(value):
+            raise ValueError(f"--{name} must be finite; got --{name}={value!r}")
+    if args.chunk < 1:
+        raise ValueError(f"--chunk must be >= 1; got --chunk={args.chunk}")
+    axes = [parse_range(n, getattr(args, n)) for n in ("omega", "alpha", "delta")]
+    W, A, D = (g.ravel() for g in np.meshgrid(*axes, indexing="ij"))
+    t0 = time.perf_counter()
+    res = js.steady_state_batch(case, W, A, D, args.gamma, args.epsilon, chunk=args.chunk,
+                                progress=sys.stderr.isatty() and not args.json)
+    seconds = time.perf_counter() - t0
+    tmp = f"{args.out}.tmp{os.getpid()}"
+    with open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["case", "omega", "alpha", "delta", "gamma", "epsilon", "V", "X", "P", "eta",
+                    "status"])
+        for i in range(W.size):
+            w.writerow([case, repr(W[i]), repr(A[i]), repr(D[i]), repr(args.gamma),
+                        repr(args.epsilon)] + [repr(float(res[k][i])) for k in js._batch.METRICS]
+                       + [js.STATUS_NAMES[int(res["status"][i])]])
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, args.out)
+    counts = {name: int(np.sum(res["status"] == code)) for code, name in js.STATUS_NAMES.items()}
+    summary = {"designs": int(W.size), "seconds": seconds,
+               "designs_per_s": W.size / seconds if seconds > 0 else None, **counts}
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{W.size} designs in {seconds:.2f} s ({summary['designs_per_s']:,.0f}/s): "
+              + ", ".join(f"{v} {k}" for k, v in counts.items()) + f"; wrote {args.out}")
+    return 0
+
+
+def _check_finite(out):
+    bad = [k for k in ("V", "X", "P", "eta") if not math.isfinite(out[k])]
+    if bad:
+        raise RuntimeError(f"solver produced non-finite {', '.join(bad)}")
+
+
+def main(argv=None) -> int:
+    try:
+        args = _build_parser().parse_args(argv)
+        return {"leading-order": _leading, "simulate": _simulate, "sweep": _sweep}[
+            args.command](args)
+    except (_UsageError, ValueError) as e:
+        print(f"jaxswim: error: {e}".replace("jaxswim: error: jaxswim", "jaxswim"),
+              file=sys.stderr)
+        return 2
+    except RuntimeError as e:
+        print(f"jaxswim: solver failure: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("jaxswim: interrupted", file=sys.stderr)
+        return 130

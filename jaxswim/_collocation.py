@@ -1,0 +1,196 @@
+"""The periodic steady state by Fourier collocation (harmonic balance) and Newton's method.
+
+The angles ``a(tau) = (theta, phi)`` of the periodic orbit, ``tau = omega t``, are sampled at
+``m`` equispaced nodes of the half period ``[0, pi)`` (``m`` even). The model is symmetric
+under the reflection ``(a, psi) -> (-a, -psi)`` and the drive has ``psi(tau + pi) = -psi(tau)``,
+so the orbit is half-wave antisymmetric, ``a(tau + pi) = -a(tau)``: it holds only odd
+harmonics, and half the period determines it. The collocation equations are
+
+    omega * (D a)_j = f(a_j, psi_j),    psi_j = epsilon sin(tau_j),   j = 0..m-1,
+
+with ``D`` the Fourier spectral differentiation matrix of odd-harmonic functions (harmonics
+1, 3, ..., m-1) folded onto the half period: ``2m`` unknowns, an eighth of the work of a
+full-period collocation at the same resolution. Newton's method from the leading-order
+orbit solves them; the cost is the same for every design (stiffness does not matter: periods
+of 1e5 time units cost what periods of 10 do), which ``vmap`` rewards. Means of the joint's
+x-velocity and of the field's power over the nodes are spectrally accurate.
+
+Gradients use the implicit-function theorem: the converged nodes are held fixed
+(``stop_gradient``) and one Newton correction ``a* - J^-1 R(a*, p)`` is applied with ``J``
+held fixed too. Its value is the converged orbit and its derivative in any parameter ``p`` is
+exactly ``-J^-1 dR/dp``, so ``jax.grad``, ``jax.jacfwd`` and ``vmap`` all work and a gradient
+costs one extra linear solve.
+
+Resolution: ``n`` grows with the amplitude (:func:`default_nodes`); a tail test checks that
+the highest retained harmonic is below ``tail_tol`` of the largest one, and a design that
+fails it, or whose Newton residual stays above ``tol``, is flagged ``NOT_CONVERGED``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _config
+from ._dynamics import dissipation, magnetic_power, rates
+from ._leading_order import leading_order
+from ._metrics import SteadyState, make_steady_state
+from ._model import Swimmer
+
+# (max |epsilon|, half-period nodes m): chosen so that the highest retained harmonic (m - 1)
+# is below 1e-7 of the largest over the benchmark box and the stiff corner, which keeps V and
+# eta within ~1e-12 of a highly resolved solution (tests/test_collocation.py).
+_NODE_TABLE = ((0.3, 10), (0.6, 14), (1.0, 18), (1.6, 26))
+
+
+def default_nodes(epsilon_max: float) -> int:
+    """Half-period collocation nodes ``m`` that resolve amplitudes up to ``epsilon_max``."""
+    eps = abs(float(epsilon_max))
+    for bound, m in _NODE_TABLE:
+        if eps <= bound:
+            return m
+    return 2 * int(np.ceil(8 * eps + 6))  # beyond the table: grow with the amplitude
+
+
+class Collocation(eqx.Module):
+    """Configuration of the collocation engine.
+
+    - ``n``: number of nodes on the half period (even; harmonics up to ``n - 1``), or
+      ``None`` to choose from the amplitude (:func:`default_nodes`; for traced ``epsilon``,
+      the value for ``epsilon <= 1.6``).
+    - ``tol``: Newton stops when its last step, relative to ``max|a|``, is below ``tol``
+      (quadratic convergence then leaves an error far below ``tol``).
+    - ``max_iterations``: Newton iterations at most.
+    - ``tail_tol``: largest allowed ratio of the highest retained harmonic to the largest.
+    """
+
+    n: int | None = eqx.field(static=True, default=None)
+    tol: float = eqx.field(static=True, default=1e-10)
+    max_iterations: int = eqx.field(static=True, default=30)
+    tail_tol: float = eqx.field(static=True, default=1e-7)
+
+    def nodes_for(self, epsilon) -> int:
+        if self.n is not None:
+            if self.n < 2 or self.n % 2:
+                raise ValueError(f"n must be an even integer >= 2; got n={self.n}")
+            return self.n
+        if isinstance(epsilon, jax.core.Tracer):
+            return _NODE_TABLE[-1][1]
+        return default_nodes(np.max(np.abs(np.asarray(epsilon))))
+
+
+def differentiation_matrix(m: int) -> np.ndarray:
+    """d/dtau on the ``m`` (even) half-period nodes ``tau_j = pi j / m`` of an odd-harmonic
+    function (``a(tau + pi) = -a(tau)``), shape (m, m).
+
+    Built from the full-period spectral matrix on ``2m`` nodes (the Nyquist harmonic ``m`` is
+    even, so absent) by folding the second half onto the first with a minus sign.
+    """
+    n = 2 * m
+    k = np.fft.fftfreq(n, 1.0 / n)
+    k[n // 2] = 0.0
+    full = np.real(np.fft.ifft(1j * k[:, None] * np.fft.fft(np.eye(n), axis=0), axis=0))
+    return full[:m, :m] - full[:m, m:]
+
+
+def _node_rates(sw: Swimmer, a, psi_j):
+    """Full ``qdot`` (4,) at node angles ``a`` (2,)."""
+    q = jnp.concatenate([jnp.zeros(2, a.dtype), a])
+    return rates(sw, q, psi_j)
+
+
+def _residual(sw: Swimmer, A, D, psis):
+    """Collocation residual, shape (n, 2)."""
+    f = jax.vmap(lambda a, p: _node_rates(sw, a, p)[2:])(A, psis)
+    return sw.omega * (D @ A) - f
+
+
+def _jacobian(sw: Swimmer, A, D, psis):
+    """Jacobian of the flattened residual, shape (2n, 2n)."""
+    n = A.shape[0]
+    Jf = jax.vmap(jax.jacfwd(lambda a, p: _node_rates(sw, a, p)[2:]))(A, psis)  # (n, 2, 2)
+    blocks = jnp.einsum("jk,jcd->jckd", jnp.eye(n), Jf)
+    full = sw.omega * jnp.einsum("jk,cd->jckd", D, jnp.eye(2)) - blocks
+    return full.reshape(2 * n, 2 * n)
+
+
+def _newton(sw: Swimmer, A0, D, psis, tol, max_iterations):
+    """Newton on the collocation equations; stops when the step is below ``tol`` relative."""
+    tiny = jnp.finfo(jnp.float64).tiny
+
+    def cond(state):
+        _, step, it = state
+        return (step > tol) & (it < max_iterations)
+
+    def body(state):
+        A, _, it = state
+        R = _residual(sw, A, D, psis)
+        J = _jacobian(sw, A, D, psis)
+        dA = jnp.linalg.solve(J, R.reshape(-1)).reshape(A.shape)
+        step = jnp.max(jnp.abs(dA)) / jnp.maximum(jnp.max(jnp.abs(A)), tiny)
+        return A - dA, step, it + 1
+
+    A, step, it = jax.lax.while_loop(cond, body, (A0, jnp.asarray(jnp.inf), jnp.asarray(0)))
+    return A, step, it
+
+
+def periodic_orbit(sw: Swimmer, n: int, *, tol=1e-10, max_iterations=30):
+    """Node values of the periodic orbit, differentiable by the implicit-function theorem.
+
+    **Returns:** ``(tau, A, residual, iterations, tail)``: half-period nodes ``tau`` (n,),
+    angles ``A`` (n, 2) there (``a(tau + pi) = -a(tau)`` gives the rest), the last relative
+    Newton step, Newton iterations and the tail ratio of the highest odd harmonic.
+    """
+    tau = math.pi * np.arange(n) / n
+    D = jnp.asarray(differentiation_matrix(n))
+    psis = sw.epsilon * jnp.sin(jnp.asarray(tau))
+    lo = leading_order(sw)
+    a_hat = jnp.stack([lo.theta_hat, lo.phi_hat])
+    A0 = sw.epsilon * jnp.real(a_hat[None, :] * jnp.exp(1j * jnp.asarray(tau))[:, None])
+    sw_c = jax.lax.stop_gradient(sw)
+    A_c, res, it = _newton(sw_c, jax.lax.stop_gradient(A0), D, jax.lax.stop_gradient(psis),
+                           tol, max_iterations)
+    # Implicit-function theorem: one Newton correction with everything but R's parameter
+    # dependence held fixed. Value: the converged orbit; derivative: -J^-1 dR/dp.
+    J = jax.lax.stop_gradient(_jacobian(sw_c, A_c, D, psis))
+    R = _residual(sw, A_c, D, psis)
+    A = A_c - jnp.linalg.solve(J, R.reshape(-1)).reshape(A_c.shape)
+    full = jnp.concatenate([A, -A], axis=0)  # one whole period, 2n nodes
+    coeffs = jnp.abs(jnp.fft.rfft(jax.lax.stop_gradient(full), axis=0))[1:n:2]  # odd harmonics
+    tail = jnp.max(coeffs[-1]) / jnp.maximum(jnp.max(coeffs), jnp.finfo(jnp.float64).tiny)
+    return jnp.asarray(tau), A, res, it, tail
+
+
+def collocation_steady_state(sw: Swimmer, config: Collocation | None = None) -> SteadyState:
+    """Periodic steady state of ``sw`` by Fourier collocation; see the module docstring.
+
+    **Arguments:** ``sw``: the :class:`Swimmer`; ``config``: a :class:`Collocation`.
+
+    **Returns:** a :class:`SteadyState` (``residual`` is the last relative Newton step). Pure and
+    differentiable; vmap over a batched ``Swimmer`` for many designs at once.
+    """
+    _config.ensure_x64()
+    config = Collocation() if config is None else config
+    n = config.nodes_for(sw.epsilon)
+    return _collocation_jit(sw, config, n)
+
+
+@eqx.filter_jit
+def _collocation_jit(sw: Swimmer, config: Collocation, n: int) -> SteadyState:
+    tau, A, res, _, tail = periodic_orbit(sw, n, tol=config.tol,
+                                          max_iterations=config.max_iterations)
+    psis = sw.epsilon * jnp.sin(tau)
+
+    def node(a, p):
+        q = jnp.concatenate([jnp.zeros(2, a.dtype), a])
+        qd = rates(sw, q, p)
+        return jnp.stack([qd[0], magnetic_power(sw, q, qd, p), dissipation(sw, q, qd)])
+
+    means = jnp.mean(jax.vmap(node)(A, psis), axis=0)  # x' and powers are even: half = whole
+    ok = (res <= config.tol) & (tail <= config.tail_tol) & jnp.all(jnp.isfinite(means))
+    return make_steady_state(sw, V=means[0], P=means[1], P_dissipation=means[2],
+                             residual=res, converged=ok, method=f"collocation(n={n})")

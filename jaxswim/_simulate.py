@@ -1,0 +1,152 @@
+"""Time-domain simulation with diffrax, and the periodic steady state by shooting.
+
+:func:`simulate` integrates the full nonlinear model (eq. 6) from any state over any span and
+returns the trajectory with the work done by the field and the energy dissipated.
+
+:func:`shooting_steady_state` finds the periodic orbit of the angle dynamics by Newton's
+method on the period map (its Jacobian by forward-mode autodiff through diffrax), then
+integrates one period from it to get the means. It is the time-domain check of the collocation
+engine; its periodicity residual is reported, so a result says how far it is converged.
+"""
+
+from __future__ import annotations
+
+import math
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from . import _config
+from ._dynamics import angle_rates, psi, vector_field
+from ._leading_order import leading_order
+from ._metrics import SteadyState, make_steady_state
+from ._model import Swimmer
+
+
+class Trajectory(eqx.Module):
+    """A simulated trajectory.
+
+    - ``ts`` (n,): save times; ``q`` (n, 4): ``(x, y, theta, phi)`` at those times.
+    - ``work`` (n,): work done by the field since ``t0``; ``dissipated`` (n,): viscous energy.
+    - ``result``: diffrax's ``RESULTS`` member (success or the failure), ``stats``: its stats.
+    """
+
+    ts: jax.Array
+    q: jax.Array
+    work: jax.Array
+    dissipated: jax.Array
+    result: diffrax.RESULTS
+    stats: dict
+
+
+def default_solver():
+    """Kvaerno5: a stiff-safe 5th-order ESDIRK; accurate and robust at small alpha."""
+    return diffrax.Kvaerno5()
+
+
+def default_controller(rtol=1e-10, atol=1e-12):
+    """PID controller at tolerances that keep float64 results at ~1e-9 relative."""
+    return diffrax.PIDController(rtol=rtol, atol=atol)
+
+
+def simulate(sw: Swimmer, t1, *, t0=0.0, q0=None, ts=None, solver=None,
+             stepsize_controller=None, adjoint=None, max_steps=1_000_000, dt0=None,
+             throw=True) -> Trajectory:
+    """Integrate the swimmer from ``q0`` (default: rest, ``q = 0``) over ``[t0, t1]``.
+
+    **Arguments:**
+
+    - ``sw``: the :class:`Swimmer` (its drive included); ``t1``, ``t0``: times [time unit].
+    - ``q0``: initial ``(x, y, theta, phi)``, shape (4,).
+    - ``ts``: save times, shape (n,); default ``[t0, t1]``.
+    - ``solver``, ``stepsize_controller``, ``adjoint``, ``max_steps``, ``dt0``: passed to
+      ``diffrax.diffeqsolve`` (defaults: Kvaerno5, PID at rtol 1e-10 / atol 1e-12,
+      ``RecursiveCheckpointAdjoint``).
+    - ``throw``: raise on solver failure (step limit, divergence). With ``throw=False`` the
+      failure is in ``Trajectory.result`` (for batches).
+
+    **Returns:** a :class:`Trajectory`.
+    """
+    _config.ensure_x64()
+    solver = default_solver() if solver is None else solver
+    controller = default_controller() if stepsize_controller is None else stepsize_controller
+    adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
+    q0 = jnp.zeros(4) if q0 is None else jnp.asarray(q0, jnp.float64)
+    if q0.shape != (4,):
+        raise ValueError(f"q0 must have shape (4,); got q0.shape={q0.shape}")
+    ts = jnp.array([t0, t1], dtype=jnp.float64) if ts is None else jnp.asarray(ts, jnp.float64)
+    if dt0 is None:
+        dt0 = 1e-3 * jnp.minimum(2 * math.pi / sw.omega, jnp.abs(t1 - t0))
+    y0 = jnp.concatenate([q0, jnp.zeros(2)])
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(vector_field), solver, t0, t1, dt0, y0, args=sw,
+        saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller, adjoint=adjoint,
+        max_steps=max_steps, throw=throw,
+    )
+    ys = sol.ys
+    return Trajectory(ts=sol.ts, q=ys[:, :4], work=ys[:, 4], dissipated=ys[:, 5],
+                      result=sol.result, stats=sol.stats)
+
+
+def _angle_term(t, a, sw):
+    return angle_rates(sw, a, psi(sw, t))
+
+
+def _period_map(sw: Swimmer, a0, solver, controller, max_steps):
+    T = 2 * math.pi / sw.omega
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(_angle_term), solver, 0.0, T, T * 1e-3, a0, args=sw,
+        stepsize_controller=controller, max_steps=max_steps,
+        adjoint=diffrax.DirectAdjoint(), throw=False,
+    )
+    return sol.ys[-1], sol.result
+
+
+def shooting_steady_state(sw: Swimmer, *, solver=None, stepsize_controller=None,
+                          max_steps=200_000, newton_iterations=6, tol=1e-11) -> SteadyState:
+    """Periodic steady state by Newton shooting on the period map (time-domain reference).
+
+    Starts from the leading-order orbit at ``t = 0``; each of ``newton_iterations`` Newton
+    steps integrates one period and its 2x2 sensitivity (forward mode through diffrax).
+    Afterwards one period is integrated from the periodic state with the full model (eq. 6,
+    with the work and dissipation integrals) to give the means. ``status`` is ``CONVERGED``
+    when the periodicity residual ``max|a(T) - a(0)|``, relative to ``max|a(0)|``, is below
+    ``tol`` and every solve succeeded. Defaults: Kvaerno5 at rtol 1e-12, atol 1e-14.
+    A reference for tests and benchmarks, not the fast engine.
+    """
+    _config.ensure_x64()
+    solver = default_solver() if solver is None else solver
+    controller = (default_controller(1e-12, 1e-14) if stepsize_controller is None
+                  else stepsize_controller)
+    return _shoot(sw, solver, controller, max_steps, newton_iterations, tol)
+
+
+@eqx.filter_jit
+def _shoot(sw, solver, controller, max_steps, newton_iterations, tol):
+    lo = leading_order(sw)
+    a0 = sw.epsilon * jnp.real(jnp.stack([lo.theta_hat, lo.phi_hat]))
+
+    def residual(a):
+        aT, _ = _period_map(sw, a, solver, controller, max_steps)
+        return aT - a
+
+    def newton(_, a):
+        F, Jm = residual(a), jax.jacfwd(residual)(a)
+        return a - jnp.linalg.solve(Jm, F)
+
+    a = jax.lax.fori_loop(0, newton_iterations, newton, a0)
+    aT, result = _period_map(sw, a, solver, controller, max_steps)
+    res = jnp.max(jnp.abs(aT - a)) / jnp.maximum(jnp.max(jnp.abs(a)), 1e-300)
+    T = 2 * math.pi / sw.omega
+    y0 = jnp.concatenate([jnp.zeros(2), a, jnp.zeros(2)])
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(vector_field), solver, 0.0, T, T * 1e-3, y0, args=sw,
+        stepsize_controller=controller, max_steps=max_steps, throw=False,
+    )
+    y = sol.ys[-1]
+    ok = ((res < tol) & (result == diffrax.RESULTS.successful)
+          & (sol.result == diffrax.RESULTS.successful))
+    return make_steady_state(sw, V=y[0] / T, P=y[4] / T, P_dissipation=y[5] / T,
+                             residual=res, converged=ok, method="shooting")
