@@ -177,7 +177,7 @@ def _sweep(args):
         w.writerow(["case", "omega", "alpha", "delta", "gamma", "epsilon", "V", "X", "P", "eta",
                     "status"])
         for i in range(W.size):
-            w.writerow([case, repr(W[i]), repr(A[i]), repr(D[i]), repr(args.gamma),
+            w.writerow([case, repr(float(W[i])), repr(float(A[i])), repr(float(D[i])), repr(args.gamma),
                         repr(args.epsilon)] + [repr(float(res[k][i])) for k in js._batch.METRICS]
                        + [js.STATUS_NAMES[int(res["status"][i])]])
         f.flush()

@@ -102,9 +102,13 @@ def omega_v(alpha, delta, gamma=3.0):
 
 
 def omega_x(alpha, delta, gamma=3.0):
-    """Eq. (19): the frequency that maximises ``X`` at fixed ``alpha, delta``."""
+    """Eq. (19): the frequency that maximises ``X`` at fixed ``alpha, delta``.
+
+    Evaluated in the algebraically equal form ``sqrt(2 a0 / (a2 + sqrt(a2^2 + 12 a0 a4)))``,
+    which avoids the cancellation of the printed form when ``12 a0 a4 << a2^2``.
+    """
     _, a4, a2, a0 = _speed_coefficients(alpha, delta, gamma)
-    return jnp.sqrt((-a2 + jnp.sqrt(a2**2 + 12 * a0 * a4)) / (6 * a4))
+    return jnp.sqrt(2 * a0 / (a2 + jnp.sqrt(a2**2 + 12 * a0 * a4)))
 
 
 def omega_eta(alpha, delta, gamma=3.0):

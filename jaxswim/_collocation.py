@@ -36,8 +36,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _config
-from ._dynamics import dissipation, magnetic_power, rates
-from ._leading_order import leading_order
+from ._dynamics import dissipation, magnetic_power, rates, rates_given_angle_rates
+from ._leading_order import linear_response
 from ._metrics import SteadyState, make_steady_state
 from ._model import Swimmer
 
@@ -148,8 +148,7 @@ def periodic_orbit(sw: Swimmer, n: int, *, tol=1e-10, max_iterations=30):
     tau = math.pi * np.arange(n) / n
     D = jnp.asarray(differentiation_matrix(n))
     psis = sw.epsilon * jnp.sin(jnp.asarray(tau))
-    lo = leading_order(sw)
-    a_hat = jnp.stack([lo.theta_hat, lo.phi_hat])
+    _, _, a_hat = linear_response(sw)
     A0 = sw.epsilon * jnp.real(a_hat[None, :] * jnp.exp(1j * jnp.asarray(tau))[:, None])
     sw_c = jax.lax.stop_gradient(sw)
     A_c, res, it = _newton(sw_c, jax.lax.stop_gradient(A0), D, jax.lax.stop_gradient(psis),
@@ -184,13 +183,17 @@ def _collocation_jit(sw: Swimmer, config: Collocation, n: int) -> SteadyState:
     tau, A, res, _, tail = periodic_orbit(sw, n, tol=config.tol,
                                           max_iterations=config.max_iterations)
     psis = sw.epsilon * jnp.sin(tau)
+    # angle rates from the spectral derivative (equal to f(a, psi) at convergence, but free of
+    # the cancellation in f at low frequency, where f is O(omega) out of O(1) torques)
+    Adot = sw.omega * (jnp.asarray(differentiation_matrix(n)) @ A)
 
-    def node(a, p):
+    def node(a, adot, p):
         q = jnp.concatenate([jnp.zeros(2, a.dtype), a])
-        qd = rates(sw, q, p)
+        qd = rates_given_angle_rates(sw, a, adot, p)
         return jnp.stack([qd[0], magnetic_power(sw, q, qd, p), dissipation(sw, q, qd)])
 
-    means = jnp.mean(jax.vmap(node)(A, psis), axis=0)  # x' and powers are even: half = whole
+    # x' and the powers are even under a -> -a, psi -> -psi: the half period gives the mean
+    means = jnp.mean(jax.vmap(node)(A, Adot, psis), axis=0)
     ok = (res <= config.tol) & (tail <= config.tail_tol) & jnp.all(jnp.isfinite(means))
     return make_steady_state(sw, V=means[0], P=means[1], P_dissipation=means[2],
                              residual=res, converged=ok, method=f"collocation(n={n})")

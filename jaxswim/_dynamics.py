@@ -100,9 +100,7 @@ def assemble(sw: Swimmer, q, psi_t):
     q = jnp.asarray(q, dtype=jnp.float64)
     zero = jnp.zeros(4, dtype=q.dtype)
     G = lambda qd: balance(sw, q, qd, psi_t)  # noqa: E731
-    A = jax.jacfwd(G)(zero)
-    b = -G(zero)
-    return A, b
+    return jax.jacfwd(G)(zero), -G(zero)
 
 
 def _solve2(M, v):
@@ -132,6 +130,16 @@ def rates(sw: Swimmer, q, psi_t):
     """``qdot`` (4,) at state ``q`` (4,) and field direction ``psi_t``."""
     A, b = assemble(sw, q, psi_t)
     return solve_rates(A, b)
+
+
+def rates_given_angle_rates(sw: Swimmer, a, adot, psi_t):
+    """Full ``qdot`` (4,) when the angle rates ``adot`` (2,) are known (translation from the
+    force rows of eq. 6: ``P xdot = b_x - Q adot``). Used where ``adot`` is available more
+    accurately than from the torque rows (the spectral derivative on a periodic orbit)."""
+    q = jnp.concatenate([jnp.zeros(2, dtype=jnp.float64), jnp.asarray(a, jnp.float64)])
+    A, b = assemble(sw, q, psi_t)
+    xdot = _solve2(A[:2, :2], b[:2] - A[:2, 2:] @ adot)
+    return jnp.concatenate([xdot, adot])
 
 
 def angle_rates(sw: Swimmer, a, psi_t):

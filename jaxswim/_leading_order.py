@@ -4,9 +4,10 @@ With ``z = (theta, phi, psi)`` and the closed angle dynamics ``a' = f(a, psi)``:
 
 - first order: ``a_1 = Re(a_hat e^{i omega t})`` with ``(i omega - J) a_hat = -i g``,
   ``J = df/da`` and ``g = df/dpsi`` at rest (``psi_1 = sin omega t = Re(-i e^{i omega t})``);
-- second-order means by harmonic balance: for any instantaneous quantity ``u(z)`` that
-  vanishes at rest (the joint's x-velocity, the field's power, the dissipation),
-  ``<u_2> = grad_a u . <a_2> + 1/4 Re(z_hat^H H_u z_hat)``. The model is symmetric under
+- second-order means by harmonic balance: for any instantaneous quantity ``u`` that
+  vanishes at rest (the joint's x-velocity, the field's power, the dissipation), written
+  as a function of ``zeta = (a, psi, a')`` with ``zeta_hat = (a_hat, -i, i omega a_hat)``,
+  ``<u_2> = grad_a u . <a_2> + 1/4 Re(zeta_hat^H H_u zeta_hat)``. The model is symmetric under
   the reflection ``y -> -y`` (``z -> -z``), so ``f`` is odd (its Hessian at rest vanishes,
   hence ``<a_2> = 0``) and ``x'`` and the powers are even: only the quadratic term remains.
   This holds for every magnetisation, and a test checks both facts; it also keeps ``alpha = 0``
@@ -26,7 +27,7 @@ import jax
 import jax.numpy as jnp
 
 from . import _config
-from ._dynamics import dissipation, magnetic_power, rates
+from ._dynamics import angle_rates, dissipation, magnetic_power, rates_given_angle_rates
 from ._model import Swimmer
 
 
@@ -54,12 +55,32 @@ class LeadingOrder(eqx.Module):
     g: jax.Array
 
 
-def _instantaneous(sw: Swimmer, z):
-    """(theta', phi', x', P_field, P_viscous) at angles ``z[:2]`` and field direction ``z[2]``."""
-    q = jnp.concatenate([jnp.zeros(2, z.dtype), z[:2]])
-    qdot = rates(sw, q, z[2])
-    return jnp.stack([qdot[2], qdot[3], qdot[0], magnetic_power(sw, q, qdot, z[2]),
-                      dissipation(sw, q, qdot)])
+def _instantaneous(sw: Swimmer, zeta):
+    """(x', P_field, P_viscous) at ``zeta = (theta, phi, psi, theta', phi')``.
+
+    The angle rates are independent variables here: x' and the powers are then bilinear
+    forms in angles and rates, whose means carry the factor omega explicitly. Substituting
+    the rates from the torque balance instead would make each mean a difference of O(1)
+    terms cancelling to O(omega^2), losing accuracy like 1/omega^2 at low frequency.
+    """
+    a, p, adot = zeta[:2], zeta[2], zeta[3:]
+    q = jnp.concatenate([jnp.zeros(2, zeta.dtype), a])
+    qdot = rates_given_angle_rates(sw, a, adot, p)
+    return jnp.stack([qdot[0], magnetic_power(sw, q, qdot, p), dissipation(sw, q, qdot)])
+
+
+def linear_response(sw: Swimmer):
+    """First order: ``(J, g, a_hat)`` with ``a' = J a + g psi`` and the complex amplitude
+    ``a_hat`` (2,) of ``a_1 = Re(a_hat e^{i omega t})`` per unit ``epsilon``.
+
+    Solved as the complex 2x2 system ``(i omega - J) a_hat = -i g`` (condition number about
+    ``|lambda_fast / lambda_slow|`` of ``J`` at low frequency; forming ``J^2 + omega^2`` for a
+    real solve would square it).
+    """
+    fun = lambda z: angle_rates(sw, z[:2], z[2])  # noqa: E731
+    jac = jax.jacfwd(fun)(jnp.zeros(3, dtype=jnp.float64))
+    J, g = jac[:, :2], jac[:, 2]
+    return J, g, jnp.linalg.solve(1j * sw.omega * jnp.eye(2) - J, -1j * g)
 
 
 def leading_order(sw: Swimmer) -> LeadingOrder:
@@ -70,19 +91,26 @@ def leading_order(sw: Swimmer) -> LeadingOrder:
     **Returns:** a :class:`LeadingOrder`. Pure: jit, vmap and grad apply.
     """
     _config.ensure_x64()
-    z0 = jnp.zeros(3, dtype=jnp.float64)
-    fun = lambda z: _instantaneous(sw, z)  # noqa: E731
-    jac = jax.jacfwd(fun)(z0)  # (5, 3)
-    hess = jax.jacfwd(jax.jacfwd(fun))(z0)  # (5, 3, 3)
-    J, g = jac[:2, :2], jac[:2, 2]
+    return _leading_order_jit(sw)
+
+
+@eqx.filter_jit
+def _leading_order_jit(sw: Swimmer) -> LeadingOrder:
+    z0 = jnp.zeros(5, dtype=jnp.float64)
+    J, g, a_hat = linear_response(sw)
     omega = sw.omega
-    a_hat = jnp.linalg.solve(1j * omega * jnp.eye(2) - J, -1j * g)
-    z_hat = jnp.concatenate([a_hat, jnp.array([-1j])])
+    # <u_2> = 1/4 Re(z^H H z) = 1/4 (re^T H re + im^T H im) for z = re + i im: two second
+    # directional derivatives (forward over forward) of (x', P_field, P_viscous) at rest,
+    # along z_hat = (a_hat, psi_hat = -i, adot_hat = i omega a_hat).
+    z_hat = jnp.concatenate([a_hat, jnp.array([-1j]), 1j * omega * a_hat])
+    fun = lambda z: _instantaneous(sw, z)  # noqa: E731
 
-    def quad(H):
-        return 0.25 * jnp.real(jnp.conj(z_hat) @ (H @ z_hat))
+    def second(u):
+        d1 = lambda s: jax.jvp(fun, (z0 + s * u,), (u,))[1]  # noqa: E731
+        return jax.jvp(d1, (0.0,), (1.0,))[1]
 
-    V, P, P_diss = jax.vmap(quad)(hess[2:])  # <a_2> = 0 by the reflection symmetry
+    V, P, P_diss = 0.25 * (second(jnp.real(z_hat)) + second(jnp.imag(z_hat)))
+    # (<a_2> = 0 by the reflection symmetry, so no first-derivative term)
     drag = 6 * math.pi * sw.mu * sw.r + 2 * math.pi * sw.mu * sw.l / sw.gamma
     return LeadingOrder(
         V=V, X=2 * math.pi * V / omega, P=P, P_dissipation=P_diss, eta=V**2 / P,

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 
 from . import _config
 from ._dynamics import angle_rates, psi, vector_field
-from ._leading_order import leading_order
+from ._leading_order import linear_response
 from ._metrics import SteadyState, make_steady_state
 from ._model import Swimmer
 
@@ -76,9 +76,13 @@ def simulate(sw: Swimmer, t1, *, t0=0.0, q0=None, ts=None, solver=None,
     q0 = jnp.zeros(4) if q0 is None else jnp.asarray(q0, jnp.float64)
     if q0.shape != (4,):
         raise ValueError(f"q0 must have shape (4,); got q0.shape={q0.shape}")
-    ts = jnp.array([t0, t1], dtype=jnp.float64) if ts is None else jnp.asarray(ts, jnp.float64)
+    # times as arrays, never Python floats: a new float would be a new static argument and
+    # recompile diffeqsolve
+    t0, t1 = jnp.asarray(t0, jnp.float64), jnp.asarray(t1, jnp.float64)
+    ts = jnp.stack([t0, t1]) if ts is None else jnp.asarray(ts, jnp.float64)
     if dt0 is None:
         dt0 = 1e-3 * jnp.minimum(2 * math.pi / sw.omega, jnp.abs(t1 - t0))
+    dt0 = jnp.asarray(dt0, jnp.float64)
     y0 = jnp.concatenate([q0, jnp.zeros(2)])
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field), solver, t0, t1, dt0, y0, args=sw,
@@ -125,8 +129,7 @@ def shooting_steady_state(sw: Swimmer, *, solver=None, stepsize_controller=None,
 
 @eqx.filter_jit
 def _shoot(sw, solver, controller, max_steps, newton_iterations, tol):
-    lo = leading_order(sw)
-    a0 = sw.epsilon * jnp.real(jnp.stack([lo.theta_hat, lo.phi_hat]))
+    a0 = sw.epsilon * jnp.real(linear_response(sw)[2])
 
     def residual(a):
         aT, _ = _period_map(sw, a, solver, controller, max_steps)
