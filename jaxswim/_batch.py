@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _config
-from ._collocation import Collocation, collocation_steady_state
+from ._collocation import Collocation, collocation_steady_state, default_nodes
 from ._metrics import CONVERGED, INVALID, NOT_CONVERGED, STATUS_NAMES
 from ._model import Swimmer, canonical_case
 
@@ -26,8 +26,12 @@ def nondimensional_metrics(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, co
 
     A thin, differentiable wrapper: ``jax.grad`` / ``jax.jacfwd`` in ``omega, alpha, delta,
     gamma, epsilon`` give the exact time-averaged gradients (implicit-function theorem).
-    Results are in the paper's normalised units of ``case``.
+    Results are in the paper's normalised units of ``case``. When ``config`` is ``None`` and
+    ``epsilon`` is concrete (a number, even inside ``jit``), the node count is chosen from it
+    here, before it would become a traced value.
     """
+    if config is None and not isinstance(epsilon, jax.core.Tracer):
+        config = Collocation(n=default_nodes(np.max(np.abs(np.asarray(epsilon)))))
     sw = Swimmer.nondimensional(case, omega, alpha, delta, gamma, epsilon)
     ss = collocation_steady_state(sw, config)
     return ss.V, ss.X, ss.P, ss.eta, ss.status

@@ -33,6 +33,7 @@ import math
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import jax.scipy.linalg  # noqa: F401
 import numpy as np
 
 from . import _config
@@ -79,6 +80,8 @@ class Collocation(eqx.Module):
                 raise ValueError(f"n must be an even integer >= 2; got n={self.n}")
             return self.n
         if isinstance(epsilon, jax.core.Tracer):
+            # amplitude unknown at trace time: resolve up to epsilon = 1.6 (the tail test
+            # still flags anything larger); pass n explicitly for speed under jit
             return _NODE_TABLE[-1][1]
         return default_nodes(np.max(np.abs(np.asarray(epsilon))))
 
@@ -109,33 +112,46 @@ def _residual(sw: Swimmer, A, D, psis):
     return sw.omega * (D @ A) - f
 
 
-def _jacobian(sw: Swimmer, A, D, psis):
-    """Jacobian of the flattened residual, shape (2n, 2n)."""
+def _linearise(sw: Swimmer, A, D, psis):
+    """Residual (n, 2) and its Jacobian (2n, 2n) in one pass over the nodes."""
     n = A.shape[0]
-    Jf = jax.vmap(jax.jacfwd(lambda a, p: _node_rates(sw, a, p)[2:]))(A, psis)  # (n, 2, 2)
+
+    def node(a, p):
+        f = _node_rates(sw, a, p)[2:]
+        return f, f
+
+    Jf, f = jax.vmap(jax.jacfwd(node, has_aux=True))(A, psis)  # (n, 2, 2), (n, 2)
+    R = sw.omega * (D @ A) - f
     blocks = jnp.einsum("jk,jcd->jckd", jnp.eye(n), Jf)
     full = sw.omega * jnp.einsum("jk,cd->jckd", D, jnp.eye(2)) - blocks
-    return full.reshape(2 * n, 2 * n)
+    return R, full.reshape(2 * n, 2 * n)
 
 
 def _newton(sw: Swimmer, A0, D, psis, tol, max_iterations):
-    """Newton on the collocation equations; stops when the step is below ``tol`` relative."""
+    """Newton on the collocation equations; stops when the step is below ``tol`` relative.
+
+    Returns the orbit, the last relative step, the iteration count and the LU factors of the
+    last Jacobian (reused by the implicit-function step).
+    """
     tiny = jnp.finfo(jnp.float64).tiny
+    m2 = 2 * A0.shape[0]
 
     def cond(state):
-        _, step, it = state
+        _, step, it, _ = state
         return (step > tol) & (it < max_iterations)
 
     def body(state):
-        A, _, it = state
-        R = _residual(sw, A, D, psis)
-        J = _jacobian(sw, A, D, psis)
-        dA = jnp.linalg.solve(J, R.reshape(-1)).reshape(A.shape)
+        A, _, it, _ = state
+        R, J = _linearise(sw, A, D, psis)
+        lu = jax.scipy.linalg.lu_factor(J)
+        dA = jax.scipy.linalg.lu_solve(lu, R.reshape(-1)).reshape(A.shape)
         step = jnp.max(jnp.abs(dA)) / jnp.maximum(jnp.max(jnp.abs(A)), tiny)
-        return A - dA, step, it + 1
+        return A - dA, step, it + 1, lu
 
-    A, step, it = jax.lax.while_loop(cond, body, (A0, jnp.asarray(jnp.inf), jnp.asarray(0)))
-    return A, step, it
+    lu0 = (jnp.eye(m2, dtype=A0.dtype), jnp.arange(m2, dtype=jnp.int32))
+    init = (A0, jnp.asarray(jnp.inf, A0.dtype), jnp.asarray(0), lu0)
+    A, step, it, lu = jax.lax.while_loop(cond, body, init)
+    return A, step, it, lu
 
 
 def periodic_orbit(sw: Swimmer, n: int, *, tol=1e-10, max_iterations=30):
@@ -151,13 +167,14 @@ def periodic_orbit(sw: Swimmer, n: int, *, tol=1e-10, max_iterations=30):
     _, _, a_hat = linear_response(sw)
     A0 = sw.epsilon * jnp.real(a_hat[None, :] * jnp.exp(1j * jnp.asarray(tau))[:, None])
     sw_c = jax.lax.stop_gradient(sw)
-    A_c, res, it = _newton(sw_c, jax.lax.stop_gradient(A0), D, jax.lax.stop_gradient(psis),
-                           tol, max_iterations)
+    A_c, res, it, lu = _newton(sw_c, jax.lax.stop_gradient(A0), D,
+                               jax.lax.stop_gradient(psis), tol, max_iterations)
     # Implicit-function theorem: one Newton correction with everything but R's parameter
-    # dependence held fixed. Value: the converged orbit; derivative: -J^-1 dR/dp.
-    J = jax.lax.stop_gradient(_jacobian(sw_c, A_c, D, psis))
+    # dependence held fixed. Value: the converged orbit; derivative: -J^-1 dR/dp, with J the
+    # last Newton Jacobian (taken one step, of relative size <= tol, before convergence).
+    lu = jax.lax.stop_gradient(lu)
     R = _residual(sw, A_c, D, psis)
-    A = A_c - jnp.linalg.solve(J, R.reshape(-1)).reshape(A_c.shape)
+    A = A_c - jax.scipy.linalg.lu_solve(lu, R.reshape(-1)).reshape(A_c.shape)
     full = jnp.concatenate([A, -A], axis=0)  # one whole period, 2n nodes
     coeffs = jnp.abs(jnp.fft.rfft(jax.lax.stop_gradient(full), axis=0))[1:n:2]  # odd harmonics
     tail = jnp.max(coeffs[-1]) / jnp.maximum(jnp.max(coeffs), jnp.finfo(jnp.float64).tiny)

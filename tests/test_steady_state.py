@@ -123,7 +123,7 @@ def test_spectral_convergence_in_nodes():
     # the error falls geometrically with the number of harmonics
     sw = js.Swimmer.nondimensional("i", 0.05, 1.0, 5.0, 3.0, 1.0)
     ref = js.steady_state(sw, js.Collocation(n=48))
-    ns = np.array([6, 8, 10, 12])
+    ns = np.array([10, 14, 18])  # node counts the default table compiles anyway
     errs = np.array([rel(js.steady_state(sw, js.Collocation(n=int(n))).V, ref.V) for n in ns])
     rate = np.polyfit(ns, np.log(errs), 1)[0]
     assert rate < -1.0 and np.all(np.diff(errs) < 0), errs
@@ -131,7 +131,7 @@ def test_spectral_convergence_in_nodes():
 
 def test_under_resolved_or_unconverged_is_flagged():
     sw = js.Swimmer.nondimensional("i", 0.05, 1.0, 5.0, 3.0, 1.5)
-    assert js.steady_state(sw, js.Collocation(n=6)).status_name() == "not_converged"
+    assert js.steady_state(sw, js.Collocation(n=10)).status_name() == "not_converged"
     assert js.steady_state(sw, js.Collocation(max_iterations=1)).status_name() == "not_converged"
     with pytest.raises(ValueError, match="n"):
         js.steady_state(sw, js.Collocation(n=7))
