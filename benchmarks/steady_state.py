@@ -62,11 +62,11 @@ PERIODS = 30  # time-integration peers: from rest, V and P from the last period
 HB = 8 * math.pi / 3  # case i: B0 h in normalised units
 STIFF = dict(omega=5e-5, alpha=1.9e-3, delta=2.15)
 
-FULL = dict(n=4096, chunk=2048, n_diffrax=32, n_scipy=16, n_accuracy=32, n_shooting=4,
+FULL = dict(n=4096, chunk=2048, n_solve=262144, n_diffrax=32, n_scipy=16, n_accuracy=32, n_shooting=4,
             grad_metrics=("V", "eta"), repeats=7, repeats_diffrax=3)
 # Quick mode is dominated by compilation: it skips the shooting cross-check (~25 s to
 # compile) and the eta gradient.
-QUICK = dict(n=256, chunk=256, n_diffrax=8, n_scipy=4, n_accuracy=8, n_shooting=0,
+QUICK = dict(n=256, chunk=256, n_solve=4096, n_diffrax=8, n_scipy=4, n_accuracy=8, n_shooting=0,
              grad_metrics=("V",), repeats=3, repeats_diffrax=3)
 
 
@@ -202,6 +202,30 @@ def bench_diffrax(d: dict, repeats: int) -> dict:
 
 
 # --------------------------------------------------------------------------- 3. scipy
+def bench_linear_solve(n_states: int, repeats: int) -> dict:
+    """Structure-aware block elimination of A(q) qdot = b (``jaxswim.rates``) against a
+    generic 4x4 ``jnp.linalg.solve`` of the same assembled system, vmapped over states."""
+    rng = np.random.default_rng(SEED + 3)
+    sw = jaxswim.Swimmer.nondimensional("i", 0.5, 10.0, 2.0, GAMMA, EPSILON)
+    qs = jnp.asarray(rng.uniform(-1.0, 1.0, (n_states, 4)))
+    ps = jnp.asarray(rng.uniform(-0.4, 0.4, n_states))
+
+    def generic(q, p):
+        A, b = jaxswim.assemble(sw, q, p)
+        return jnp.linalg.solve(A, b)
+
+    fns = dict(structured=jax.jit(jax.vmap(lambda q, p: jaxswim.rates(sw, q, p))),
+               generic=jax.jit(jax.vmap(generic)))
+    outs = {k: np.asarray(f(qs, ps)) for k, f in fns.items()}
+    times = interleaved_medians({k: (lambda f=f: f(qs, ps).block_until_ready())
+                                 for k, f in fns.items()}, repeats)
+    return dict(states=n_states,
+                structured_s=times["structured"][0], generic_s=times["generic"][0],
+                speedup=times["generic"][0] / times["structured"][0],
+                max_rel_diff=float(np.max(np.abs(outs["structured"] - outs["generic"]))
+                                   / np.max(np.abs(outs["generic"]))))
+
+
 def numpy_rhs(omega, alpha, delta, gamma=GAMMA, epsilon=EPSILON):
     """Numpy vector field of ``y = (x, y, theta, phi, W)`` for case 'i' from eq. (6)."""
     l, r, g, k = float(delta), 1.0, float(gamma), float(alpha) * math.pi / 6
@@ -433,6 +457,9 @@ def markdown(r: dict) -> str:
         f"| value_and_grad designs/s (V) | {fmt(g['V']['value_and_grad']['designs_per_s'])} |",
         f"| stiff corner / box rate | "
         f"{fmt(r['stiff_corner']['designs_per_s'] / eng['designs_per_s'])} |",
+        f"| structure-aware solve of A q' = b vs 4x4 `jnp.linalg.solve`, "
+        f"{r['linear_solve']['states']} states (speed-up) | "
+        f"{fmt(r['linear_solve']['speedup'])}x |",
         f"| XLA cost-analysis flops/design (GFLOP/s achieved) | "
         f"{fmt(fl['xla_flops_per_design'])} ({fmt(fl['xla_gflops_per_s'])}) |",
         f"| estimated flops/design incl. Newton trips and LU (GFLOP/s) | "
@@ -489,6 +516,9 @@ compilation:
 - **gradients**: time of `vmap(value_and_grad)` in (omega, alpha, delta) of
   `nondimensional_metrics` over the value alone.
 - **stiff corner**: 4096 designs within 1% of omega = 5e-5, alpha = 1.9e-3, delta = 2.15.
+- **linear solve**: the vector field's structure-aware block elimination (two 2x2 Cramer
+  solves) against a generic 4x4 `jnp.linalg.solve` of the same assembled `A(q)`, `b`,
+  vmapped over many states.
 - **flops**: XLA's cost analysis of the batched engine (which counts a while loop's body
   once and LAPACK calls as free), and an estimate corrected for both.
 
@@ -599,6 +629,8 @@ def run(settings: dict) -> dict:
 
     log("gradients ...")
     r["grad"] = bench_grad(d, chunk, reps, settings["grad_metrics"])
+    log("structured vs generic 4x4 solve ...")
+    r["linear_solve"] = bench_linear_solve(settings["n_solve"], reps)
     log("flops ...")
     r["flops"] = bench_flops(d, chunk, r["engine"]["designs_per_s"])
     eng_rate = r["engine"]["designs_per_s"]

@@ -36,3 +36,7 @@ from ._simulate import shooting_steady_state as shooting_steady_state
 from ._simulate import simulate as simulate
 
 __version__ = "0.1.0"
+from ._optimize import OptimizeResult as OptimizeResult
+from ._optimize import optimize as optimize
+from ._optimize import table1 as table1
+from ._optimize import eta_supremum as eta_supremum

@@ -65,6 +65,26 @@ def _build_parser():
     sw.add_argument("--out", required=True, help="output CSV file")
     sw.add_argument("--chunk", type=int, default=2048, help="designs per compiled call")
     sw.add_argument("--json", action="store_true", help="print a JSON summary")
+    op = sub.add_parser("optimize", help="maximise V, X or eta over (omega, alpha, delta)")
+    op.add_argument("--case", default="i", help="i, ii or iii (default i)")
+    op.add_argument("--objective", choices=("V", "X", "eta"), default="V",
+                    help="quantity to maximise (default V; V, X in the swimming direction)")
+    op.add_argument("--model", choices=("leading-order", "full"), default="leading-order",
+                    help="leading-order (epsilon^2 coefficients, default) or full steady state")
+    op.add_argument("--epsilon", type=float, default=None,
+                    help="field amplitude [rad]; required with --model full, only then")
+    op.add_argument("--gamma", type=float, default=3.0, help="slenderness (default 3)")
+    op.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                    help="hold a parameter fixed, e.g. --fix alpha=10.88 (repeatable)")
+    op.add_argument("--bounds", action="append", default=[], metavar="NAME=LO:HI",
+                    help="bounds of a parameter, e.g. --bounds delta=0.5:5 (repeatable)")
+    op.add_argument("--starts", type=int, default=8, help="number of random starts (default 8)")
+    op.add_argument("--seed", type=int, default=0, help="seed of the starts (default 0)")
+    op.add_argument("--json", action="store_true", help="print JSON")
+    rp = sub.add_parser("reproduce", help="reproduce a result of the paper")
+    rp.add_argument("what", choices=("table1",), help="table1: the optima of Table I")
+    rp.add_argument("--out", default="experiments", help="output folder (default experiments)")
+    rp.add_argument("--json", action="store_true", help="print the rows as JSON")
     return p
 
 
@@ -194,6 +214,110 @@ def _sweep(args):
     return 0
 
 
+def _parse_assignments(flag, items, split_range):
+    out = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            form = "NAME=LO:HI" if split_range else "NAME=VALUE"
+            raise ValueError(f"--{flag} must be {form}; got --{flag} {item!r}")
+        if name not in ("omega", "alpha", "delta"):
+            raise ValueError(f"--{flag} names must be omega, alpha or delta; got --{flag} "
+                             f"{item!r}")
+        if name in out:
+            raise ValueError(f"--{flag} {name} given twice; got --{flag} {item!r}")
+        try:
+            if split_range:
+                lo, hi = text.split(":")
+                out[name] = (float(lo), float(hi))
+            else:
+                out[name] = float(text)
+        except ValueError:
+            form = "LO:HI with numbers" if split_range else "a number"
+            raise ValueError(f"--{flag} {name} must be {form}; got --{flag} {item!r}") from None
+    return out
+
+
+def _optimize(args):
+    import jaxswim as js
+
+    fix = _parse_assignments("fix", args.fix, False)
+    bounds = _parse_assignments("bounds", args.bounds, True)
+    if args.model == "full" and args.epsilon is None:
+        raise ValueError("--model full needs --epsilon (the field amplitude); got none")
+    if args.model == "leading-order" and args.epsilon is not None:
+        raise ValueError("--epsilon applies only to --model full (the leading order is "
+                         f"epsilon-free); got --epsilon={args.epsilon!r}")
+    if args.starts < 1:
+        raise ValueError(f"--starts must be >= 1; got --starts={args.starts}")
+    res = js.optimize(args.objective, args.case, model=args.model, epsilon=args.epsilon,
+                      gamma=args.gamma, fix=fix, bounds=bounds, n_starts=args.starts,
+                      seed=args.seed, progress=sys.stderr.isatty() and not args.json)
+    out = res.to_dict()
+    for k in ("omega", "alpha", "delta", "value", "V", "X", "P", "eta"):
+        if not math.isfinite(out[k]):
+            raise RuntimeError(f"optimizer produced non-finite {k}")
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    units = ("coefficients of epsilon^2" if args.model == "leading-order"
+             else f"values at epsilon={args.epsilon:g}")
+    print(f"maximum of {out['objective']}, case ({out['case']}), {out['model']} model, "
+          f"gamma={args.gamma:g}, {args.starts} starts:")
+    for k in ("omega", "alpha", "delta"):
+        tag = " (fixed)" if k in fix else (" (at bound)" if k in res.at_bound else "")
+        print(f"  {k:<6}{_fmt(out[k])}{tag}")
+    print(f"metrics ({units}, normalised units of the case):")
+    for k in ("V", "X", "P", "eta"):
+        print(f"  {k:<6}{_fmt(out[k])}")
+    print(f"converged: {'yes' if out['converged'] else 'NO'} (|d log {out['objective']}/d log p|"
+          f" = {out['grad_norm']:.1e} after {out['iterations']} iterations, "
+          f"{out['evaluations']} evaluations)")
+    if res.note:
+        print(f"note: {res.note}")
+    return 0
+
+
+def _reproduce(args):
+    import jaxswim as js
+
+    path = os.path.join(args.out, "table1.csv")
+    if not os.path.isdir(args.out):
+        raise ValueError(f"--out must be an existing folder; got --out={args.out!r}")
+    show = (lambda m: print(f"  {m} ...", file=sys.stderr)) if sys.stderr.isatty() else None
+    rows = js.table1(progress=show)
+    _write_table1(rows, path)
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    print("Table I (leading order, gamma = 3): this model beside the paper "
+          "(only case (i) is printed there)")
+    print(f"  {'case':<5}{'optimum':<8}{'quantity':<19}{'model':>14}{'paper':>12}"
+          f"{'rel. diff':>11}  note")
+    for r in rows:
+        paper = r["paper"] if isinstance(r["paper"], str) else f"{r['paper']:.6g}"
+        rel = "" if r["rel_diff"] is None else f"{r['rel_diff']:+.2e}"
+        print(f"  {r['case']:<5}{r['objective']:<8}{r['quantity']:<19}{r['model']:>14.6g}"
+              f"{paper:>12}{rel:>11}  {r['note']}")
+    print("  (V, X in case (iii) are negative: it swims towards its head; rel. diff compares "
+          "magnitudes with the printed, rounded values)")
+    print(f"wrote {path}")
+    return 0
+
+
+def _write_table1(rows, path):
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["case", "objective", "quantity", "model", "paper", "rel_diff", "note"])
+        for r in rows:
+            w.writerow([r["case"], r["objective"], r["quantity"], repr(r["model"]),
+                        r["paper"] if isinstance(r["paper"], str) else repr(r["paper"]),
+                        "" if r["rel_diff"] is None else repr(r["rel_diff"]), r["note"]])
+    os.replace(tmp, path)
+
+
 def _check_finite(out):
     bad = [k for k in ("V", "X", "P", "eta") if not math.isfinite(out[k])]
     if bad:
@@ -203,8 +327,8 @@ def _check_finite(out):
 def main(argv=None) -> int:
     try:
         args = _build_parser().parse_args(argv)
-        return {"leading-order": _leading, "simulate": _simulate, "sweep": _sweep}[
-            args.command](args)
+        return {"leading-order": _leading, "simulate": _simulate, "sweep": _sweep,
+                "optimize": _optimize, "reproduce": _reproduce}[args.command](args)
     except (_UsageError, ValueError) as e:
         print(f"jaxswim: error: {e}".replace("jaxswim: error: jaxswim", "jaxswim"),
               file=sys.stderr)

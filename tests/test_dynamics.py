@@ -121,10 +121,9 @@ def test_vector_field_jit_vmap_grad():
     ys = jnp.stack([y, 2 * y, 3 * y])
     out = jax.vmap(js.vector_field, in_axes=(None, 0, None))(0.3, ys, sw)
     assert out.shape == (3, 6)
-    g = jax.grad(lambda a: js.vector_field(0.3, y, js.Swimmer.nondimensional(
-        "i", 0.5, a, 2.0, 3.0, 0.4))[3])(10.0)
+    phidot = jax.jit(lambda a: js.vector_field(0.3, y, js.Swimmer.nondimensional(
+        "i", 0.5, a, 2.0, 3.0, 0.4))[3])
+    g = jax.jit(jax.grad(phidot))(10.0)
     h = 1e-6
-    fd = (js.vector_field(0.3, y, js.Swimmer.nondimensional("i", 0.5, 10 + h, 2.0, 3.0, 0.4))[3]
-          - js.vector_field(0.3, y, js.Swimmer.nondimensional("i", 0.5, 10 - h, 2.0, 3.0, 0.4))[3]
-          ) / (2 * h)
+    fd = (phidot(10 + h) - phidot(10 - h)) / (2 * h)
     np.testing.assert_allclose(g, fd, rtol=1e-7)

@@ -1,0 +1,657 @@
+"""Gradient-based design optimisation of ``(omega, alpha, delta)`` with optax.
+
+:func:`optimize` maximises a performance measure of one case over any subset of the three
+nondimensional design parameters, with either model:
+
+- ``model='leading-order'``: the ``epsilon**2`` coefficients of :func:`leading_order`
+  (epsilon-free; Table I of the paper is computed with it);
+- ``model='full'``: the full nonlinear periodic steady state at amplitude ``epsilon``
+  (:func:`nondimensional_metrics`, exact gradients by the implicit-function theorem).
+
+Method: L-BFGS (``optax.lbfgs`` with its zoom line search) on the log-parameters
+``x = log p`` (so every parameter stays positive), projected onto the box of bounds: after
+each step ``x`` is clipped to ``[log lo, log hi]``, and a parameter at a bound whose gradient
+pushes outward is held there (its gradient component is zeroed and the line search sees it
+as constant) until the gradient turns inward. Many starting points run together: one jitted,
+vmapped ``lax.while_loop`` advances all of them; the best converged one is returned.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import sys
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from . import _closed_form as _cf
+from . import _config
+from ._batch import nondimensional_metrics
+from ._collocation import Collocation, default_nodes
+from ._leading_order import leading_order
+from ._model import Swimmer, canonical_case
+
+PARAMS = ("omega", "alpha", "delta")
+OBJECTIVES = ("V", "X", "eta")
+MODELS = ("leading-order", "full")
+#: Default bounds (natural units): wide enough that an optimum at one of them means the
+#: objective has no interior maximum in that direction (see ``OptimizeResult.supremum``).
+DEFAULT_BOUNDS = {"omega": (1e-6, 1e3), "alpha": (1e-6, 1e4), "delta": (0.05, 50.0)}
+#: Random starts are drawn log-uniformly from this box (intersected with the bounds).
+START_BOX = {"omega": (1e-2, 10.0), "alpha": (1e-1, 1e2), "delta": (0.3, 10.0)}
+_REFERENCE = (0.5, 10.0, 2.0)  # design at which the swimming direction of a case is read
+_AT_BOUND_TOL = 1e-9  # |log p - log bound| below which a parameter is "at" the bound
+
+
+@dataclasses.dataclass(frozen=True)
+class OptimizeResult:
+    """Result of :func:`optimize`.
+
+    - ``omega, alpha, delta``: the optimal design (natural units of the case).
+    - ``value``: the objective there (as maximised, i.e. ``sign * V`` for ``'V'``).
+    - ``V, X, P, eta``: metrics at the optimum, in the paper's normalised units of the case,
+      with their sign (``V, X < 0`` in case iii): ``epsilon**2`` coefficients for the
+      leading-order model, values at ``epsilon`` for the full model.
+    - ``grad_norm``: Euclidean norm of the projected gradient of ``log|f|`` in the
+      log-parameters, ``d log|f| / d log p`` (fixed parameters and bound-held components
+      excluded), at the optimum.
+    - ``iterations``: L-BFGS iterations of the returned start; ``evaluations``: objective
+      (value-and-gradient) evaluations of that start, line search included.
+    - ``converged``: ``grad_norm < gtol`` (and, for the full model, the steady state
+      converged).
+    - ``at_bound``: names of free parameters that end within 1e-9 (in log) of a bound.
+    - ``supremum``: True when a *default* bound (one the caller did not set) is active: the
+      objective still increases at the edge of the wide default box, so it has no interior
+      maximum there; ``value`` is the best within the box and the supremum lies beyond.
+    - ``ascent_direction``: for an optimum at a bound, the direction in ``(log omega,
+      log alpha, log delta)`` (unit norm) along which the objective keeps increasing if the
+      active bounds are relaxed (free parameters follow their optimum); ``None`` otherwise.
+    - ``bound_gain``: ``{name: d log|f| / d log p}`` outwards at each active bound (> 0).
+    - ``note``: a sentence explaining a bound-limited optimum ('' otherwise).
+    - ``starts``: per-start arrays ``omega_start, alpha_start, delta_start, omega, alpha,
+      delta, value, grad_norm, iterations, evaluations, converged`` for inspection.
+    - ``case, model, objective, epsilon, gamma, sign, bounds, fixed``: the problem solved.
+    """
+
+    case: str
+    objective: str
+    model: str
+    omega: float
+    alpha: float
+    delta: float
+    value: float
+    V: float
+    X: float
+    P: float
+    eta: float
+    grad_norm: float
+    iterations: int
+    evaluations: int
+    converged: bool
+    at_bound: list
+    supremum: bool
+    ascent_direction: dict | None
+    bound_gain: dict
+    note: str
+    epsilon: float | None
+    gamma: float
+    sign: float
+    bounds: dict
+    fixed: dict
+    starts: dict
+
+    def to_dict(self) -> dict:
+        """The CLI's JSON object (stable keys first, extras after)."""
+        out = {k: getattr(self, k) for k in ("case", "objective", "model", "omega", "alpha",
+                                             "delta", "value", "V", "X", "P", "eta",
+                                             "grad_norm", "iterations", "converged",
+                                             "at_bound")}
+        out.update(evaluations=self.evaluations, supremum=self.supremum,
+                   ascent_direction=self.ascent_direction, bound_gain=self.bound_gain,
+                   note=self.note, epsilon=self.epsilon, gamma=self.gamma)
+        return out
+
+
+# ----------------------------------------------------------------------------- validation
+def _positive_finite(name, value):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number; got {name}={value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"{name} must be positive and finite; got {name}={value!r}")
+    return v
+
+
+def _check_names(kind, mapping):
+    for name in mapping:
+        if name not in PARAMS:
+            raise ValueError(f"{kind} names must be among {', '.join(PARAMS)}; "
+                             f"got {kind}[{name!r}]")
+
+
+def _resolve_bounds(fix, bounds):
+    _check_names("fix", fix)
+    _check_names("bounds", bounds)
+    fixed = {k: _positive_finite(k, v) for k, v in fix.items()}
+    both = sorted(set(fixed) & set(bounds))
+    if both:
+        raise ValueError(f"{both[0]} is both fixed and bounded; got fix[{both[0]!r}]="
+                         f"{fix[both[0]]!r}, bounds[{both[0]!r}]={bounds[both[0]]!r}")
+    lo, hi, user = [], [], []
+    for name in PARAMS:
+        if name in bounds:
+            b = bounds[name]
+            try:
+                a, c = b
+            except (TypeError, ValueError):
+                raise ValueError(f"bounds[{name!r}] must be a pair (lo, hi); got {b!r}") from None
+            a = _positive_finite(f"bounds[{name!r}] lower", a)
+            c = _positive_finite(f"bounds[{name!r}] upper", c)
+            if not a < c:
+                raise ValueError(f"bounds[{name!r}] must have lo < hi; got {name}={a!r}:{c!r}")
+            user.append(True)
+        elif name in fixed:
+            a = c = fixed[name]
+            user.append(True)
+        else:
+            a, c = DEFAULT_BOUNDS[name]
+            user.append(False)
+        lo.append(a)
+        hi.append(c)
+    return fixed, np.array(lo), np.array(hi), np.array(user)
+
+
+# ---------------------------------------------------------------------------------- model
+def _closed_form_metrics(case, w, a, d, gamma):
+    """Leading order of cases i and ii from the paper's closed forms (eqs. 12, 15, 16).
+
+    Case ii is case i with ``omega = omega'/delta``, ``alpha = alpha'/delta`` (its time unit
+    is ``t'_m = delta t_m``), so ``V' = delta V``, ``X' = X``, ``P' = delta**2 P`` and
+    ``eta' = eta``. Equal to :func:`leading_order` to ~1e-11 (tests/test_optimize.py); an
+    order of magnitude cheaper to compile with its gradient.
+    """
+    k = d if case == "ii" else jnp.ones_like(d)
+    w, a = w / k, a / k
+    V = k * _cf.speed(w, a, d, gamma)
+    return V, _cf.displacement(w, a, d, gamma), k**2 * _cf.power(w, a, d, gamma), \
+        _cf.efficiency(w, a, d, gamma)
+
+
+def _metrics_fn(case, model, n):
+    """``(p (3,), gamma, epsilon) -> dict`` of metrics, pure jax."""
+    def metrics(p, gamma, epsilon):
+        w, a, d = p[0], p[1], p[2]
+        if model == "leading-order" and case in ("i", "ii"):
+            V, X, P, eta = _closed_form_metrics(case, w, a, d, gamma)
+            status = jnp.asarray(0, jnp.int32)
+        elif model == "leading-order":
+            lo = leading_order(Swimmer.nondimensional(case, w, a, d, gamma))
+            V, X, P, eta, status = lo.V, lo.X, lo.P, lo.eta, jnp.asarray(0, jnp.int32)
+        else:
+            V, X, P, eta, status = nondimensional_metrics(case, w, a, d, gamma, epsilon,
+                                                          config=Collocation(n=n))
+        return dict(V=V, X=X, P=P, eta=eta, status=status, omega=w, alpha=a, delta=d,
+                    gamma=gamma, epsilon=epsilon)
+    return metrics
+
+
+def _objective_fn(objective):
+    if callable(objective):
+        return lambda m, sign: objective(m)
+    return lambda m, sign: (m["eta"] if objective == "eta" else sign * m[objective])
+
+
+@functools.lru_cache(maxsize=64)
+def _build(objective, case, model, n, use_log, memory_size):
+    """``(init, run, value_and_grad)`` for one kind of problem; ``run`` is jitted.
+
+    ``run`` advances every start (vmapped) by a ``lax.while_loop`` in which each pass
+    evaluates the objective and its gradient at one trial point: the objective is traced
+    once, which keeps compilation small. The L-BFGS direction comes from
+    ``optax.scale_by_lbfgs``; the step is a projected backtracking line search that accepts on
+    the Armijo condition or, where rounding hides the decrease, on the approximate Wolfe
+    condition (Hager & Zhang). Everything but the objective (bounds, fixed values, gamma,
+    epsilon, starts, tolerances) is a traced argument, so one compilation serves them all.
+    """
+    metrics = _metrics_fn(case, model, n)
+    objf = _objective_fn(objective)
+    opt = optax.scale_by_lbfgs(memory_size=memory_size)
+    c1 = 1e-4
+    tiny = float(np.finfo(np.float64).tiny)
+
+    def h_fn(x, args):
+        """``log f`` (use_log) or ``f``; -inf where invalid. Aux: ``(f, metrics)``."""
+        gamma, eps, sign = args
+        m = metrics(jnp.exp(x), gamma, eps)
+        f = jnp.asarray(objf(m, sign), jnp.float64)
+        h = jnp.log(jnp.maximum(f, tiny)) if use_log else f
+        ok = (m["status"] == 0) & jnp.isfinite(f)
+        return jnp.where(ok, h, -jnp.inf), (f, m)
+
+    vg = jax.value_and_grad(h_fn, has_aux=True)
+
+    def held(x, g, lo, hi, free):
+        # fixed, or at a bound with the loss gradient g pointing outwards
+        return (~free) | ((x <= lo + 1e-12) & (g > 0)) | ((x >= hi - 1e-12) & (g < 0))
+
+    def direction(x, g, st, act, reset):
+        """Projected L-BFGS descent direction for the loss gradient ``g``."""
+        pg = jnp.where(act, 0.0, g)
+        st = jax.tree_util.tree_map(lambda a, b: jnp.where(reset, a, b), opt.init(x), st)
+        u, st_new = opt.update(pg, st, x)
+        d = jnp.where(act, 0.0, -u)
+        # not a descent direction (curvature information lost): restart the memory
+        bad = ~(jnp.vdot(d, pg) < 0)
+        u0, st0 = opt.update(pg, opt.init(x), x)
+        d = jnp.where(bad, jnp.where(act, 0.0, -u0), d)
+        st = jax.tree_util.tree_map(lambda a, b: jnp.where(bad, a, b), st0, st_new)
+        # at most a factor e^3 per step in any parameter
+        d = d * jnp.minimum(1.0, 3.0 / jnp.maximum(jnp.max(jnp.abs(d)), 1e-300))
+        return d, st
+
+    def start(x0, free, t0):
+        nan = jnp.asarray(jnp.nan)
+        return dict(x=x0, loss=jnp.asarray(jnp.inf), f=nan, g=jnp.zeros_like(x0),
+                    d=jnp.zeros_like(x0), t=jnp.asarray(t0, jnp.float64), opt=opt.init(x0),
+                    act=~free, it=jnp.asarray(0), evals=jnp.asarray(0),
+                    gnorm=jnp.asarray(jnp.inf), scale=jnp.asarray(1.0),
+                    fails=jnp.asarray(0), done=jnp.asarray(False), first=jnp.asarray(True),
+                    metrics=dict(V=nan, X=nan, P=nan, eta=nan))
+
+    def loop(c, lo, hi, free, args, gtol, t0, stop, max_evals):
+        def cond(c):
+            return (~c["done"]) & (c["it"] < stop) & (c["evals"] < max_evals)
+
+        def body(c):
+            x, g, act, first = c["x"], c["g"], c["act"], c["first"]
+            # the first pass evaluates the start itself
+            xt = jnp.clip(jnp.where(act | first, x, x + c["t"] * c["d"]), lo, hi)
+            (ht, (ft, mt)), dh = vg(xt, args)
+            # loss = -h / scale; scale = |f(start)| for a linear objective, else 1
+            scale = c["scale"]
+            if not use_log:
+                scale = jnp.where(first, jnp.where(jnp.abs(ft) > 0, jnp.abs(ft), 1.0), scale)
+            lt, gt = -ht / scale, -dh / scale
+            s = xt - x
+            slope0 = jnp.vdot(jnp.where(act, 0.0, g), s)
+            armijo = lt <= c["loss"] + c1 * slope0
+            tiny_change = jnp.abs(lt - c["loss"]) <= 1e-13 * (1 + jnp.abs(c["loss"]))
+            wolfe_approx = tiny_change & (jnp.vdot(gt, s) <= (1 - 2 * c1) * jnp.abs(slope0))
+            accept = first | (jnp.isfinite(lt) & (slope0 < 0) & (armijo | wolfe_approx))
+            # stopping measure: || projected d log|f| / d log p ||
+            act_t = held(xt, gt, lo, hi, free)
+            rel = dh if use_log else dh / jnp.maximum(jnp.abs(ft), 1e-300)
+            gnorm_t = jnp.linalg.norm(jnp.where(act_t, 0.0, rel))
+            d_t, st_t = direction(xt, gt, c["opt"], act_t, first | jnp.any(act_t != act))
+            t_short = c["t"] * jnp.where(c["t"] * jnp.max(jnp.abs(c["d"])) > 1e-3, 0.25, 0.5)
+            # backtracked to nothing: restart the memory along steepest descent; twice: stuck
+            give_up = ~accept & (t_short * jnp.max(jnp.abs(c["d"])) < 1e-14)
+            d_r, st_r = direction(x, g, c["opt"], act, True)
+            pick = lambda a, r, b: jnp.where(accept, a, jnp.where(give_up, r, b))  # noqa
+            keep = lambda a, b: jnp.where(accept, a, b)  # noqa
+            new = dict(
+                x=keep(xt, x), loss=keep(lt, c["loss"]), f=keep(ft, c["f"]), g=keep(gt, g),
+                d=pick(d_t, d_r, c["d"]), t=jnp.where(accept | give_up, t0, t_short),
+                opt=jax.tree_util.tree_map(pick, st_t, st_r, c["opt"]),
+                act=keep(act_t, act), it=c["it"] + (accept & ~first), evals=c["evals"] + 1,
+                gnorm=keep(gnorm_t, c["gnorm"]), scale=scale,
+                fails=jnp.where(accept, 0, c["fails"] + give_up), first=jnp.asarray(False),
+                metrics={k: keep(jnp.asarray(mt[k], jnp.float64), c["metrics"][k])
+                         for k in ("V", "X", "P", "eta")})
+            new["done"] = ((accept & (gnorm_t < gtol)) | (new["fails"] >= 2)
+                           | (first & ~jnp.isfinite(lt)))
+            return new
+
+        return jax.lax.while_loop(cond, body, c)
+
+    @jax.jit
+    def run(carry, lo, hi, free, args, gtol, t0, stop, max_evals):
+        return jax.vmap(lambda c: loop(c, lo, hi, free, args, gtol, t0, stop, max_evals))(
+            carry)
+
+    def init(x0, free, t0):
+        return jax.vmap(lambda x: start(x, free, t0))(x0)
+
+    return init, run, vg
+
+
+def _sign(case, gamma):
+    lo = leading_order(Swimmer.nondimensional(case, *_REFERENCE, gamma))
+    return 1.0 if float(lo.V) >= 0 else -1.0
+
+
+def _starts(start, n_starts, seed, lo, hi, fixed):
+    if start is not None:
+        if not isinstance(start, dict):
+            raise ValueError(f"start must be a dict of parameter values; got start={start!r}")
+        _check_names("start", start)
+        cols = {k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in start.items()}
+        n = max(c.size for c in cols.values()) if cols else 1
+        x0 = np.empty((n, 3))
+        for j, name in enumerate(PARAMS):
+            if name in cols:
+                v = cols[name]
+                if not (np.all(np.isfinite(v)) and np.all(v > 0)):
+                    raise ValueError(f"start values must be positive and finite; got "
+                                     f"start[{name!r}]={start[name]!r}")
+                x0[:, j] = np.log(np.broadcast_to(v, (n,)))
+            else:
+                x0[:, j] = 0.5 * (np.log(lo[j]) + np.log(hi[j]))
+                if name in START_BOX:
+                    a, b = np.log(START_BOX[name])
+                    x0[:, j] = np.clip(0.5 * (a + b), np.log(lo[j]), np.log(hi[j]))
+        return x0
+    n = int(n_starts)
+    if n < 1:
+        raise ValueError(f"n_starts must be a positive integer; got n_starts={n_starts!r}")
+    rng = np.random.default_rng(seed)
+    x0 = np.empty((n, 3))
+    for j, name in enumerate(PARAMS):
+        a, b = np.log(START_BOX[name])
+        la, lb = np.log(lo[j]), np.log(hi[j])
+        a, b = max(a, la), min(b, lb)
+        if a > b:  # start box and bounds disjoint: use the bounds
+            a, b = la, lb
+        x0[:, j] = rng.uniform(a, b, n)
+    return x0
+
+
+def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, gamma=3.0,
+             fix=None, bounds=None, start=None, n_starts=8, seed=0, learning_rate=None,
+             max_iterations=300, gtol=1e-8, memory_size=10, log_objective=None,
+             progress: bool | Callable | None = None) -> OptimizeResult:
+    """Maximise a performance measure over the design ``(omega, alpha, delta)`` of ``case``.
+
+    **Arguments:**
+
+    - ``objective``: ``'V'`` (mean speed), ``'X'`` (displacement per cycle), ``'eta'``
+      (efficiency ``V**2/P``), or a callable ``f(m) -> scalar`` of the dict ``m`` with keys
+      ``V, X, P, eta, omega, alpha, delta, gamma, epsilon`` (jax scalars), written with
+      ``jax.numpy`` so that it differentiates; it is *maximised* (return ``-g`` to minimise
+      ``g``). Direction convention: ``'V'`` and ``'X'`` maximise the magnitude in the
+      swimming direction, ``sign * V`` with ``sign`` the sign of ``V`` at the reference
+      design ``(omega, alpha, delta) = (0.5, 10, 2)`` of the case (-1 in case iii, which swims
+      towards its head); the returned ``V, X`` keep their sign. Callables get no sign.
+    - ``case``: ``'i'``, ``'ii'`` or ``'iii'``.
+    - ``model``: ``'leading-order'`` (``epsilon**2`` coefficients; ``epsilon`` must be None) or
+      ``'full'`` (the nonlinear steady state at ``epsilon``, required).
+    - ``gamma``: tail slenderness (default 3).
+    - ``fix``: ``{name: value}`` parameters held fixed, e.g. ``{'alpha': 10.88}``.
+    - ``bounds``: ``{name: (lo, hi)}`` in natural units (default :data:`DEFAULT_BOUNDS`),
+      enforced by projection (clipping ``log p``).
+    - ``start``: ``{name: value or array}`` starting points (overrides ``n_starts``);
+      missing names take the centre of :data:`START_BOX`. Default: ``n_starts`` points drawn
+      log-uniformly (``seed``) from :data:`START_BOX` intersected with the bounds.
+    - ``learning_rate``: the first trial step of each line search, as a multiple of the L-BFGS
+      direction (default 1; steps are also capped at a factor ``e**3`` per parameter);
+      ``memory_size``: L-BFGS memory (default 10).
+    - ``max_iterations``: L-BFGS iterations per start at most.
+    - ``gtol``: **stopping rule**: a start has converged when the Euclidean norm of the
+      projected gradient of ``log|f|`` with respect to the free log-parameters,
+      ``|| P(d log|f| / d log p) ||_2``, is below ``gtol`` (default 1e-8). ``P`` zeroes fixed
+      parameters and those held at a bound by an outward gradient.
+    - ``log_objective``: minimise ``-log f`` (True; the default for the built-in objectives,
+      which are positive after the sign) or ``-f / |f(start)|`` (False; the default for
+      callables, which may change sign).
+    - ``progress``: True for a progress line on stderr, or a callable
+      ``(iteration, n_converged, n_starts, best_value)``.
+
+    **Returns:** an :class:`OptimizeResult`. The best (largest objective) converged start is
+    returned; if none converged, the best start with ``converged=False``. When the optimum
+    lies on a bound, ``at_bound``, ``bound_gain``, ``ascent_direction``, ``supremum`` and
+    ``note`` say where the objective would keep increasing (e.g. case i's ``eta`` has no
+    interior maximum: it rises as ``omega, alpha -> 0`` at a fixed ratio).
+    """
+    _config.ensure_x64()
+    case = canonical_case(case)
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {', '.join(MODELS)}; got model={model!r}")
+    if callable(objective):
+        name = getattr(objective, "__name__", "callable")
+    elif objective in OBJECTIVES:
+        name = objective
+    else:
+        raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)} or a callable; "
+                         f"got objective={objective!r}")
+    gamma = _positive_finite("gamma", gamma)
+    if model == "full":
+        if epsilon is None:
+            raise ValueError("model='full' needs an amplitude; got epsilon=None")
+        try:
+            epsilon = float(epsilon)
+        except (TypeError, ValueError):
+            raise ValueError(f"epsilon must be a number; got epsilon={epsilon!r}") from None
+        if not (math.isfinite(epsilon) and epsilon != 0):
+            raise ValueError(f"epsilon must be finite and non-zero; got epsilon={epsilon!r}")
+        n = default_nodes(epsilon)
+    else:
+        if epsilon is not None:
+            raise ValueError("the leading-order model is epsilon-free (coefficients of "
+                             f"epsilon^2); got epsilon={epsilon!r} (use model='full')")
+        n = 0
+    for k, v in (("max_iterations", max_iterations), ("memory_size", memory_size)):
+        if int(v) != v or int(v) < 1:
+            raise ValueError(f"{k} must be a positive integer; got {k}={v!r}")
+    gtol = _positive_finite("gtol", gtol)
+    if learning_rate is not None:
+        learning_rate = _positive_finite("learning_rate", learning_rate)
+    fixed, lo, hi, user = _resolve_bounds(dict(fix or {}), dict(bounds or {}))
+    use_log = (not callable(objective)) if log_objective is None else bool(log_objective)
+    free = np.array([p not in fixed for p in PARAMS])
+    x0 = _starts(start, n_starts, seed, lo, hi, fixed)
+    llo, lhi = np.log(lo), np.log(hi)
+    sign = _sign(case, gamma)
+
+    init, run, vg = _build(objective, case, model, n, use_log, int(memory_size))
+    eps = 0.0 if epsilon is None else epsilon
+    args = (jnp.asarray(gamma), jnp.asarray(eps), jnp.asarray(sign))
+    jlo, jhi, jfree = jnp.asarray(llo), jnp.asarray(lhi), jnp.asarray(free)
+    t0 = 1.0 if learning_rate is None else learning_rate
+    max_evals = 20 * int(max_iterations)
+    carry = _solve(run, init(jnp.asarray(x0), jfree, t0), jlo, jhi, jfree, args, gtol, t0,
+                   int(max_iterations), max_evals, _progress_fn(progress))
+
+    xs = np.asarray(carry["x"])
+    fs = np.asarray(carry["f"], dtype=float)
+    gn = np.asarray(carry["gnorm"], dtype=float)
+    conv = np.asarray(carry["done"]) & (gn < gtol) & np.isfinite(np.asarray(carry["loss"]))
+    cand = np.where(conv)[0] if conv.any() else np.where(np.isfinite(fs))[0]
+    if cand.size == 0:
+        raise RuntimeError(f"every start failed (non-finite objective); objective={name!r}")
+    best = int(cand[np.argmax(fs[cand])])
+    x = xs[best]
+    g = np.asarray(carry["g"][best])  # gradient of the loss
+    f = fs[best]
+    m = {k: float(v[best]) for k, v in carry["metrics"].items()}
+    p = np.exp(x)
+
+    # bounds reached, and the direction the objective keeps increasing in
+    at_lo = free & (np.abs(x - llo) < _AT_BOUND_TOL)
+    at_hi = free & (np.abs(x - lhi) < _AT_BOUND_TOL)
+    at_bound = [PARAMS[j] for j in range(3) if at_lo[j] or at_hi[j]]
+    scale = float(carry["scale"][best])
+    rel = -g * scale / (1.0 if use_log else max(abs(float(f)), 1e-300))  # d log|f| / d log p
+    outward = np.where(at_lo, -1.0, np.where(at_hi, 1.0, 0.0))
+    gain = {PARAMS[j]: float(rel[j] * outward[j]) for j in range(3) if outward[j] != 0}
+    pushing = [k for k, v in gain.items() if v > 0]
+    supremum = any(not user[PARAMS.index(k)] for k in pushing)
+    direction, note = None, ""
+    if pushing:
+        direction = _ascent_direction(run, init, x, len(x0), llo, lhi, free, at_lo, pushing,
+                                      args, gtol, t0, int(max_iterations))
+        parts = []
+        for k in pushing:
+            j = PARAMS.index(k)
+            side = "lower" if at_lo[j] else "upper"
+            b = lo[j] if at_lo[j] else hi[j]
+            parts.append(f"the {side} bound of {k} ({b:g}; d log|f|/d log {k} = "
+                         f"{rel[j]:+.3g})")
+        dtxt = ", ".join(f"{direction[k]:+.3f}" for k in PARAMS)
+        note = (f"objective {name} still increases towards {' and '.join(parts)}, along "
+                f"d(log omega, log alpha, log delta) = ({dtxt}) with the other free "
+                "parameters at their optimum: ")
+        if supremum:
+            note += ("no interior maximum within the default bounds; the value is the best "
+                     "on the boundary and the supremum lies beyond it")
+        else:
+            note += "a constrained optimum, limited by the bounds given"
+    starts = dict(omega_start=np.exp(x0[:, 0]), alpha_start=np.exp(x0[:, 1]),
+                  delta_start=np.exp(x0[:, 2]), omega=np.exp(xs[:, 0]),
+                  alpha=np.exp(xs[:, 1]), delta=np.exp(xs[:, 2]), value=fs, grad_norm=gn,
+                  iterations=np.asarray(carry["it"]), evaluations=np.asarray(carry["evals"]),
+                  converged=conv)
+    return OptimizeResult(
+        case=case, objective=name, model=model, omega=float(p[0]), alpha=float(p[1]),
+        delta=float(p[2]), value=float(f), V=float(m["V"]), X=float(m["X"]),
+        P=float(m["P"]), eta=float(m["eta"]), grad_norm=float(gn[best]),
+        iterations=int(carry["it"][best]), evaluations=int(carry["evals"][best]),
+        converged=bool(conv[best]), at_bound=at_bound, supremum=bool(supremum),
+        ascent_direction=direction, bound_gain=gain, note=note, epsilon=epsilon, gamma=gamma,
+        sign=sign, bounds={k: (float(lo[j]), float(hi[j])) for j, k in enumerate(PARAMS)
+                           if k not in fixed},
+        fixed=fixed, starts=starts)
+
+
+def _solve(run, carry, lo, hi, free, args, gtol, t0, max_iterations, max_evals, report):
+    """Run the jitted loop, in chunks of 25 iterations when reporting progress."""
+    chunk = max_iterations if report is None else max(1, min(25, max_iterations))
+    done_it = 0
+    while done_it < max_iterations:
+        done_it = min(max_iterations, done_it + chunk)
+        carry = run(carry, lo, hi, free, args, gtol, t0, done_it, max_evals)
+        if report is not None:
+            f = np.asarray(carry["f"])
+            report(done_it, int(np.sum(carry["done"])), f.size,
+                   float(np.nanmax(f)) if np.any(np.isfinite(f)) else math.nan)
+        if bool(np.all(np.asarray(carry["done"]) | (np.asarray(carry["evals"]) >= max_evals))):
+            break
+    if report is not None:
+        report(None, None, None, None)
+    return carry
+
+
+def _ascent_direction(run, init, x, nstarts, llo, lhi, free, at_lo, pushing, args, gtol, t0,
+                      max_iterations, step=0.05):
+    """Unit direction in ``(log omega, log alpha, log delta)`` along which the optimum moves
+    when the active bounds are relaxed outwards by ``step`` (in log) and the other free
+    parameters follow their optimum: a finite-difference sensitivity of the constrained
+    optimum, computed by re-running the same compiled loop from ``x``."""
+    lo, hi = llo.copy(), lhi.copy()
+    for k in pushing:
+        j = PARAMS.index(k)
+        if at_lo[j]:
+            lo[j] -= step
+        else:
+            hi[j] += step
+    x0 = jnp.tile(jnp.asarray(x)[None, :], (nstarts, 1))
+    jfree = jnp.asarray(free)
+    c = _solve(run, init(x0, jfree, t0), jnp.asarray(lo), jnp.asarray(hi), jfree, args, gtol,
+               t0, max_iterations, 20 * max_iterations, None)
+    d = np.asarray(c["x"][0]) - x
+    d = d / np.linalg.norm(d)
+    return {PARAMS[j]: float(d[j]) for j in range(3)}
+
+
+def _progress_fn(progress):
+    if progress is None or progress is False:
+        return None
+    if callable(progress):
+        def call(it, nconv, n, best):
+            if it is not None:
+                progress(it, nconv, n, best)
+        return call
+
+    def line(it, nconv, n, best):
+        if it is None:
+            print(file=sys.stderr)
+        else:
+            print(f"\roptimize: iteration {it}, {nconv}/{n} starts converged, best "
+                  f"{best:.6g}", end="", file=sys.stderr, flush=True)
+    return line
+
+
+# ------------------------------------------------------------------------------- Table I
+#: Table I of the paper, case (i) column as printed (cases ii and iii are withheld).
+TABLE1_PAPER = {
+    ("i", "V", "delta"): (1.7016, "text: 1.7016; Table: 1.7"), ("i", "V", "alpha"): (10.88, ""),
+    ("i", "V", "omega"): (0.57, "text: 0.5713"), ("i", "V", "value"): (3.1e-3, ""),
+    ("i", "X", "delta"): (3.018, ""), ("i", "X", "omega"): (0.06826, ""),
+    ("i", "X", "value"): (125.5e-3, ""),
+    ("i", "eta", "delta"): (2.15, ""), ("i", "eta", "alpha"): (0.0019, ""),
+    ("i", "eta", "omega"): (5e-5, ""), ("i", "eta", "value"): (1.1454e-4, ""),
+}
+
+
+def eta_supremum(case="i", gamma=3.0, floors=(1e-6, 1e-7)):
+    """Estimate the supremum of the leading-order ``eta`` of ``case`` (approached as
+    ``omega, alpha -> 0`` at a fixed ratio): the bound-limited optimum with the lower bounds
+    of omega and alpha at each floor, extrapolated linearly in the floor (the deficit is
+    linear in it). Returns ``(estimate, [OptimizeResult per floor])``."""
+    res = [optimize("eta", case, gamma=gamma,
+                    bounds={"omega": (fl, 1e3), "alpha": (fl, 1e4)}) for fl in floors]
+    (s1, f1), (s2, f2) = [(fl, r.eta) for fl, r in zip(floors[-2:], res[-2:])]
+    return f2 + (f2 - f1) * s2 / (s1 - s2), res
+
+
+def table1(gamma=3.0, progress=None):
+    """The nine optima of Table I (leading order), beside the paper's printed case (i).
+
+    For each case: ``V`` with ``omega, alpha, delta`` free; ``X`` at ``alpha = alpha_v`` of
+    that case with ``omega, delta`` free; ``eta`` with all free (which has only a supremum:
+    its optimum is at the lower bound of ``omega``, and a supremum row extrapolates the
+    limit). Returns a list of row dicts: ``case, objective, quantity, model, paper,
+    rel_diff, note``.
+    """
+    rows = []
+
+    def add(case, obj, q, value, note=""):
+        paper, pnote = TABLE1_PAPER.get((case, obj, q), (None, ""))
+        rel = None if paper is None else (abs(value) - paper) / paper
+        rows.append(dict(case=case, objective=obj, quantity=q, model=float(value),
+                         paper="withheld" if case != "i" else (paper if paper is not None
+                                                               else ""),
+                         rel_diff=rel, note="; ".join(t for t in (pnote, note) if t)))
+
+    for case in ("i", "ii", "iii"):
+        if progress:
+            progress(f"case ({case}): V")
+        rv = optimize("V", case, gamma=gamma)
+        for q in ("delta", "alpha", "omega"):
+            add(case, "V", q, getattr(rv, q))
+        add(case, "V", "value", rv.V, "" if rv.converged else "NOT CONVERGED")
+        if progress:
+            progress(f"case ({case}): X at alpha_v")
+        rx = optimize("X", case, gamma=gamma, fix={"alpha": rv.alpha})
+        for q in ("delta", "omega"):
+            add(case, "X", q, getattr(rx, q))
+        add(case, "X", "value", rx.X, f"at alpha = alpha_v = {rv.alpha:.6g}"
+            + ("" if rx.converged else "; NOT CONVERGED"))
+        if progress:
+            progress(f"case ({case}): eta")
+        re_ = optimize("eta", case, gamma=gamma)
+        sup_note = ("no interior maximum: eta increases as omega, alpha -> 0 at a fixed "
+                    "ratio; this is the best point within the default bounds "
+                    f"(at the bound of {', '.join(re_.at_bound)})") if re_.supremum else ""
+        for q in ("delta", "alpha", "omega"):
+            add(case, "eta", q, getattr(re_, q), sup_note if q == "omega" else "")
+        add(case, "eta", "value", re_.eta, sup_note)
+        if re_.supremum:
+            sup, _ = eta_supremum(case, gamma)
+            add(case, "eta", "supremum", sup, "limit omega, alpha -> 0 (extrapolated from "
+                "lower bounds 1e-6, 1e-7); the paper's point lies below it")
+            if case == "i":
+                rows[-1]["paper"] = TABLE1_PAPER[("i", "eta", "value")][0]
+                rows[-1]["rel_diff"] = (sup - rows[-1]["paper"]) / rows[-1]["paper"]
+                at_paper = float(_cf.efficiency(5e-5, 0.0019, 2.15, gamma))
+                add(case, "eta", "at paper's point", at_paper,
+                    f"closed form at (5e-5, 0.0019, 2.15); {(at_paper / sup - 1):+.2e} "
+                    "relative to the supremum")
+                rows[-1]["paper"] = TABLE1_PAPER[("i", "eta", "value")][0]
+                rows[-1]["rel_diff"] = (at_paper - rows[-1]["paper"]) / rows[-1]["paper"]
+    return rows

@@ -1,0 +1,224 @@
+"""Design optimisation (jaxswim.optimize) and its CLI: Table I case (i), closed-form optimal
+frequencies, multi-start, bounds and fixed parameters, the eta supremum, the full model.
+
+Compilations are shared: every call with the same objective, case, model and number of
+starts reuses one compiled loop (bounds, fixed values and starts are traced arguments).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxswim as js
+from jaxswim import _optimize
+from jaxswim._cli import main
+
+cf = js.closed_form
+KEYS = ["case", "objective", "model", "omega", "alpha", "delta", "value", "V", "X", "P", "eta",
+        "grad_norm", "iterations", "converged", "at_bound"]
+ETA_SUP = 1.1457149e-4  # sup of the leading-order eta of case (i), omega, alpha -> 0
+
+
+@pytest.fixture(scope="module")
+def v_opt():
+    return js.optimize("V", "i")
+
+
+@pytest.fixture(scope="module")
+def eta_opt():
+    return js.optimize("eta", "i")
+
+
+# ------------------------------------------------------------------------------ Table I (i)
+def test_table1_case_i_speed(v_opt):
+    r = v_opt
+    assert r.converged and r.grad_norm < 1e-8 and r.at_bound == [] and not r.supremum
+    assert r.delta == pytest.approx(1.7016, abs=5e-5)  # text; Table: 1.7
+    assert r.alpha == pytest.approx(10.88, abs=5e-3)
+    assert r.omega == pytest.approx(0.5713, abs=5e-5)  # text; Table: 0.57
+    assert r.V == pytest.approx(3.1e-3, abs=5e-5) and r.value == r.V
+    # the closed forms: eq. (18), corrected eq. (22), eq. (21)
+    assert r.omega == pytest.approx(float(cf.omega_v(r.alpha, r.delta)), rel=1e-7)
+    assert r.alpha == pytest.approx(float(cf.alpha_v(r.delta)), rel=1e-6)
+    assert r.V == pytest.approx(float(cf.speed(r.omega, r.alpha, r.delta)), rel=1e-12)
+    assert r.X == pytest.approx(2 * math.pi * r.V / r.omega, rel=1e-12)
+    # every start of this unimodal problem reaches the same optimum
+    assert np.all(r.starts["converged"])
+    np.testing.assert_allclose(r.starts["value"], r.V, rtol=1e-12)
+
+
+def test_table1_case_i_displacement_at_alpha_v():
+    r = js.optimize("X", "i", fix={"alpha": 10.88})
+    assert r.converged and r.at_bound == []
+    assert r.alpha == 10.88  # fixed parameters stay exactly fixed
+    assert np.all(r.starts["alpha"] == 10.88)
+    assert r.delta == pytest.approx(3.018, abs=5e-4)
+    assert r.omega == pytest.approx(0.06826, abs=5e-6)
+    assert r.X == pytest.approx(125.5e-3, abs=5e-5)
+    assert r.omega == pytest.approx(float(cf.omega_x(10.88, r.delta)), rel=1e-7)
+
+
+@pytest.mark.parametrize("alpha,delta", [(10.0, 2.0), (0.5, 0.7), (200.0, 6.0)])
+def test_optimal_frequencies_eqs_18_19(alpha, delta):
+    fix = {"alpha": alpha, "delta": delta}
+    rv = js.optimize("V", "i", fix=fix)
+    rx = js.optimize("X", "i", fix=fix)
+    assert rv.converged and rx.converged
+    assert (rv.alpha, rv.delta, rx.alpha, rx.delta) == (alpha, delta, alpha, delta)
+    assert rv.omega == pytest.approx(float(cf.omega_v(alpha, delta)), rel=1e-7)
+    assert rx.omega == pytest.approx(float(cf.omega_x(alpha, delta)), rel=1e-7)
+    assert rx.omega < rv.omega  # the paper's ordering omega_x < omega_v
+
+
+# ------------------------------------------------------------------------------ multi-start
+def two_bumps(m):
+    """Two maxima in omega: a local one (1 at omega = 0.03), the global one (2 at 3)."""
+    u = jnp.log(m["omega"])
+    return jnp.exp(-(u - math.log(0.03)) ** 2) + 2 * jnp.exp(-(u - math.log(3.0)) ** 2)
+
+
+def test_multistart_finds_global_maximum_of_user_objective():
+    fix = {"alpha": 10.0, "delta": 2.0}
+    single = js.optimize(two_bumps, "i", fix=fix, start={"omega": 0.01})
+    assert single.converged and single.omega == pytest.approx(0.03, rel=1e-6)
+    assert single.value == pytest.approx(1.0, rel=1e-6)
+    multi = js.optimize(two_bumps, "i", fix=fix, n_starts=8, seed=0)
+    assert multi.converged and multi.objective == "two_bumps"
+    assert multi.omega == pytest.approx(3.0, rel=1e-6)
+    assert multi.value == pytest.approx(2.0, rel=1e-6)
+    # both maxima were found by some start, and the best was picked
+    vals = multi.starts["value"][multi.starts["converged"]]
+    assert np.any(np.abs(vals - 1) < 1e-6) and np.any(np.abs(vals - 2) < 1e-6)
+    # metrics are still those of the design
+    assert multi.V == pytest.approx(float(cf.speed(multi.omega, 10.0, 2.0)), rel=1e-12)
+
+
+# ------------------------------------------------------------------------- bounds and fix
+def test_tight_bound_is_reported_and_respected():
+    r = js.optimize("V", "i", bounds={"delta": (2.5, 5.0)})
+    assert r.converged and r.at_bound == ["delta"] and r.delta == pytest.approx(2.5, rel=1e-12)
+    assert not r.supremum and "constrained optimum" in r.note
+    assert r.bound_gain["delta"] > 0  # V would grow below delta = 2.5
+    assert r.ascent_direction["delta"] < 0
+    # at fixed delta the rest is optimal: eqs. (18), (22)
+    assert r.alpha == pytest.approx(float(cf.alpha_v(2.5)), rel=1e-6)
+    assert r.omega == pytest.approx(float(cf.omega_v(r.alpha, 2.5)), rel=1e-6)
+    assert np.all((r.starts["delta"] >= 2.5) & (r.starts["delta"] <= 5.0))
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    (dict(fix={"foo": 1.0}), "fix"),
+    (dict(fix={"omega": -1.0}), "omega"),
+    (dict(bounds={"alpha": (5.0, 1.0)}), "alpha"),
+    (dict(bounds={"delta": (0.0, 1.0)}), "delta"),
+    (dict(fix={"alpha": 1.0}, bounds={"alpha": (0.1, 2.0)}), "alpha"),
+    (dict(model="full"), "epsilon"),
+    (dict(model="leading-order", epsilon=0.1), "epsilon"),
+    (dict(model="exact"), "model"),
+    (dict(gamma=-3.0), "gamma"),
+    (dict(n_starts=0), "n_starts"),
+])
+def test_bad_input_raises_value_error_naming_it(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        js.optimize("V", "i", **kwargs)
+    with pytest.raises(ValueError, match="objective"):
+        js.optimize("P", "i")
+
+
+# ---------------------------------------------------------------------------- eta supremum
+def test_eta_has_only_a_supremum(eta_opt):
+    r = eta_opt
+    assert r.converged and r.supremum
+    assert r.at_bound == ["omega"] and r.omega == pytest.approx(1e-6, rel=1e-12)
+    # it climbs towards omega, alpha -> 0 at a fixed ratio, delta fixed
+    d = r.ascent_direction
+    assert d["omega"] == pytest.approx(-2**-0.5, abs=1e-3)
+    assert d["alpha"] == pytest.approx(-2**-0.5, abs=1e-3)
+    assert abs(d["delta"]) < 1e-3
+    assert 0 < r.bound_gain["omega"] < 1e-4 and "no interior maximum" in r.note
+    assert r.delta == pytest.approx(2.148, abs=1e-3)
+    assert r.omega / r.alpha == pytest.approx(0.026257, rel=1e-3)
+    # best in the box: just below the supremum, above the paper's point
+    paper = float(cf.efficiency(5e-5, 0.0019, 2.15))
+    assert paper == pytest.approx(1.1454e-4, abs=5e-9)
+    assert paper < r.eta < ETA_SUP
+    assert r.eta == pytest.approx(ETA_SUP, rel=1e-5)
+    # lowering the bounds raises it further, towards the same limit
+    sup, res = js.eta_supremum("i")
+    assert all(x.supremum for x in res) and res[1].eta > res[0].eta > paper
+    assert sup == pytest.approx(ETA_SUP, rel=1e-6)
+
+
+def test_case_ii_closed_form_equals_leading_order_and_signs():
+    for case in ("i", "ii"):
+        for w, a, d in [(0.5, 10.0, 2.0), (3.0, 0.2, 0.7), (1e-4, 1e-3, 5.0)]:
+            lo = js.leading_order(js.Swimmer.nondimensional(case, w, a, d))
+            got = _optimize._closed_form_metrics(case, w, a, d, 3.0)
+            for x, y in zip(got, (lo.V, lo.X, lo.P, lo.eta)):
+                assert float(x) == pytest.approx(float(y), rel=1e-9)
+    # case (iii) swims towards its head: 'V' maximises -V there
+    assert [_optimize._sign(c, 3.0) for c in ("i", "ii", "iii")] == [1.0, 1.0, -1.0]
+
+
+# ------------------------------------------------------------------------------ full model
+def test_full_model_optimum_tends_to_leading_order(v_opt):
+    lo = np.array([v_opt.omega, v_opt.alpha, v_opt.delta])
+    start = dict(omega=v_opt.omega * 1.1, alpha=v_opt.alpha * 0.9, delta=v_opt.delta)
+    diffs = []
+    for eps in (0.05, 0.1):
+        r = js.optimize("V", "i", model="full", epsilon=eps, start=start)
+        assert r.converged and r.model == "full" and r.epsilon == eps
+        assert r.V / eps**2 == pytest.approx(v_opt.V, rel=1e-2)
+        diffs.append(np.abs(np.array([r.omega, r.alpha, r.delta]) / lo - 1))
+    assert np.all(diffs[0] < 1e-2)
+    ratio = diffs[1][0] / diffs[0][0]  # omega_v: the gap shrinks like epsilon^2
+    assert 3.0 < ratio < 5.0
+
+
+# ------------------------------------------------------------------------------------ CLI
+def run(capsys, *argv):
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_cli_default_json(capsys, v_opt):
+    rc, out, err = run(capsys, "optimize", "--json")
+    assert rc == 0, err
+    res = json.loads(out)
+    assert list(res)[:len(KEYS)] == KEYS
+    assert (res["case"], res["objective"], res["model"]) == ("i", "V", "leading-order")
+    assert res["omega"] == pytest.approx(v_opt.omega, rel=1e-9)
+    assert res["converged"] is True and res["at_bound"] == []
+
+
+def test_cli_fix_bounds_and_readable(capsys):
+    rc, out, err = run(capsys, "optimize", "--objective", "X", "--fix", "alpha=10.88",
+                       "--bounds", "delta=0.5:2.5")
+    assert rc == 0, err
+    assert "maximum of X" in out and "(fixed)" in out and "(at bound)" in out
+    assert "note:" in out and "constrained" in out
+    rc, out, err = run(capsys, "optimize", "--objective", "eta", "--json")
+    res = json.loads(out)
+    assert rc == 0 and res["at_bound"] == ["omega"] and res["supremum"] is True
+
+
+@pytest.mark.parametrize("argv", [
+    ["--fix", "foo=1"], ["--bounds", "alpha=5:1"], ["--model", "full"], ["--fix", "omega=-1"],
+    ["--bounds", "delta=abc"], ["--fix", "alpha"], ["--epsilon", "0.1"], ["--case", "iv"],
+    ["--objective", "P"], ["--starts", "0"], ["--model", "full", "--epsilon", "nan"],
+])
+def test_cli_bad_input_exits_2_with_one_line(capsys, argv):
+    rc, out, err = run(capsys, "optimize", *argv)
+    assert rc == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and err.startswith("jaxswim")
+
+
+def test_cli_reproduce_bad_out(capsys, tmp_path):
+    rc, out, err = run(capsys, "reproduce", "table1", "--out", tmp_path / "missing")
+    assert rc == 2 and "--out" in err
