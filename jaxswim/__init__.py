@@ -5,11 +5,11 @@ Importing jaxswim switches JAX to float64; every entry point refuses to run in f
 """
 
 from . import _config  # noqa: F401  (must come first: enables float64)
-from . import _closed_form as closed_form
+from . import _closed_form as closed_form  # noqa: F401  (public module)
 from ._batch import nondimensional_metrics as nondimensional_metrics
 from ._batch import steady_state_batch as steady_state_batch
 from ._collocation import Collocation as Collocation
-from ._collocation import collocation_steady_state as steady_state
+from ._collocation import collocation_steady_state as steady_state  # noqa: F401
 from ._collocation import default_nodes as default_nodes
 from ._collocation import periodic_orbit as periodic_orbit
 from ._config import ensure_x64 as ensure_x64

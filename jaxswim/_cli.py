@@ -147,6 +147,9 @@ def _simulate(args):
            "P": float(ss.P), "eta": float(ss.eta), "status": ss.status_name()}
     if out["status"] == "converged":
         _check_finite(out)
+    else:
+        print(f"jaxswim: warning: the steady state did not converge (residual "
+              f"{float(ss.residual):.1e}); the values are not trustworthy", file=sys.stderr)
     if args.grad:
         def metrics(p):
             s = js.Swimmer.nondimensional(case, p[0], p[1], p[2], args.gamma, args.epsilon)

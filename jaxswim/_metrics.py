@@ -60,6 +60,8 @@ def make_steady_state(sw: Swimmer, *, V, P, P_dissipation, residual, converged, 
     T = 2 * math.pi / sw.omega
     drag = 6 * math.pi * sw.mu * sw.r + 2 * math.pi * sw.mu * sw.l / sw.gamma
     status = jnp.where(converged, CONVERGED, NOT_CONVERGED).astype(jnp.int32)
-    return SteadyState(V=V, X=V * T, P=P, P_dissipation=P_dissipation, eta=V**2 / P,
-                       eta_lighthill=drag * V**2 / P, residual=residual, status=status,
+    # epsilon = 0 gives V = P = 0: eta is then 0 (its limit), never 0/0
+    ratio = jnp.where(P > 0, V**2 / jnp.where(P > 0, P, 1.0), 0.0)
+    return SteadyState(V=V, X=V * T, P=P, P_dissipation=P_dissipation, eta=ratio,
+                       eta_lighthill=drag * ratio, residual=residual, status=status,
                        method=method)

@@ -644,7 +644,8 @@ def table1(gamma=3.0, progress=None):
         if re_.supremum:
             sup, _ = eta_supremum(case, gamma)
             add(case, "eta", "supremum", sup, "limit omega, alpha -> 0 (extrapolated from "
-                "lower bounds 1e-6, 1e-7); the paper's point lies below it")
+                "lower bounds 1e-6, 1e-7)" + ("; the paper's optimum is a point below this "
+                                              "supremum, not a maximum" if case == "i" else ""))
             if case == "i":
                 rows[-1]["paper"] = TABLE1_PAPER[("i", "eta", "value")][0]
                 rows[-1]["rel_diff"] = (sup - rows[-1]["paper"]) / rows[-1]["paper"]
