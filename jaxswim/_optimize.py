@@ -8,12 +8,23 @@ nondimensional design parameters, with either model:
 - ``model='full'``: the full nonlinear periodic steady state at amplitude ``epsilon``
   (:func:`nondimensional_metrics`, exact gradients by the implicit-function theorem).
 
-Method: L-BFGS (``optax.lbfgs`` with its zoom line search) on the log-parameters
-``x = log p`` (so every parameter stays positive), projected onto the box of bounds: after
-each step ``x`` is clipped to ``[log lo, log hi]``, and a parameter at a bound whose gradient
-pushes outward is held there (its gradient component is zeroed and the line search sees it
-as constant) until the gradient turns inward. Many starting points run together: one jitted,
-vmapped ``lax.while_loop`` advances all of them; the best converged one is returned.
+Method: L-BFGS on the log-parameters ``x = log p`` (so every parameter stays positive),
+projected onto the box of bounds. ``optax.scale_by_lbfgs`` gives the quasi-Newton direction;
+a backtracking line search (Armijo, or the approximate Wolfe condition where rounding hides
+the decrease) takes the step; after each step ``x`` is clipped to ``[log lo, log hi]``, and a
+parameter at a bound whose gradient pushes outward is held there (its gradient component is
+zeroed) until the gradient turns inward. Many starting points run together: one jitted,
+vmapped ``lax.while_loop`` advances all of them, each pass evaluating the objective and its
+gradient once per start (the objective is traced once, so compilation stays small); the best
+converged start is returned.
+
+Stopping rule: a start has converged when ``|| P(d log|f| / d log p) ||_2 < gtol``, the
+projected gradient of the log of the objective in the free log-parameters.
+
+For the leading order of cases i and ii the objective is evaluated with the paper's closed
+forms (identical to :func:`leading_order`, and cheaper to compile); case iii uses the
+autodiff expansion :func:`leading_order`. A user-defined objective is compiled once per
+function object: define it once and reuse it.
 """
 
 from __future__ import annotations
@@ -227,8 +238,9 @@ def _build(objective, case, model, n, use_log, memory_size):
 
     def h_fn(x, args):
         """``log f`` (use_log) or ``f``; -inf where invalid. Aux: ``(f, metrics)``."""
-        gamma, eps, sign = args
-        m = metrics(jnp.exp(x), gamma, eps)
+        gamma, eps, sign, free, pfix = args
+        # fixed parameters enter exactly (not as exp(log p))
+        m = metrics(jnp.where(free, jnp.exp(x), pfix), gamma, eps)
         f = jnp.asarray(objf(m, sign), jnp.float64)
         h = jnp.log(jnp.maximum(f, tiny)) if use_log else f
         ok = (m["status"] == 0) & jnp.isfinite(f)
@@ -395,7 +407,9 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
     - ``gtol``: **stopping rule**: a start has converged when the Euclidean norm of the
       projected gradient of ``log|f|`` with respect to the free log-parameters,
       ``|| P(d log|f| / d log p) ||_2``, is below ``gtol`` (default 1e-8). ``P`` zeroes fixed
-      parameters and those held at a bound by an outward gradient.
+      parameters and those held at a bound by an outward gradient. The optimum's error in
+      ``log p`` is about ``gtol`` divided by the curvature of ``log f`` there (1e-8 to 1e-7
+      on flat peaks); pass a smaller ``gtol`` (down to ~1e-12 for the leading order) for more.
     - ``log_objective``: minimise ``-log f`` (True; the default for the built-in objectives,
       which are positive after the sign) or ``-f / |f(start)|`` (False; the default for
       callables, which may change sign).
@@ -450,7 +464,9 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
 
     init, run, vg = _build(objective, case, model, n, use_log, int(memory_size))
     eps = 0.0 if epsilon is None else epsilon
-    args = (jnp.asarray(gamma), jnp.asarray(eps), jnp.asarray(sign))
+    pfix = np.array([fixed.get(k, 1.0) for k in PARAMS])
+    args = (jnp.asarray(gamma), jnp.asarray(eps), jnp.asarray(sign), jnp.asarray(free),
+            jnp.asarray(pfix))
     jlo, jhi, jfree = jnp.asarray(llo), jnp.asarray(lhi), jnp.asarray(free)
     t0 = 1.0 if learning_rate is None else learning_rate
     max_evals = 20 * int(max_iterations)
@@ -469,7 +485,7 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
     g = np.asarray(carry["g"][best])  # gradient of the loss
     f = fs[best]
     m = {k: float(v[best]) for k, v in carry["metrics"].items()}
-    p = np.exp(x)
+    p = np.where(free, np.exp(x), pfix)
 
     # bounds reached, and the direction the objective keeps increasing in
     at_lo = free & (np.abs(x - llo) < _AT_BOUND_TOL)
@@ -501,9 +517,10 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
                      "on the boundary and the supremum lies beyond it")
         else:
             note += "a constrained optimum, limited by the bounds given"
-    starts = dict(omega_start=np.exp(x0[:, 0]), alpha_start=np.exp(x0[:, 1]),
-                  delta_start=np.exp(x0[:, 2]), omega=np.exp(xs[:, 0]),
-                  alpha=np.exp(xs[:, 1]), delta=np.exp(xs[:, 2]), value=fs, grad_norm=gn,
+    p0 = np.where(free, np.exp(np.clip(x0, llo, lhi)), pfix)
+    ps = np.where(free, np.exp(xs), pfix)
+    starts = dict(omega_start=p0[:, 0], alpha_start=p0[:, 1], delta_start=p0[:, 2],
+                  omega=ps[:, 0], alpha=ps[:, 1], delta=ps[:, 2], value=fs, grad_norm=gn,
                   iterations=np.asarray(carry["it"]), evaluations=np.asarray(carry["evals"]),
                   converged=conv)
     return OptimizeResult(

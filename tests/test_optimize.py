@@ -38,7 +38,8 @@ def eta_opt():
 def test_table1_case_i_speed(v_opt):
     r = v_opt
     assert r.converged and r.grad_norm < 1e-8 and r.at_bound == [] and not r.supremum
-    assert r.delta == pytest.approx(1.7016, abs=5e-5)  # text; Table: 1.7
+    # text: 1.7016 (Table: 1.7); the model gives 1.701678: the paper truncated, not rounded
+    assert r.delta == pytest.approx(1.7016, abs=1e-4)
     assert r.alpha == pytest.approx(10.88, abs=5e-3)
     assert r.omega == pytest.approx(0.5713, abs=5e-5)  # text; Table: 0.57
     assert r.V == pytest.approx(3.1e-3, abs=5e-5) and r.value == r.V
@@ -66,8 +67,8 @@ def test_table1_case_i_displacement_at_alpha_v():
 @pytest.mark.parametrize("alpha,delta", [(10.0, 2.0), (0.5, 0.7), (200.0, 6.0)])
 def test_optimal_frequencies_eqs_18_19(alpha, delta):
     fix = {"alpha": alpha, "delta": delta}
-    rv = js.optimize("V", "i", fix=fix)
-    rx = js.optimize("X", "i", fix=fix)
+    rv = js.optimize("V", "i", fix=fix, gtol=1e-11)  # some peaks are flat in log omega
+    rx = js.optimize("X", "i", fix=fix, gtol=1e-11)
     assert rv.converged and rx.converged
     assert (rv.alpha, rv.delta, rx.alpha, rx.delta) == (alpha, delta, alpha, delta)
     assert rv.omega == pytest.approx(float(cf.omega_v(alpha, delta)), rel=1e-7)
@@ -150,7 +151,8 @@ def test_eta_has_only_a_supremum(eta_opt):
     assert r.eta == pytest.approx(ETA_SUP, rel=1e-5)
     # lowering the bounds raises it further, towards the same limit
     sup, res = js.eta_supremum("i")
-    assert all(x.supremum for x in res) and res[1].eta > res[0].eta > paper
+    assert all(x.at_bound == ["omega"] for x in res) and res[1].eta > res[0].eta > paper
+    assert not res[0].supremum  # bounds given by the caller: a constrained optimum
     assert sup == pytest.approx(ETA_SUP, rel=1e-6)
 
 
