@@ -40,3 +40,14 @@ from ._optimize import OptimizeResult as OptimizeResult
 from ._optimize import optimize as optimize
 from ._optimize import table1 as table1
 from ._optimize import eta_supremum as eta_supremum
+from ._gradients import METHODS as GRADIENT_METHODS
+from ._gradients import metric_gradients as metric_gradients
+from ._units import PhysicalSwimmer as PhysicalSwimmer
+from ._units import physical_swimmer as physical_swimmer
+from ._presets import PRESETS as PRESETS
+from ._presets import Prediction as Prediction
+from ._presets import Preset as Preset
+from ._presets import load_swimmer_file as load_swimmer_file
+from ._presets import predict as predict
+from ._presets import preset as preset
+from ._presets import table2 as table2

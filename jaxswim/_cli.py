@@ -20,6 +20,10 @@ import numpy as np
 FIG2A = dict(case="i", omega=0.5, alpha=10.0, delta=2.0, gamma=3.0, epsilon=0.4)
 
 
+# `reproduce` targets drawn by the scripts in experiments/ (a source checkout).
+_FIGURES = ("fig2a", "fig2b", "table2", "stroke")
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit code 2, no usage dump
         raise _UsageError(f"{self.prog}: error: {message}")
@@ -58,12 +62,23 @@ def _build_parser():
                      help="also d(V, X, P, eta)/d(omega, alpha, delta) (implicit function thm)")
     sw = sub.add_parser("sweep", help="evaluate a grid of designs, write CSV")
     sw.add_argument("--case", default="i")
-    sw.add_argument("--epsilon", type=float, required=True)
-    sw.add_argument("--gamma", type=float, default=3.0)
+    sw.add_argument("--epsilon", required=True, metavar="E or LO:HI:N[:log]")
+    sw.add_argument("--gamma", default="3", metavar="G or LO:HI:N[:log]")
     for name in ("omega", "alpha", "delta"):
         sw.add_argument(f"--{name}", required=True, metavar="LO:HI:N[:log]")
-    sw.add_argument("--out", required=True, help="output CSV file")
-    sw.add_argument("--chunk", type=int, default=2048, help="designs per compiled call")
+    sw.add_argument("--out", required=True, help="output file, .csv or .parquet")
+    sw.add_argument("--chunk", type=int, default=None,
+                    help="designs per compiled call (default: from the free memory)")
+    sw.add_argument("--resume", action="store_true",
+                    help="finish an interrupted sweep: compute only the missing chunks")
+    sw.add_argument("--sample", choices=("random", "sobol"), default=None,
+                    help="sample the ranges instead of a grid (needs --n)")
+    sw.add_argument("--n", type=int, default=None, help="number of sampled designs")
+    sw.add_argument("--seed", type=int, default=0, help="seed of the sample")
+    sw.add_argument("--coordinator", default=None, metavar="HOST:PORT",
+                    help="jax.distributed coordinator (multi-process sweeps)")
+    sw.add_argument("--num-processes", type=int, default=1)
+    sw.add_argument("--process-id", type=int, default=0)
     sw.add_argument("--json", action="store_true", help="print a JSON summary")
     op = sub.add_parser("optimize", help="maximise V, X or eta over (omega, alpha, delta)")
     op.add_argument("--case", default="i", help="i, ii or iii (default i)")
@@ -82,28 +97,22 @@ def _build_parser():
     op.add_argument("--seed", type=int, default=0, help="seed of the starts (default 0)")
     op.add_argument("--json", action="store_true", help="print JSON")
     rp = sub.add_parser("reproduce", help="reproduce a result of the paper")
-    rp.add_argument("what", choices=("table1",), help="table1: the optima of Table I")
+    rp.add_argument("what", choices=("table1",) + _FIGURES,
+                    help="table1: the optima of Table I; fig2a, fig2b: Fig. 2; table2: "
+                    "Table II; stroke: the swimmer's shape over one period")
     rp.add_argument("--out", default="experiments", help="output folder (default experiments)")
     rp.add_argument("--json", action="store_true", help="print the rows as JSON")
+    rp.add_argument("--swimmer", default="dreyfus",
+                    help="stroke only: a preset name (default dreyfus) or a .toml/.json file")
+    swp = sub.add_parser("swimmer", help="Table II predictions of a real swimmer (SI units)")
+    swp.add_argument("name", nargs="?", help="preset name (see --list)")
+    swp.add_argument("--list", action="store_true", help="list the presets")
+    swp.add_argument("--file", help="a TOML or JSON file of SI values (see the README)")
+    swp.add_argument("--model", choices=("leading-order", "full"), default="leading-order",
+                     help="leading-order (eps^2, as the paper; default) or the full nonlinear "
+                     "steady state at the swimmer's own epsilon")
+    swp.add_argument("--json", action="store_true", help="print JSON (µm/s, µm)")
     return p
-
-
-def parse_range(name: str, text: str) -> np.ndarray:
-    """``LO:HI:N[:log]`` -> array of N values (geometric with ``:log``, else linear)."""
-    parts = text.split(":")
-    if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
-        raise ValueError(f"--{name} must be LO:HI:N or LO:HI:N:log; got --{name}={text!r}")
-    try:
-        lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
-    except ValueError:
-        raise ValueError(f"--{name} must be LO:HI:N[:log] with numbers; got --{name}={text!r}")
-    if n < 1:
-        raise ValueError(f"--{name} needs N >= 1 points; got --{name}={text!r}")
-    if len(parts) == 4:
-        if not (lo > 0 and hi > 0):
-            raise ValueError(f"--{name} with :log needs LO, HI > 0; got --{name}={text!r}")
-        return np.geomspace(lo, hi, n)
-    return np.linspace(lo, hi, n)
 
 
 def _fmt(x):
@@ -181,39 +190,43 @@ def _simulate(args):
 
 def _sweep(args):
     import jaxswim as js
+    from jaxswim import _sweep as sweep
 
     case = js._model.canonical_case(args.case)
-    for name, value in (("epsilon", args.epsilon), ("gamma", args.gamma)):
-        if not math.isfinite(value):
-            raise ValueError(f"--{name} must be finite; got --{name}={value!r}")
-    if args.chunk < 1:
-        raise ValueError(f"--chunk must be >= 1; got --chunk={args.chunk}")
-    axes = [parse_range(n, getattr(args, n)) for n in ("omega", "alpha", "delta")]
-    W, A, D = (g.ravel() for g in np.meshgrid(*axes, indexing="ij"))
-    t0 = time.perf_counter()
-    res = js.steady_state_batch(case, W, A, D, args.gamma, args.epsilon, chunk=args.chunk,
-                                progress=sys.stderr.isatty() and not args.json)
-    seconds = time.perf_counter() - t0
-    tmp = f"{args.out}.tmp{os.getpid()}"
-    with open(tmp, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["case", "omega", "alpha", "delta", "gamma", "epsilon", "V", "X", "P", "eta",
-                    "status"])
-        for i in range(W.size):
-            w.writerow([case, repr(float(W[i])), repr(float(A[i])), repr(float(D[i])), repr(args.gamma),
-                        repr(args.epsilon)] + [repr(float(res[k][i])) for k in js._batch.METRICS]
-                       + [js.STATUS_NAMES[int(res["status"][i])]])
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, args.out)
-    counts = {name: int(np.sum(res["status"] == code)) for code, name in js.STATUS_NAMES.items()}
-    summary = {"designs": int(W.size), "seconds": seconds,
-               "designs_per_s": W.size / seconds if seconds > 0 else None, **counts}
+    ranges = {n: sweep.parse_range(n, getattr(args, n), need_n=args.sample is None)
+              for n in ("omega", "alpha", "delta", "gamma", "epsilon")}
+    for n, (lo, hi, _, _) in ranges.items():
+        if not (math.isfinite(lo) and math.isfinite(hi)) and n in ("gamma", "epsilon"):
+            raise ValueError(f"--{n} must be finite; got --{n}={getattr(args, n)}")
+    designs = sweep.make_designs(ranges, sample=args.sample, n=args.n, seed=args.seed)
+    pidx, pcount = 0, 1
+    if args.num_processes > 1 or args.coordinator:
+        import jax
+
+        if not args.coordinator:
+            raise ValueError("--num-processes > 1 needs --coordinator HOST:PORT")
+        jax.distributed.initialize(coordinator_address=args.coordinator,
+                                   num_processes=args.num_processes,
+                                   process_id=args.process_id)
+        pidx, pcount = jax.process_index(), jax.process_count()
+    summary = sweep.run_sweep(case, designs, args.out, chunk=args.chunk, resume=args.resume,
+                              progress=sys.stderr.isatty() and not args.json,
+                              process_index=pidx, process_count=pcount)
+    if pcount > 1:
+        import jax
+
+        jax.distributed.shutdown()
+    if pidx != 0:
+        return 0
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"{W.size} designs in {seconds:.2f} s ({summary['designs_per_s']:,.0f}/s): "
-              + ", ".join(f"{v} {k}" for k, v in counts.items()) + f"; wrote {args.out}")
+        print(f"{summary['designs']} designs ({summary['computed']} computed, "
+              f"{summary['reused']} reused) in {summary['seconds']:.2f} s: "
+              + ", ".join(f"{summary[k]} {k}" for k in ("converged", "not_converged", "invalid"))
+              + f"; wrote {args.out}")
+        for reason, count in summary["reasons"].items():
+            print(f"  {count} x {reason}")
     return 0
 
 
@@ -282,7 +295,55 @@ def _optimize(args):
     return 0
 
 
+def _experiment(name):
+    """The module ``experiments/<name>.py`` of the source checkout."""
+    import importlib.util
+
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    path = os.path.join(here, "experiments", f"{name}.py")
+    if not os.path.isfile(path):
+        raise ValueError(f"reproduce {name} needs the experiments/ folder of a source "
+                         f"checkout; got no file {path!r}")
+    spec = importlib.util.spec_from_file_location(f"_jaxswim_experiment_{name}", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _swimmer(args):
+    from . import _presets
+
+    if args.list:
+        if args.name or args.file:
+            raise ValueError("--list takes no swimmer; got "
+                             + (f"name={args.name!r}" if args.name else f"--file={args.file!r}"))
+        rows = [{"name": p.key, "case": p.case, "title": p.title, "source": p.source,
+                 "missing": list(p.missing)} for p in _presets.PRESETS.values()]
+        if args.json:
+            print(json.dumps(rows))
+        else:
+            for r in rows:
+                miss = f"  (missing: {', '.join(r['missing'])})" if r["missing"] else ""
+                print(f"{r['name']:<9} case ({r['case']}){'':<{4 - len(r['case'])}}"
+                      f"{r['title']}{miss}")
+        return 0
+    if (args.name is None) == (args.file is None):
+        raise ValueError("swimmer needs exactly one of NAME, --file or --list; got "
+                         + ("both" if args.name else "neither"))
+    p = _presets.load_swimmer_file(args.file) if args.file else _presets.preset(args.name)
+    pred = _presets.predict(p, args.model)
+    if args.json:
+        print(json.dumps(pred.as_json()))
+    else:
+        print(_presets.format_prediction(pred))
+    return 0
+
+
 def _reproduce(args):
+    if args.what in _FIGURES:
+        if not os.path.isdir(args.out):
+            raise ValueError(f"--out must be an existing folder; got --out={args.out!r}")
+        return _experiment(args.what).run(args)
     import jaxswim as js
 
     path = os.path.join(args.out, "table1.csv")
@@ -331,7 +392,8 @@ def main(argv=None) -> int:
     try:
         args = _build_parser().parse_args(argv)
         return {"leading-order": _leading, "simulate": _simulate, "sweep": _sweep,
-                "optimize": _optimize, "reproduce": _reproduce}[args.command](args)
+                "optimize": _optimize, "reproduce": _reproduce,
+                "swimmer": _swimmer}[args.command](args)
     except (_UsageError, ValueError) as e:
         print(f"jaxswim: error: {e}".replace("jaxswim: error: jaxswim", "jaxswim"),
               file=sys.stderr)

@@ -3,9 +3,10 @@
 :func:`metric_gradients` returns ``d(V, X, P, eta) / d(params)`` of one nondimensional design
 by one of five methods:
 
-- ``'implicit'``: ``jax.jacfwd`` through :func:`nondimensional_metrics` (Fourier collocation,
-  implicit-function theorem at the converged orbit). Exact up to the collocation error
-  (~1e-12), cheap, and the same cost at every frequency. The default.
+- ``'implicit'``: ``jax.jacfwd`` through the collocation engine (what
+  :func:`nondimensional_metrics` computes: Fourier collocation, implicit-function theorem at
+  the converged orbit). Exact up to the collocation error (~1e-12), cheap, and the same cost
+  at every frequency. The default.
 - ``'reverse'``: reverse mode (``jax.jacrev``, ``diffrax.RecursiveCheckpointAdjoint``) through
   a diffrax integration of ONE period of the full model, started on the periodic orbit. The
   start ``a0(p)`` is the collocation orbit at ``t = 0`` (``periodic_orbit``'s ``A[0]``), itself
@@ -23,10 +24,14 @@ by one of five methods:
 
 The time-domain methods integrate in the phase ``tau = omega t`` over ``[0, 2 pi]`` (so the
 span does not depend on ``omega`` and no derivative with respect to ``t1`` is needed), with
-Kvaerno5 and a PID controller at ``rtol``/``atol`` (defaults 1e-10 / 1e-12).
+Kvaerno5 (default; or Dopri8 / Tsit5) and a PID controller at ``rtol``/``atol`` (defaults
+1e-10 / 1e-12). They differentiate the discretised solver (discretise-then-optimise), so
+their derivatives are as accurate as the integration, ~``rtol``.
 
-Compiled functions are cached per ``(case, method, params, options)``; every parameter value
-is traced, so new designs of a case reuse one compilation.
+Compiled kernels are cached per ``(method, params, solver, n_nodes, max_steps)``; the case,
+every parameter value, the period count, the FD step and the tolerances are traced, so new
+designs (of any case) reuse one compilation; ``'naive'`` shares its kernel with
+``'reverse'``, and ``'fd'`` calls the ``'implicit'`` kernel.
 """
 
 from __future__ import annotations
@@ -40,11 +45,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _config
-from ._batch import nondimensional_metrics
-from ._collocation import Collocation, default_nodes, periodic_orbit
+from ._collocation import Collocation, collocation_steady_state, default_nodes, periodic_orbit
 from ._dynamics import vector_field
 from ._metrics import CONVERGED
-from ._model import Swimmer, canonical_case
+from ._model import CASES, Swimmer, canonical_case
 
 METHODS = ("implicit", "reverse", "forward", "naive", "fd")
 PARAMETERS = ("omega", "alpha", "delta", "gamma", "epsilon")
@@ -57,9 +61,10 @@ def _phase_field(tau, y, sw):
     return vector_field(tau / sw.omega, y, sw) / sw.omega
 
 
-def _integrate(sw, y0, tau1, saveat_taus, adjoint, rtol, atol, max_steps, dtau0=2e-3):
+def _integrate(sw, y0, tau1, saveat_taus, solver, adjoint, rtol, atol, max_steps,
+               dtau0=2e-3):
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(_phase_field), diffrax.Kvaerno5(), 0.0, tau1, dtau0, y0, args=sw,
+        diffrax.ODETerm(_phase_field), solver, 0.0, tau1, dtau0, y0, args=sw,
         saveat=diffrax.SaveAt(ts=saveat_taus),
         stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
         adjoint=adjoint, max_steps=max_steps, throw=False,
@@ -74,24 +79,42 @@ def _means(sw, dx, dW):
     return jnp.stack([V, dx, P, V**2 / P])
 
 
-def _one_period(sw, n_nodes, adjoint, rtol, atol, max_steps):
-    """One period from the (differentiable) collocation orbit's state at ``t = 0``."""
+def _periods(sw, n_nodes, from_rest, periods, solver, adjoint, rtol, atol, max_steps):
+    """Means over the last of ``periods`` periods from rest (``from_rest``), or over ONE
+    period from the (differentiable) collocation orbit's state at ``t = 0``.
+
+    Both are one program (``from_rest`` and ``periods`` are traced), so the ``'reverse'``
+    and ``'naive'`` methods share one compilation.
+    """
     _, A, res, _, _ = periodic_orbit(sw, n_nodes)
-    y0 = jnp.concatenate([jnp.zeros(2), A[0], jnp.zeros(2)])
-    ys, ok, steps = _integrate(sw, y0, 2 * math.pi, jnp.array([2 * math.pi]), adjoint,
-                               rtol, atol, max_steps)
-    return _means(sw, ys[-1, 0], ys[-1, 4]), ok & (res <= 1e-10), steps
-
-
-def _from_rest(sw, periods, adjoint, rtol, atol, max_steps):
-    """``periods`` periods from rest; means over the last one."""
-    tau1 = 2 * math.pi * periods
-    ys, ok, steps = _integrate(sw, jnp.zeros(6), tau1, jnp.stack([tau1 - 2 * math.pi, tau1]),
+    on_orbit = jnp.concatenate([jnp.zeros(2), A[0], jnp.zeros(2)])
+    y0 = jnp.where(from_rest, jnp.zeros(6), on_orbit)
+    tau1 = 2 * math.pi * jnp.where(from_rest, periods, 1.0)
+    ys, ok, steps = _integrate(sw, y0, tau1, jnp.stack([tau1 - 2 * math.pi, tau1]), solver,
                                adjoint, rtol, atol, max_steps)
+    ok = ok & (from_rest | (res <= 1e-10))
     return _means(sw, ys[1, 0] - ys[0, 0], ys[1, 4] - ys[0, 4]), ok, steps
 
 
 # --------------------------------------------------------------------------- factory
+SOLVERS = {"kvaerno5": diffrax.Kvaerno5, "dopri8": diffrax.Dopri8, "tsit5": diffrax.Tsit5}
+
+
+def _swimmer(case_id, p):
+    """:meth:`Swimmer.nondimensional` with the case as a traced index (0, 1, 2 for i, ii,
+    iii), so that one compilation serves all three cases. Same fields, same derivatives
+    (checked against ``Swimmer.nondimensional`` in the tests)."""
+    omega, alpha, delta, gamma, epsilon = p[0], p[1], p[2], p[3], p[4]
+    one, zero = jnp.ones_like(delta), jnp.zeros_like(delta)
+    h0 = 8.0 * math.pi / 3.0
+    head = case_id == 2
+    return Swimmer(r=jnp.where(head, 1.0 / delta, one), l=jnp.where(head, one, delta),
+                   gamma=gamma, mu=one, k=alpha * math.pi / 6.0,
+                   h_tail=jnp.where(case_id == 0, h0 * one, jnp.where(head, zero, h0 * delta)),
+                   h_head=jnp.where(head, h0 * one, zero), B0=one, omega=omega,
+                   epsilon=epsilon)
+
+
 def _check_params(params) -> tuple:
     if isinstance(params, str):
         params = (params,)
@@ -112,90 +135,130 @@ def _check_method(method) -> str:
     return method
 
 
-@functools.lru_cache(maxsize=64)
-def gradient_function(case, method, params=("omega", "alpha", "delta"), *, n_nodes=18,
-                      periods=20, fd_step=1e-5, rtol=1e-10, atol=1e-12, max_steps=100_000):
-    """The compiled kernel behind :func:`metric_gradients` (cached; for benchmarks).
+def _check_solver(solver) -> str:
+    if solver not in SOLVERS:
+        raise ValueError(f"unknown solver {solver!r}; choose from {tuple(SOLVERS)}")
+    return solver
 
-    **Returns:** a jitted ``fn(p)`` of ``p = (omega, alpha, delta, gamma, epsilon)`` (5,)
-    giving ``(values (4,), jacobian (4, len(params)), ok, steps)``: the metrics
-    ``(V, X, P, eta)`` as the method computes them, their derivatives in ``params``, a
-    success flag (collocation converged / every diffrax solve succeeded) and the number of
-    diffrax steps (0 for the collocation methods). ``periods`` is used by ``'naive'`` only,
-    ``fd_step`` by ``'fd'`` only.
+
+def gradient_function(method, params=("omega", "alpha", "delta"), *, solver="kvaerno5",
+                      n_nodes=18, rtol=1e-10, atol=1e-12, max_steps=100_000):
+    """The compiled kernel behind :func:`metric_gradients` (cached; for benchmarks and tests).
+
+    **Returns:** ``fn(case_id, p, periods=20.0, fd_step=1e-5)`` with ``case_id`` 0, 1, 2 for
+    cases i, ii, iii and ``p = (omega, alpha, delta, gamma, epsilon)`` (5,), all traced (new
+    designs, cases, period counts, steps and the tolerances ``rtol, atol`` reuse one
+    compilation), giving
+    ``(values (4,), jacobian (4, len(params)), ok, steps)``: the metrics ``(V, X, P, eta)``
+    as the method computes them, their derivatives in ``params``, a success flag
+    (collocation converged / every diffrax solve succeeded) and the number of diffrax steps
+    (accepted and rejected; 0 for the collocation methods). ``periods`` is read by
+    ``'naive'`` only, ``fd_step`` by ``'fd'`` only.
+
+    ``fn.lower(case_id, p, periods, fd_step)`` lowers the underlying ``jax.jit`` object, so
+    ``.compile()`` on it gives XLA's cost and memory analyses. ``'reverse'`` and ``'naive'``
+    share one (told apart by a traced flag); ``'fd'`` calls the ``'implicit'`` one
+    ``2 len(params) + 1`` times (its ``lower`` is that kernel's).
     """
-    _config.ensure_x64()
-    case = canonical_case(case)
     method = _check_method(method)
     params = _check_params(params)
-    idx = jnp.asarray([PARAMETERS.index(p) for p in params])
-    config = Collocation(n=int(n_nodes))
-    reverse = diffrax.RecursiveCheckpointAdjoint()
-    forward = diffrax.ForwardMode()
+    _check_solver(solver)
+    kind = {"naive": "reverse", "fd": "implicit"}.get(method, method)
+    jitted = _kernel(kind, params, solver, int(n_nodes), int(max_steps))
+    bound = _Bound(jitted, method == "naive", float(rtol), float(atol))
+    return _CentralDifferences(bound, params) if method == "fd" else bound
 
-    def swimmer(p):
-        return Swimmer.nondimensional(case, p[0], p[1], p[2], p[3], p[4])
 
-    def collocation(p):
-        V, X, P, eta, status = nondimensional_metrics(case, *p, config=config)
-        return jnp.stack([V, X, P, eta]), status == CONVERGED
+class _Bound:
+    """A kernel with every argument always passed as an array (one trace for all calls)."""
 
-    def as_function_of(sub_fn):
-        # f(sub; p) with the differentiated entries of p replaced by sub
-        def f(sub, p):
-            out, aux = sub_fn(p.at[idx].set(sub))
-            return out, (out, aux)
-        return f
+    def __init__(self, jitted, from_rest, rtol, atol):
+        self.jitted, self.from_rest, self.rtol, self.atol = jitted, from_rest, rtol, atol
 
-    if method == "implicit":
-        def h(p):
-            vals, ok = collocation(p)
-            return vals, (ok, jnp.asarray(0))
+    def _args(self, case_id, p, periods, fd_step):
+        def f64(x):
+            return jnp.asarray(x, jnp.float64)
 
-        f = as_function_of(h)
+        return (jnp.asarray(case_id, jnp.int32), f64(p), f64(periods), f64(fd_step),
+                f64(self.rtol), f64(self.atol), jnp.asarray(self.from_rest))
 
-        def fn(p):
-            jac, (vals, (ok, steps)) = jax.jacfwd(f, has_aux=True)(p[idx], p)
-            return vals, jac, ok, jnp.asarray(steps)
+    def __call__(self, case_id, p, periods=20.0, fd_step=1e-5):
+        return self.jitted(*self._args(case_id, p, periods, fd_step))
 
-    elif method in ("reverse", "forward", "naive"):
-        if method == "naive":
-            run = lambda sw: _from_rest(sw, periods, reverse, rtol, atol, max_steps)  # noqa: E731
-        else:
-            adj = reverse if method == "reverse" else forward
-            run = lambda sw: _one_period(sw, n_nodes, adj, rtol, atol, max_steps)  # noqa: E731
+    def lower(self, case_id, p, periods=20.0, fd_step=1e-5):
+        return self.jitted.lower(*self._args(case_id, p, periods, fd_step))
 
-        def g(p):
-            vals, ok, steps = run(swimmer(p))
-            return vals, (ok, steps)
 
-        f = as_function_of(g)
-        jac_of = jax.jacfwd if method == "forward" else jax.jacrev
+class _CentralDifferences:
+    """Central differences of the collocation values, from ``2 len(params) + 1`` calls of the
+    compiled ``'implicit'`` kernel (so ``'fd'`` costs no compilation of its own)."""
 
-        def fn(p):
-            jac, (vals, (ok, steps)) = jac_of(f, has_aux=True)(p[idx], p)
-            return vals, jac, ok, steps
+    def __init__(self, implicit, params):
+        self.implicit = implicit
+        self.idx = [PARAMETERS.index(p) for p in params]
 
-    else:  # fd
-        def fn(p):
-            sub = p[idx]
-            h = fd_step * jnp.where(sub == 0, 1.0, jnp.abs(sub))
-            eye = jnp.eye(len(params))
-            shifts = jnp.concatenate([eye * h, -eye * h])  # (2k, k)
-            pts = jax.vmap(lambda s: p.at[idx].add(s))(shifts)
-            vals_pm, ok_pm = jax.vmap(collocation)(pts)
-            k = len(params)
-            jac = ((vals_pm[:k] - vals_pm[k:]) / (2 * h)[:, None]).T
-            vals, ok = collocation(p)
-            return vals, jac, ok & jnp.all(ok_pm), jnp.asarray(0)
+    def __call__(self, case_id, p, periods=20.0, fd_step=1e-5):
+        p = np.asarray(p, dtype=float)
+        vals, _, ok, _ = self.implicit(case_id, p)
+        ok = bool(ok)
+        cols = []
+        for j in self.idx:
+            h = float(fd_step) * (abs(p[j]) if p[j] != 0 else 1.0)
+            e = np.zeros_like(p)
+            e[j] = h
+            plus, _, ok_p, _ = self.implicit(case_id, p + e)
+            minus, _, ok_m, _ = self.implicit(case_id, p - e)
+            ok = ok and bool(ok_p) and bool(ok_m)
+            cols.append((np.asarray(plus) - np.asarray(minus)) / (2 * h))
+        return vals, jnp.asarray(np.stack(cols, axis=-1)), jnp.asarray(ok), jnp.asarray(0)
+
+    def lower(self, case_id, p, periods=20.0, fd_step=1e-5):
+        return self.implicit.lower(case_id, p)
+
+
+@functools.lru_cache(maxsize=64)
+def _kernel(kind, params, solver, n_nodes, max_steps):
+    _config.ensure_x64()
+    solver_cls = SOLVERS[solver]
+    idx = np.asarray([PARAMETERS.index(p) for p in params])
+    config = Collocation(n=n_nodes)
+
+    def collocation(case_id, p):
+        # what nondimensional_metrics does, with the case traced
+        ss = collocation_steady_state(_swimmer(case_id, p), config)
+        return jnp.stack([ss.V, ss.X, ss.P, ss.eta]), ss.status == CONVERGED
+
+    if kind == "implicit":
+        def run(case_id, p, periods, rtol, atol, from_rest):
+            vals, ok = collocation(case_id, p)
+            return vals, ok, jnp.asarray(0)
+    else:
+        adjoint = (diffrax.RecursiveCheckpointAdjoint() if kind == "reverse"
+                   else diffrax.ForwardMode())
+
+        def run(case_id, p, periods, rtol, atol, from_rest):
+            return _periods(_swimmer(case_id, p), n_nodes, from_rest, periods, solver_cls(),
+                            adjoint, rtol, atol, max_steps)
+
+    def f(sub, case_id, p, periods, rtol, atol, from_rest):
+        vals, ok, steps = run(case_id, p.at[idx].set(sub), periods, rtol, atol, from_rest)
+        return vals, (vals, ok, steps)
+
+    jac_of = jax.jacrev if kind == "reverse" else jax.jacfwd
+
+    def fn(case_id, p, periods, fd_step, rtol, atol, from_rest):
+        p = jnp.asarray(p, jnp.float64)
+        jac, (vals, ok, steps) = jac_of(f, has_aux=True)(p[idx], case_id, p, periods, rtol,
+                                                           atol, from_rest)
+        return vals, jac, ok, steps
 
     return jax.jit(fn)
 
 
 def metric_gradients(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, *, method="implicit",
                      params=("omega", "alpha", "delta"), periods=20, fd_step=1e-5,
-                     rtol=1e-10, atol=1e-12, max_steps=100_000, n_nodes=None,
-                     return_values=False, check=True):
+                     solver="kvaerno5", rtol=1e-10, atol=1e-12, max_steps=100_000,
+                     n_nodes=None, return_values=False, check=True):
     """Derivatives of the steady-state ``V, X, P, eta`` of one nondimensional design.
 
     **Arguments:**
@@ -209,7 +272,8 @@ def metric_gradients(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, *, metho
       ``fd_step``). See the module docstring.
     - ``params``: names among ``omega, alpha, delta, gamma, epsilon`` to differentiate in.
     - ``periods``: periods from rest (``'naive'`` only). ``fd_step``: ``'fd'`` only.
-    - ``rtol, atol, max_steps``: diffrax (Kvaerno5 + PID) options of the time-domain methods.
+    - ``solver`` (``'kvaerno5'``, ``'dopri8'`` or ``'tsit5'``), ``rtol, atol, max_steps``:
+      diffrax options of the time-domain methods (PID step-size control).
     - ``n_nodes``: collocation half-period nodes (default: ``default_nodes(epsilon)``).
     - ``return_values``: also return the metrics' values as the method computes them.
     - ``check``: raise ``RuntimeError`` when the collocation did not converge or a diffrax
@@ -220,25 +284,25 @@ def metric_gradients(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, *, metho
     ``V, X, P, eta``; with ``return_values=True``, ``(values, gradients)`` where ``values`` is
     ``{metric: value}``.
 
-    Raises ``ValueError`` for an unknown method or parameter, or an invalid design.
+    Raises ``ValueError`` for an unknown method, parameter or solver, or an invalid design.
     """
     method = _check_method(method)
     params = _check_params(params)
+    _check_solver(solver)
     case = canonical_case(case)
     p = np.array([omega, alpha, delta, gamma, epsilon], dtype=float)
     Swimmer.nondimensional(case, *p)  # validates the design (ValueError naming a parameter)
-    if int(periods) < 1:
+    if not (float(periods) == int(periods) and int(periods) >= 1):
         raise ValueError(f"periods must be a positive integer; got periods={periods!r}")
-    if not (fd_step > 0):
+    if not (float(fd_step) > 0):
         raise ValueError(f"fd_step must be positive; got fd_step={fd_step!r}")
-    n = default_nodes(abs(epsilon)) if n_nodes is None else int(n_nodes)
-    fn = gradient_function(case, method, params, n_nodes=n, periods=int(periods),
-                           fd_step=float(fd_step), rtol=float(rtol), atol=float(atol),
-                           max_steps=int(max_steps))
-    vals, jac, ok, _ = fn(jnp.asarray(p))
+    n = default_nodes(abs(float(epsilon))) if n_nodes is None else int(n_nodes)
+    fn = gradient_function(method, params, solver=solver, n_nodes=n, rtol=float(rtol),
+                           atol=float(atol), max_steps=int(max_steps))
+    vals, jac, ok, _ = fn(CASES.index(case), jnp.asarray(p), float(periods), float(fd_step))
     if check and not bool(ok):
         what = ("the collocation did not converge" if method in ("implicit", "fd")
-                else "a diffrax solve failed (raise max_steps or loosen rtol/atol?) or the "
+                else "a diffrax solve failed (max_steps reached? loosen rtol/atol) or the "
                      "starting orbit did not converge")
         raise RuntimeError(f"metric_gradients(method={method!r}): {what} for case={case!r}, "
                            f"omega={omega}, alpha={alpha}, delta={delta}, gamma={gamma}, "
@@ -251,4 +315,4 @@ def metric_gradients(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, *, metho
     return grads
 
 
-__all__ = ["metric_gradients", "gradient_function", "METHODS", "PARAMETERS", "METRICS"]
+__all__ = ["METHODS", "METRICS", "PARAMETERS", "SOLVERS", "gradient_function", "metric_gradients"]

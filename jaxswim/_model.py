@@ -70,6 +70,23 @@ def check_value(name: str, value, *, positive: bool = False, nonnegative: bool =
         raise ValueError(f"{name} must be non-negative; got {name}={_show(value)}")
 
 
+# Nondimensional ranges where the model's float64 results neither underflow nor overflow
+# (found by property-based tests: e.g. delta = 5e16 makes P underflow to 0 and eta infinite).
+RANGES = {"omega": (1e-12, 1e12), "alpha": (0.0, 1e12), "delta": (1e-6, 1e6),
+          "gamma": (1e-3, 1e3)}
+
+
+def check_range(name: str, value) -> None:
+    """Raise ``ValueError`` if a concrete nondimensional parameter is outside ``RANGES``."""
+    if not _is_concrete(value):
+        return
+    lo, hi = RANGES[name]
+    arr = np.asarray(value, dtype=float)
+    if np.any(arr < lo) or np.any(arr > hi):
+        raise ValueError(f"{name} must lie in [{lo:g}, {hi:g}] (beyond it float64 results "
+                         f"under- or overflow); got {name}={_show(value)}")
+
+
 def _show(value):
     arr = np.asarray(value, dtype=float)
     return repr(float(arr)) if arr.ndim == 0 else np.array2string(arr, threshold=6)
@@ -150,6 +167,9 @@ class Swimmer(eqx.Module):
         check_value("delta", delta, positive=True)
         check_value("gamma", gamma, positive=True)
         check_value("epsilon", epsilon)
+        for name, value in (("omega", omega), ("alpha", alpha), ("delta", delta),
+                            ("gamma", gamma)):
+            check_range(name, value)
         omega, alpha, delta, gamma, epsilon = map(_f64, (omega, alpha, delta, gamma, epsilon))
         one = jnp.ones_like(delta)
         h0 = 8.0 * math.pi / 3.0  # B0 h = 8 pi mu L^3 / (3 t_m) with mu = L = t_m = 1

@@ -1,0 +1,350 @@
+"""The five experimental swimmers of Table II of Gutman & Or (2016), and the model's
+predictions for them (and for any user swimmer in SI units).
+
+Each preset is a :class:`Preset`: its source, the case it is compared with, every input the
+table has (:class:`~jaxswim._units.PhysicalSwimmer`, SI) and the measured speed and
+displacement per cycle. Inputs the table lost are ``None`` and listed in ``missing``; the
+predictions that need them are ``None`` ("unavailable", naming them).
+
+Predictions (:func:`predict`), as in Table II, for the swimmer's own ``f`` (so its own
+normalised ``omega = 2 pi f t_m``, which does not depend on the size ratio in any case):
+
+- ``V_alpha``, ``X_alpha``: speed [m/s] and displacement per cycle [m] with the stiffness
+  ``alpha`` optimal (the real ``k`` is unknown), at the swimmer's own ``delta``;
+- ``delta_opt``: the size ratio that maximises ``V`` (and ``X = V/f``: the same optimum at a
+  fixed frequency), ``alpha`` optimal too, at the same physical values and ``f`` (see
+  :meth:`PhysicalSwimmer.with_delta`: cases i, ii keep ``r`` and vary the tail; case iii keeps
+  the tail ``l`` and varies the cargo ``r = l / delta``);
+- ``V_alpha_delta``, ``X_alpha_delta``: with both optimal.
+
+``model='leading-order'`` uses ``epsilon**2`` times the small-amplitude coefficients, as the
+paper does; ``model='full'`` the full nonlinear periodic steady state at the swimmer's own
+``epsilon`` (the paper could not). Speeds are magnitudes in the swimming direction (case iii
+swims head first, its model ``V`` is negative). The size ratio is searched within
+:data:`DELTA_BOUNDS`; a ``delta_opt`` at a bound is flagged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+
+from ._units import MT, UM, WATER, PhysicalSwimmer, physical_swimmer, um, um_per_s
+
+#: Search interval of the size ratio ``delta`` for ``delta_opt``.
+DELTA_BOUNDS = (0.05, 1e3)
+#: The stable keys of ``jaxswim swimmer --json`` (speeds in µm/s, displacements in µm).
+KEYS = ("name", "case", "V_alpha", "X_alpha", "delta_opt", "V_alpha_delta", "X_alpha_delta",
+        "measured_V", "measured_X", "missing")
+
+
+@dataclasses.dataclass(frozen=True)
+class Preset:
+    """One row of Table II: ``key`` (CLI name), ``title``, ``source``, ``swimmer`` (SI
+    inputs), ``measured_V`` [m/s], ``measured_X`` [m], ``notes`` and ``claims`` (the
+    paper's statements about the row, checked against the computed predictions)."""
+
+    key: str
+    title: str
+    source: str
+    swimmer: PhysicalSwimmer
+    measured_V: float | None
+    measured_X: float | None
+    notes: tuple = ()
+    claims: tuple = ()  # (text, check(prediction) -> bool | None)
+
+    @property
+    def case(self):
+        return self.swimmer.case
+
+    @property
+    def missing(self):
+        return self.swimmer.missing
+
+
+def _ratio(a, b):
+    return None if (a is None or b is None or b == 0) else a / b
+
+
+# The paper's own words about each row (p. 6), checked against what jaxswim computes.
+_CLAIMS = {
+    "walker": (("a much larger discrepancy than for the planar swimmers (line 1): measured V "
+                "at least 3x the model's V_alpha",
+                lambda p: None if p.V_alpha is None else p.measured_V >= 3 * p.V_alpha),),
+    "dreyfus": (("good agreement in V_alpha and X_alpha: within a factor 2 of the measured "
+                 "V and X",
+                 lambda p: None if p.V_alpha is None else
+                 0.5 <= p.V_alpha / p.measured_V <= 2 and 0.5 <= p.X_alpha / p.measured_X <= 2),
+                ("X and V can be slightly improved by increasing the tail's length: "
+                 "delta_opt > delta and V_alpha_delta < 1.5 V_alpha",
+                 lambda p: None if p.delta_opt is None else
+                 p.delta_opt > p.swimmer.delta and p.V_alpha_delta < 1.5 * p.V_alpha)),
+    "gao": (("Gao's helical flexible tail outperforms the planar model: measured V > "
+             "V_alpha_delta",
+             lambda p: None if p.V_alpha_delta is None else p.measured_V > p.V_alpha_delta),),
+    "khalil": (("the same order of magnitude as the measurement: V_alpha within a factor 10 "
+                "of the measured V",
+                lambda p: None if p.V_alpha is None else 0.1 <= p.V_alpha / p.measured_V <= 10),
+               ("suboptimal: its tail appears significantly too long, delta_opt < delta / 2",
+                lambda p: None if p.delta_opt is None else
+                p.delta_opt < p.swimmer.delta / 2)),
+}
+
+
+def _preset(key, title, source, case, measured_V_um_s, notes=(), **inputs):
+    sw = physical_swimmer(case, name=key, **inputs)
+    f = sw.f
+    return Preset(key=key, title=title, source=source, swimmer=sw,
+                  measured_V=measured_V_um_s * UM,
+                  measured_X=None if f is None else measured_V_um_s * UM / f,
+                  notes=tuple(notes), claims=_CLAIMS.get(key, ()))
+
+
+#: Table II of the paper (inputs as restated in table2_inputs.md), SI units.
+PRESETS = {p.key: p for p in (
+    _preset("walker", "Walker et al. (rigid helix + cargo)",
+            "Walker et al., ref. [21] of Gutman & Or (2016); Table II row 1",
+            "i", 10.6, B0=4 * MT, epsilon=1.0, r=0.24 * UM, delta=5.5, a=0.11 * UM,
+            h=1.4e-16, mu=WATER, f=80.0,
+            notes=("rigid helix: epsilon is irrelevant, the paper sets epsilon = 1 rad",
+                   "delta = 5.5 and f = 80 Hz are their speed-optimal values")),
+    _preset("tottori", "Tottori et al. (rigid helical microgripper)",
+            "Tottori et al., ref. [14] of Gutman & Or (2016); Table II row 2",
+            "i", 25.0, B0=None, epsilon=1.0, r=None, delta=19.0, a=None, h=2.2e-11,
+            mu=WATER, f=10.0,
+            notes=("B0, r and a are lost from the table: no prediction is possible",
+                   "rigid helix: epsilon is irrelevant, the paper sets epsilon = 1 rad",
+                   "measured V = 25 µm/s is a lower bound")),
+    _preset("dreyfus", "Dreyfus et al. (magnetic bead chain + red blood cell)",
+            "Dreyfus et al., ref. [1] of Gutman & Or (2016); Table II row 3",
+            "ii", 22.0, B0=8.9 * MT, epsilon=1.16, r=3.1 * UM, delta=7.7, a=0.5 * UM,
+            m=4e-6, mu=WATER, f=10.0,
+            notes=("m estimated by the paper from MyOne Dynabeads (its ref. [28])",
+                   "f = 10 Hz is their X-optimal frequency")),
+    _preset("gao", "Gao et al. (flexible helix + drug capsule)",
+            "Gao et al., ref. [6] of Gutman & Or (2016); Table II row 4",
+            "iii", 11.0, B0=1 * MT, epsilon=0.811, r=0.625 * UM, delta=9.28, a=0.2 * UM,
+            h=9e-14, mu=WATER, f=10.0,
+            notes=("B0 = 1 mT: the table's cell is lost; 1 mT is consistent with the paper's "
+                   "own predictions", "delta = 9.28 is their optimum",
+                   "viscosity of water assumed by the paper")),
+    _preset("khalil", "Khalil et al. (MagnetoSperm)",
+            "Khalil et al., ref. [8] of Gutman & Or (2016); Table II row 5", "iii", 158.0, B0=5 * MT, epsilon=math.pi / 4, r=21.3 * UM, delta=15.1,
+            a=2.6 * UM, h=1.6e-7, mu=WATER, f=45.0,
+            notes=("B0 = 5 mT: the table's cell is lost; 5 mT is consistent with the paper's "
+                   "own predictions", "f = 45 Hz is their speed-optimal frequency",
+                   "viscosity of water assumed by the paper")),
+)}
+
+
+def preset(name) -> Preset:
+    """The preset ``name`` (case-insensitive key or leading part of its title)."""
+    key = str(name).strip().lower()
+    if key in PRESETS:
+        return PRESETS[key]
+    for p in PRESETS.values():
+        if p.title.lower().startswith(key) and key:
+            return p
+    raise ValueError(f"unknown swimmer {name!r}; presets: {', '.join(PRESETS)}")
+
+
+# ----------------------------------------------------------------------------- user files
+_FILE_KEYS = {"name", "case", "B0", "epsilon", "r", "l", "delta", "a", "h", "m", "k", "mu",
+              "f", "gamma", "measured_V", "measured_X"}
+
+
+def load_swimmer_file(path) -> Preset:
+    """A user swimmer from a TOML (``.toml``) or JSON file of SI values: keys ``case`` and
+    ``B0, epsilon, r, l|delta, a, h|m, k, mu, f, gamma`` (see :func:`physical_swimmer`),
+    optional ``name`` and ``measured_V`` [m/s], ``measured_X`` [m]. Values may sit at the top
+    level or in a ``[swimmer]`` table. Raises ``ValueError`` naming a bad key or value."""
+    path = os.fspath(path)
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except OSError as e:
+        raise ValueError(f"cannot read --file {path!r}: {e.strerror}") from None
+    if path.lower().endswith(".json"):
+        try:
+            data = json.loads(raw.decode())
+        except (UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise ValueError(f"--file {path!r} is not valid JSON: {e}") from None
+    else:
+        try:
+            import tomllib
+        except ModuleNotFoundError:  # Python 3.10
+            import tomli as tomllib  # type: ignore[no-redef]
+        try:
+            data = tomllib.loads(raw.decode())
+        except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+            raise ValueError(f"--file {path!r} is not valid TOML: {e}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"--file {path!r} must hold a table of SI values; got "
+                         f"{type(data).__name__}")
+    if isinstance(data.get("swimmer"), dict):
+        data = data["swimmer"]
+    unknown = sorted(set(data) - _FILE_KEYS)
+    if unknown:
+        raise ValueError(f"unknown key {unknown[0]!r} in --file {path!r}; allowed: "
+                         f"{', '.join(sorted(_FILE_KEYS))}")
+    if "case" not in data:
+        raise ValueError(f"case is required in --file {path!r} ('i', 'ii' or 'iii'); got "
+                         "case=None")
+    data = dict(data)
+    name = str(data.pop("name", os.path.splitext(os.path.basename(path))[0]))
+    mV = data.pop("measured_V", None)
+    mX = data.pop("measured_X", None)
+    sw = physical_swimmer(data.pop("case"), name=name, **data)
+    from ._units import _number
+
+    mV, mX = _number("measured_V", mV), _number("measured_X", mX)
+    if mX is None and mV is not None and sw.f is not None:
+        mX = mV / sw.f
+    return Preset(key=name, title=name, source=path, swimmer=sw, measured_V=mV,
+                  measured_X=mX)
+
+
+# ----------------------------------------------------------------------------- predictions
+@dataclasses.dataclass(frozen=True)
+class Prediction:
+    """Table II predictions of one swimmer (SI: m/s, m); ``None`` where unavailable.
+
+    ``alpha_opt``/``k_opt`` belong to ``V_alpha`` and ``alpha_opt_delta``/``k_opt_delta`` to
+    ``V_alpha_delta``; ``omega`` is the normalised frequency; ``flags`` lists optima at a
+    search bound or not converged; ``claims`` the paper's statements with their check
+    (True/False/None)."""
+
+    name: str
+    case: str
+    model: str
+    swimmer: PhysicalSwimmer
+    V_alpha: float | None
+    X_alpha: float | None
+    delta_opt: float | None
+    V_alpha_delta: float | None
+    X_alpha_delta: float | None
+    measured_V: float | None
+    measured_X: float | None
+    missing: tuple
+    unavailable: str = ""
+    omega: float | None = None
+    alpha_opt: float | None = None
+    k_opt: float | None = None
+    alpha_opt_delta: float | None = None
+    k_opt_delta: float | None = None
+    flags: tuple = ()
+    claims: tuple = ()  # ((text, bool | None), ...)
+
+    def as_json(self) -> dict:
+        """The stable CLI object: :data:`KEYS`, speeds in µm/s and displacements in µm."""
+        return {"name": self.name, "case": self.case, "V_alpha": um_per_s(self.V_alpha),
+                "X_alpha": um(self.X_alpha), "delta_opt": self.delta_opt,
+                "V_alpha_delta": um_per_s(self.V_alpha_delta),
+                "X_alpha_delta": um(self.X_alpha_delta),
+                "measured_V": um_per_s(self.measured_V), "measured_X": um(self.measured_X),
+                "missing": list(self.missing)}
+
+
+def _optimum(sw: PhysicalSwimmer, model, fix_delta, n_starts):
+    from ._optimize import optimize
+
+    fix = {"omega": sw.omega}
+    bounds = {}
+    if fix_delta:
+        fix["delta"] = sw.delta
+    else:
+        bounds["delta"] = DELTA_BOUNDS
+    eps = sw.epsilon if model == "full" else None
+    res = optimize("V", sw.case, model=model, epsilon=eps, gamma=sw.gamma, fix=fix,
+                   bounds=bounds, n_starts=n_starts)
+    return res
+
+
+def predict(p, model="leading-order", *, n_starts=6) -> Prediction:
+    """Table II predictions of the preset or user swimmer ``p`` (a :class:`Preset`, a preset
+    name, or a :class:`PhysicalSwimmer`) with ``model`` ``'leading-order'`` or ``'full'``."""
+    if isinstance(p, str):
+        p = preset(p)
+    elif isinstance(p, PhysicalSwimmer):
+        p = Preset(key=p.name, title=p.name, source="", swimmer=p, measured_V=None,
+                   measured_X=None)
+    if model not in ("leading-order", "full"):
+        raise ValueError(f"model must be 'leading-order' or 'full'; got model={model!r}")
+    sw = p.swimmer
+    base = dict(name=p.key, case=sw.case, model=model, swimmer=sw, measured_V=p.measured_V,
+                measured_X=p.measured_X, missing=sw.missing)
+    need = sw.required_missing
+    if need:
+        return Prediction(V_alpha=None, X_alpha=None, delta_opt=None, V_alpha_delta=None,
+                          X_alpha_delta=None,
+                          unavailable=f"unavailable: needs {', '.join(need)}",
+                          claims=tuple((t, None) for t, _ in p.claims), **base)
+    e2 = model == "leading-order"
+    flags = []
+    ra = _optimum(sw, model, True, n_starts)
+    rd = _optimum(sw, model, False, n_starts)
+    for tag, r in (("alpha-optimum", ra), ("alpha,delta-optimum", rd)):
+        if not r.converged:
+            flags.append(f"{tag} not converged")
+        if r.at_bound:
+            flags.append(f"{tag} at the bound of {', '.join(r.at_bound)}")
+    sd = sw.with_delta(rd.delta)
+    Va = abs(sw.to_si(ra.sign * ra.V, "V", epsilon2=e2))
+    Vd = abs(sd.to_si(rd.sign * rd.V, "V", epsilon2=e2))
+    pred = Prediction(V_alpha=Va, X_alpha=Va / sw.f, delta_opt=float(rd.delta),
+                      V_alpha_delta=Vd, X_alpha_delta=Vd / sw.f, omega=sw.omega,
+                      alpha_opt=ra.alpha, k_opt=sw.stiffness(ra.alpha),
+                      alpha_opt_delta=rd.alpha, k_opt_delta=sd.stiffness(rd.alpha),
+                      flags=tuple(flags), **base)
+    claims = tuple((text, check(pred)) for text, check in p.claims)
+    return dataclasses.replace(pred, claims=claims)
+
+
+def table2(model="leading-order", names=None, *, n_starts=6, progress=None) -> list:
+    """:func:`predict` for every preset (or ``names``), in Table II's order."""
+    out = []
+    for key in (names or list(PRESETS)):
+        if progress:
+            progress(f"{key} ({model})")
+        out.append(predict(key, model, n_starts=n_starts))
+    return out
+
+
+def _r(x, digits=4):
+    return "" if x is None else f"{x:.{digits}g}"
+
+
+def format_prediction(p: Prediction) -> str:
+    """Readable lines for ``jaxswim swimmer``."""
+    sw = p.swimmer
+    lines = [f"{p.name}: case ({p.case}), {p.model} model"
+             + (f", epsilon = {sw.epsilon:g} rad" if sw.epsilon is not None else "")]
+    lines.append("  inputs (SI): " + ", ".join(
+        f"{k}={v:.4g}" for k, v in (("B0", sw.B0), ("r", sw.r), ("l", sw.l),
+                                    ("delta", sw.delta), ("a", sw.a), ("h", sw.h),
+                                    ("m", sw.m), ("mu", sw.mu), ("f", sw.f),
+                                    ("gamma", sw.gamma)) if v is not None))
+    if p.missing:
+        lines.append(f"  missing inputs: {', '.join(p.missing)}")
+    if p.unavailable:
+        lines.append(f"  predictions {p.unavailable}")
+    else:
+        lines.append(f"  normalised frequency omega = 2 pi f t_m = {p.omega:.5g}")
+        lines.append(f"  V_alpha       {_r(um_per_s(p.V_alpha)):>10} µm/s   X_alpha       "
+                     f"{_r(um(p.X_alpha)):>10} µm   (alpha = {p.alpha_opt:.4g}, k = "
+                     f"{p.k_opt:.3g} N m/rad)")
+        lines.append(f"  delta_opt     {_r(p.delta_opt):>10}        (alpha = "
+                     f"{p.alpha_opt_delta:.4g}, k = {p.k_opt_delta:.3g} N m/rad)")
+        lines.append(f"  V_alpha_delta {_r(um_per_s(p.V_alpha_delta)):>10} µm/s   "
+                     f"X_alpha_delta {_r(um(p.X_alpha_delta)):>10} µm")
+    if p.measured_V is not None:
+        lines.append(f"  measured V    {_r(um_per_s(p.measured_V)):>10} µm/s   measured X    "
+                     f"{_r(um(p.measured_X)):>10} µm")
+    for fl in p.flags:
+        lines.append(f"  note: {fl}")
+    for text, ok in p.claims:
+        verdict = {True: "consistent", False: "DIFFERS from jaxswim", None: "not checkable"}
+        lines.append(f"  paper: \"{text}\": {verdict[ok]}")
+    return "\n".join(lines)

@@ -1,0 +1,320 @@
+"""Sweeps that outgrow one machine: chunked, spread over devices and processes, resumable.
+
+A sweep is a fixed, ordered list of designs (a Cartesian grid or a reproducible random /
+Sobol sample). It is cut into chunks of ``chunk`` designs; each chunk is one padded call of
+the jitted engine, split over this process's devices (so each device compiles once), and is
+written, as soon as it is done, to ``OUT.parts/chunk_XXXXXXXX.npz`` atomically (temporary
+name, fsync, rename, fsync of the folder). A sweep killed at any moment and rerun with
+``resume=True`` computes only the chunks that are missing. When every chunk is there the
+output (CSV, or Parquet with pyarrow) is written atomically in grid order and the parts
+folder is removed.
+
+Several processes (``jax.distributed``, one per host or GPU) share the chunks round robin:
+process ``p`` of ``P`` computes chunks ``i`` with ``i % P == p``; process 0 waits for all
+chunk files (a shared file system is assumed) and writes the output.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+from . import _config
+from ._batch import (METRICS, PARAMS, _progress_reporter, config_for, evaluate_chunk,
+                     finish_status, sanitize)
+from ._metrics import STATUS_NAMES
+from ._model import canonical_case
+
+COLUMNS = ("case",) + PARAMS[:3] + ("gamma", "epsilon") + METRICS + ("status",)
+MANIFEST = "manifest.json"
+
+
+def parse_range(name: str, text: str, *, need_n: bool = True):
+    """``LO:HI:N[:log]`` -> ``(lo, hi, n, log)``; a bare number is a one-point range."""
+    parts = str(text).split(":")
+    if len(parts) == 1:
+        try:
+            v = float(parts[0])
+        except ValueError:
+            raise ValueError(f"--{name} must be a number or LO:HI:N[:log]; got --{name}={text!r}")
+        return v, v, 1, False
+    log = len(parts) in (3, 4) and parts[-1] == "log"
+    body = parts[:-1] if log else parts
+    if len(body) not in ((3,) if need_n else (2, 3)):
+        raise ValueError(f"--{name} must be LO:HI:N or LO:HI:N:log; got --{name}={text!r}")
+    try:
+        lo, hi = float(body[0]), float(body[1])
+        n = int(body[2]) if len(body) == 3 else 1
+    except ValueError:
+        raise ValueError(f"--{name} must be LO:HI:N[:log] with numbers; got --{name}={text!r}")
+    if n < 1:
+        raise ValueError(f"--{name} needs N >= 1 points; got --{name}={text!r}")
+    if log and not (lo > 0 and hi > 0):
+        raise ValueError(f"--{name} with :log needs LO, HI > 0; got --{name}={text!r}")
+    return lo, hi, n, log
+
+
+def grid_values(lo, hi, n, log) -> np.ndarray:
+    return np.geomspace(lo, hi, n) if log else np.linspace(lo, hi, n)
+
+
+def make_designs(ranges: dict, *, sample: str | None = None, n: int | None = None,
+                 seed: int = 0) -> dict:
+    """The ordered designs of a sweep.
+
+    ``ranges`` maps each of omega, alpha, delta, gamma, epsilon to ``(lo, hi, N, log)``.
+    Grid (``sample=None``): the Cartesian product in C order (omega slowest, epsilon fastest).
+    ``sample='random'`` or ``'sobol'``: ``n`` points, uniform (log-uniform with ``log``) in
+    each range, reproducible for a given ``seed``; Sobol needs scipy.
+    """
+    if sample is None:
+        axes = [grid_values(*ranges[p]) for p in PARAMS]
+        mesh = np.meshgrid(*axes, indexing="ij")
+        return {p: m.ravel() for p, m in zip(PARAMS, mesh)}
+    if sample not in ("random", "sobol"):
+        raise ValueError(f"--sample must be 'random' or 'sobol'; got --sample={sample!r}")
+    if n is None or int(n) < 1:
+        raise ValueError(f"--sample needs --n N >= 1; got --n={n!r}")
+    n = int(n)
+    if sample == "random":
+        u = np.random.default_rng(seed).random((n, len(PARAMS)))
+    else:
+        try:
+            from scipy.stats import qmc
+        except ImportError as e:  # pragma: no cover - scipy is in the test extra
+            raise ValueError("--sample sobol needs scipy (pip install scipy)") from e
+        import warnings
+
+        with warnings.catch_warnings():  # balance is best at powers of 2; any n is allowed
+            warnings.simplefilter("ignore", UserWarning)
+            u = qmc.Sobol(d=len(PARAMS), scramble=True, seed=seed).random(n)
+    out = {}
+    for j, p in enumerate(PARAMS):
+        lo, hi, _, log = ranges[p]
+        if log:
+            out[p] = np.exp(np.log(lo) + u[:, j] * (np.log(hi) - np.log(lo)))
+        else:
+            out[p] = lo + u[:, j] * (hi - lo)
+    return out
+
+
+def default_chunk(epsilon_max: float) -> int:
+    """Designs per chunk from the available memory: each design's Newton system holds a few
+    (2m)^2 float64 matrices; keep a chunk under 1/8 of the free memory, 256..16384."""
+    m = config_for([epsilon_max]).n
+    per_design = 64 * (2 * m) ** 2 * 8
+    try:
+        avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover
+        avail = 2**32
+    c = int(avail / 8 / per_design)
+    return int(min(16384, max(256, 2 ** int(math.log2(max(c, 1))))))
+
+
+def _fingerprint(case, designs) -> str:
+    h = hashlib.sha256(case.encode())
+    for p in PARAMS:
+        h.update(np.ascontiguousarray(designs[p], dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+def _fsync_dir(path):
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:  # pragma: no cover
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _atomic_write(path, write):
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "wb") as f:
+        write(f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    _fsync_dir(os.path.dirname(os.path.abspath(path)))
+
+
+def _chunk_path(parts, i):
+    return os.path.join(parts, f"chunk_{i:08d}.npz")
+
+
+def _open_parts(parts, manifest, resume):
+    path = os.path.join(parts, MANIFEST)
+    if os.path.exists(path):
+        with open(path) as f:
+            old = json.load(f)
+        if not resume:
+            raise ValueError(f"{parts} holds an unfinished sweep: rerun with --resume to "
+                             "finish it, or remove the folder to start again")
+        if old.get("fingerprint") != manifest["fingerprint"] or old.get("case") != manifest[
+                "case"] or old.get("designs") != manifest["designs"]:
+            raise ValueError(f"--resume refused: {parts} belongs to a sweep with different "
+                             f"parameters (case {old.get('case')}, {old.get('designs')} "
+                             "designs); use the same parameters or another --out")
+        return old
+    os.makedirs(parts, exist_ok=True)
+    _atomic_write(path, lambda f: f.write(json.dumps(manifest).encode()))
+    return manifest
+
+
+def run_sweep(case, designs: dict, out: str, *, chunk: int | None = None,
+              resume: bool = False, progress=None, process_index: int = 0,
+              process_count: int = 1, wait_timeout: float = 3600.0, config=None) -> dict:
+    """Evaluate ``designs`` (dict of five equal-length arrays) and write ``out``.
+
+    **Returns:** the summary ``{"designs","computed","reused","failed","devices",
+    "processes","seconds","designs_per_s", …}`` with per-status counts and the failure
+    reasons. Invalid designs are rows with status ``invalid``; only a failure of the sweep
+    itself raises.
+    """
+    import jax
+
+    _config.ensure_x64()
+    t0 = time.perf_counter()
+    case = canonical_case(case)
+    if not (out.endswith(".csv") or out.endswith(".parquet")):
+        raise ValueError(f"--out must end in .csv or .parquet; got --out={out!r}")
+    if out.endswith(".parquet"):
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise ValueError("--out FILE.parquet needs pyarrow (pip install 'jaxswim[parquet]')")
+    original, safe, reason = sanitize(*(designs[p] for p in PARAMS))
+    n = safe[0].size
+    config = config_for(safe[4]) if config is None else config
+    if chunk is None:
+        chunk = default_chunk(float(np.max(np.abs(safe[4]))) if n else 0.0)
+    if int(chunk) < 1:
+        raise ValueError(f"--chunk must be >= 1; got --chunk={chunk!r}")
+    manifest = dict(case=case, designs=int(n), chunk=int(chunk), nodes=config.n,
+                    fingerprint=_fingerprint(case, dict(zip(PARAMS, original))))
+    parts = out + ".parts"
+    if resume and os.path.exists(out) and not os.path.exists(parts):
+        return _finished_already(out, case, original, t0, process_count)
+    if process_index == 0:
+        manifest = _open_parts(parts, manifest, resume)
+    else:
+        deadline = time.time() + wait_timeout
+        while not os.path.exists(os.path.join(parts, MANIFEST)):
+            if time.time() > deadline:
+                raise RuntimeError(f"timed out waiting for {parts}/{MANIFEST}")
+            time.sleep(0.05)
+        with open(os.path.join(parts, MANIFEST)) as f:
+            manifest = json.load(f)
+    chunk = int(manifest["chunk"])
+    n_chunks = -(-n // chunk) if n else 0
+    mine = [i for i in range(n_chunks) if i % process_count == process_index]
+    todo = [i for i in mine if not os.path.exists(_chunk_path(parts, i))]
+    reused = sum(min(chunk, n - i * chunk) for i in mine if i not in todo)
+    report = _progress_reporter(progress, sum(min(chunk, n - i * chunk) for i in mine))
+    done = reused
+    size = min(chunk, n)
+    try:
+        for i in todo:
+            sl = slice(i * chunk, min((i + 1) * chunk, n))
+            res = evaluate_chunk(case, [a[sl] for a in safe], config, size)
+            _atomic_write(_chunk_path(parts, i), lambda f, r=res: np.savez(f, **r))
+            done += sl.stop - sl.start
+            report(done)
+    except KeyboardInterrupt:
+        print(f"\njaxswim: interrupted; {done} of {n} designs are saved in {parts}: rerun with "
+              "--resume to finish", file=sys.stderr)
+        raise
+    computed = done - reused
+    summary = dict(designs=int(n), computed=int(computed), reused=int(reused), failed=0,
+                   devices=len(jax.local_devices()) * process_count, processes=process_count)
+    if process_index == 0:
+        deadline = time.time() + wait_timeout
+        while not all(os.path.exists(_chunk_path(parts, i)) for i in range(n_chunks)):
+            if time.time() > deadline:
+                raise RuntimeError(f"timed out waiting for the other processes' chunks in {parts}")
+            time.sleep(0.05)
+        res = {k: np.empty(n) for k in METRICS}
+        res["status"] = np.empty(n, dtype=np.int32)
+        for i in range(n_chunks):
+            with np.load(_chunk_path(parts, i)) as z:
+                sl = slice(i * chunk, min((i + 1) * chunk, n))
+                for k in res:
+                    res[k][sl] = z[k]
+        finish_status(res, reason)
+        _write_table(out, case, original, res)
+        for name in os.listdir(parts):
+            os.remove(os.path.join(parts, name))
+        os.rmdir(parts)
+        counts = {name: int(np.sum(res["status"] == code)) for code, name in STATUS_NAMES.items()}
+        summary["failed"] = counts["not_converged"] + counts["invalid"]
+        summary.update(counts)
+        reasons = {}
+        for r in res["reason"][res["reason"] != ""]:
+            reasons[r] = reasons.get(r, 0) + 1
+        summary["reasons"] = reasons
+    seconds = time.perf_counter() - t0
+    summary["seconds"] = seconds
+    summary["designs_per_s"] = (computed / seconds) if seconds > 0 else None
+    return summary
+
+
+def _read_table(out):
+    if out.endswith(".parquet"):
+        import pyarrow.parquet as pq
+
+        t = pq.read_table(out).to_pydict()
+        return {k: np.asarray(v) for k, v in t.items()}
+    data = np.genfromtxt(out, delimiter=",", names=True, dtype=None, encoding="utf-8")
+    data = np.atleast_1d(data)
+    return {k: np.asarray(data[k]) for k in data.dtype.names}
+
+
+def _finished_already(out, case, original, t0, process_count):
+    """``--resume`` of a sweep whose output is complete: check it is the same sweep."""
+    t = _read_table(out)
+    same = (len(t.get("omega", [])) == original[0].size
+            and all(np.array_equal(np.asarray(t[p], float), a, equal_nan=True)
+                    for p, a in zip(PARAMS, original))
+            and all(str(c) == case for c in t["case"]))
+    if not same:
+        raise ValueError(f"--resume refused: {out} holds a sweep with different parameters; "
+                         "use the same parameters or another --out")
+    counts = {name: int(np.sum(t["status"] == name)) for name in STATUS_NAMES.values()}
+    seconds = time.perf_counter() - t0
+    return dict(designs=int(original[0].size), computed=0, reused=int(original[0].size),
+                failed=counts["not_converged"] + counts["invalid"], devices=None,
+                processes=process_count, **counts, reasons={}, seconds=seconds,
+                designs_per_s=None)
+
+
+def _write_table(out, case, original, res):
+    cols = {"case": np.full(original[0].size, case, dtype=object)}
+    for p, a in zip(PARAMS, original):
+        cols[p] = a
+    for k in METRICS:
+        cols[k] = res[k]
+    cols["status"] = np.array([STATUS_NAMES[int(s)] for s in res["status"]], dtype=object)
+    if out.endswith(".parquet"):
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.table({c: (cols[c].tolist() if cols[c].dtype == object else cols[c])
+                          for c in COLUMNS})
+        _atomic_write(out, lambda f: pq.write_table(table, f))
+        return
+
+    def write(f):
+        f.write((",".join(COLUMNS) + "\n").encode())
+        num = np.stack([cols[c] for c in COLUMNS[1:-1]], axis=1)
+        lines = [",".join([case] + [repr(float(v)) for v in row] + [st])
+                 for row, st in zip(num, cols["status"])]
+        f.write(("\n".join(lines) + ("\n" if lines else "")).encode())
+
+    _atomic_write(out, write)

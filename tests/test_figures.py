@@ -1,0 +1,123 @@
+"""Figures and the swimmer CLI: PNGs written without a display; JSON keys, --list, --file,
+exit code 2 on bad input. Small grids: these check the plumbing, the numbers are checked in
+test_units / test_presets and the experiments' own output."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+
+import pytest
+
+from jaxswim import _presets
+from jaxswim._cli import main
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def experiment(name):
+    spec = importlib.util.spec_from_file_location(f"exp_{name}",
+                                                  os.path.join(ROOT, "experiments", f"{name}.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def is_png(path):
+    with open(path, "rb") as f:
+        return f.read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(autouse=True)
+def no_display(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+
+
+def run(capsys, *argv):
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_fig2a_png(tmp_path):
+    pytest.importorskip("matplotlib")
+    png, data, opt = experiment("fig2a").make(str(tmp_path), n_omega=5)
+    assert os.path.exists(png) and is_png(png)
+    assert (tmp_path / "fig2a.csv").exists()
+    assert opt["omega_x"] < opt["omega_eta"] < opt["omega_v"]
+    assert (data["status"] == 0).all()
+
+
+def test_fig2b_png_via_cli(capsys, tmp_path):
+    pytest.importorskip("matplotlib")
+    rc, out, err = run(capsys, "reproduce", "fig2b", "--out", tmp_path)
+    assert rc == 0, err
+    assert is_png(tmp_path / "fig2b.png")
+    assert "alpha = 10.87" in out or "alpha = 10.88" in out
+
+
+def test_stroke_png(tmp_path):
+    pytest.importorskip("matplotlib")
+    path = experiment("stroke").draw("fig2a", str(tmp_path / "stroke.png"), n_frames=4)
+    assert is_png(path)
+
+
+def test_swimmer_json_keys(capsys):
+    rc, out, err = run(capsys, "swimmer", "walker", "--json")
+    assert rc == 0, err
+    res = json.loads(out)
+    assert list(res) == list(_presets.KEYS)
+    assert res["name"] == "walker" and res["case"] == "i" and res["missing"] == []
+    assert res["measured_V"] == pytest.approx(10.6) and res["measured_X"] == pytest.approx(0.1325)
+    assert 0 < res["V_alpha"] <= res["V_alpha_delta"]
+    rc, out, err = run(capsys, "swimmer", "tottori", "--json")
+    res = json.loads(out)
+    assert rc == 0 and res["V_alpha"] is None and res["missing"] == ["B0", "r", "a"]
+    rc, out, err = run(capsys, "swimmer", "tottori")
+    assert rc == 0 and "unavailable" in out and "B0" in out
+
+
+def test_swimmer_list(capsys):
+    rc, out, err = run(capsys, "swimmer", "--list")
+    assert rc == 0, err
+    for name in ("walker", "tottori", "dreyfus", "gao", "khalil"):
+        assert name in out
+    rc, out, err = run(capsys, "swimmer", "--list", "--json")
+    assert [r["name"] for r in json.loads(out)] == list(_presets.PRESETS)
+
+
+def test_swimmer_file(capsys, tmp_path):
+    f = tmp_path / "w.toml"
+    f.write_text('case = "i"\nB0 = 4e-3\nepsilon = 1.0\nr = 0.24e-6\ndelta = 5.5\n'
+                 'a = 0.11e-6\nh = 1.4e-16\nf = 80\n')
+    rc, out, err = run(capsys, "swimmer", "--file", f, "--json")
+    assert rc == 0, err
+    res = json.loads(out)
+    rc, out2, _ = run(capsys, "swimmer", "walker", "--json")
+    ref = json.loads(out2)
+    assert res["name"] == "w" and res["measured_V"] is None
+    for k in ("V_alpha", "X_alpha", "delta_opt", "V_alpha_delta", "X_alpha_delta"):
+        assert res[k] == pytest.approx(ref[k], rel=1e-9), k
+
+
+@pytest.mark.parametrize("argv,word", [
+    (["swimmer", "nobody"], "nobody"),
+    (["swimmer"], "NAME"),
+    (["swimmer", "walker", "--model", "exact"], "model"),
+    (["swimmer", "--file", "/nonexistent/x.toml"], "file"),
+    (["reproduce", "stroke", "--swimmer", "tottori", "--out", "."], "B0"),
+])
+def test_swimmer_bad_input_exit_2(capsys, argv, word):
+    rc, out, err = run(capsys, *argv)
+    assert rc == 2, (out, err)
+    assert out == "" and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1 and word in err
+
+
+def test_swimmer_file_bad_value_exit_2(capsys, tmp_path):
+    f = tmp_path / "bad.json"
+    f.write_text(json.dumps({"case": "ii", "B0": 8.9e-3, "r": "big"}))
+    rc, out, err = run(capsys, "swimmer", "--file", f)
+    assert rc == 2 and "r" in err and out == ""
