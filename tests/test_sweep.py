@@ -199,3 +199,14 @@ def test_property_full_model(case, omega, alpha, delta, gamma, epsilon):
         assert abs(float(ss.P) - float(ss.P_dissipation)) <= 1e-8 * abs(float(ss.P)) + 1e-300
     else:  # allowed, but flagged: never an unflagged NaN
         assert ss.status_name() == "not_converged"
+
+
+def test_parquet_output_matches_csv(tmp_path, reference):
+    pq = pytest.importorskip("pyarrow.parquet")
+    out = str(tmp_path / "s.parquet")
+    assert main(["sweep", *GRID, "--out", out, "--chunk", "8"]) == 0
+    t = pq.read_table(out).to_pydict()
+    assert list(t) == reference.decode().splitlines()[0].split(",")
+    rows = [line.split(",") for line in reference.decode().splitlines()[1:]]
+    assert t["status"] == [r[-1] for r in rows]
+    assert np.array_equal(np.array(t["V"]), np.array([float(r[6]) for r in rows]))
