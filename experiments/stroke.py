@@ -36,13 +36,17 @@ def orbit(sw, n_frames=8, n=None):
     if n is None:
         n = max(js.default_nodes(abs(float(sw.epsilon))), 16)
     n = int(math.ceil(n / (n_frames / 2)) * (n_frames / 2)) if n_frames % 2 == 0 else n
-    tau, A, res, _, _ = js.periodic_orbit(sw, n)
+    @jax.jit
+    def nodes(sw):
+        tau, A, res, _, _ = js.periodic_orbit(sw, n)
+        Adot = sw.omega * (jnp.asarray(differentiation_matrix(n)) @ A)
+        psis = sw.epsilon * jnp.sin(tau)
+        qd = jax.vmap(lambda a, ad, p: rates_given_angle_rates(sw, a, ad, p))(A, Adot, psis)
+        return tau, A, res, qd
+
+    tau, A, res, qd = nodes(sw)
     if not float(res) <= 1e-8:
         raise RuntimeError(f"periodic orbit did not converge (residual {float(res):.1e})")
-    D = jnp.asarray(differentiation_matrix(n))
-    Adot = sw.omega * (D @ A)
-    psis = sw.epsilon * jnp.sin(tau)
-    qd = jax.vmap(lambda a, ad, p: rates_given_angle_rates(sw, a, ad, p))(A, Adot, psis)
     qd = np.asarray(qd)
     # second half period: a -> -a, psi -> -psi; x' is even, y' odd under the reflection
     xd = np.r_[qd[:, 0], qd[:, 0]]

@@ -154,6 +154,7 @@ def _newton(sw: Swimmer, A0, D, psis, tol, max_iterations):
     return A, step, it, lu
 
 
+@eqx.filter_jit
 def periodic_orbit(sw: Swimmer, n: int, *, tol=1e-10, max_iterations=30):
     """Node values of the periodic orbit, differentiable by the implicit-function theorem.
 

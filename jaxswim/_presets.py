@@ -174,8 +174,12 @@ def load_swimmer_file(path) -> Preset:
     else:
         try:
             import tomllib
-        except ModuleNotFoundError:  # Python 3.10
-            import tomli as tomllib  # type: ignore[no-redef]
+        except ModuleNotFoundError:  # Python 3.10: tomli if installed, else JSON only
+            try:
+                import tomli as tomllib  # type: ignore[no-redef]
+            except ModuleNotFoundError:
+                raise ValueError(f"--file {path!r}: TOML needs Python >= 3.11 (or tomli); "
+                                 "give a .json file instead") from None
         try:
             data = tomllib.loads(raw.decode())
         except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:

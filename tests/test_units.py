@@ -122,4 +122,4 @@ def test_missing_inputs_named():
     assert sw.missing == ("B0", "r", "a")
     assert sw.required_missing == ("B0", "r")
     with pytest.raises(ValueError, match="B0, r"):
-        sw.omega
+        _ = sw.omega
