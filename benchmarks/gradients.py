@@ -32,6 +32,7 @@ Usage::
     python benchmarks/gradients.py              # full run (~5 min on 2 cores)
     python benchmarks/gradients.py --quick      # smoke test (Dopri8 only, no stiff corner)
     python benchmarks/gradients.py --json FILE  # write the results to FILE
+    python benchmarks/gradients.py --report-only results/gradients.json  # redraw only
 
 Writes ``benchmarks/results/gradients.json`` (quick: ``gradients_quick.json``), the plots
 ``benchmarks/results/gradients_*.png`` (if matplotlib is installed) and the tables between
@@ -181,7 +182,13 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", type=Path, default=None, help="results file")
     ap.add_argument("--quick", action="store_true", help="small smoke test")
+    ap.add_argument("--report-only", type=Path, default=None, metavar="JSON",
+                    help="redraw the plots and GRADIENTS.md tables from a results file")
     args = ap.parse_args(argv)
+    if args.report_only is not None:
+        data = json.loads(args.report_only.read_text())
+        write_doc(data, make_plots(data))
+        return data
     quick = args.quick
     out_json = args.json or RESULTS / ("gradients_quick.json" if quick else "gradients.json")
     t_start = time.perf_counter()
@@ -318,7 +325,7 @@ def main(argv=None):
     data = dict(meta=meta, designs=designs, kernels=kernel_info, rows=rows, summary=summary,
                 fd_sweep=fd_sweeps, epsilon_sweep=eps_sweep, naive_sweep=naive_sweep)
     out_json.parent.mkdir(parents=True, exist_ok=True)
-    out_json.write_text(json.dumps(data, indent=1, default=float))
+    out_json.write_text(json.dumps(finite_or_null(data), indent=1, default=float))
     print(f"wrote {out_json} ({total:.0f} s total)")
     if not quick:
         plots = make_plots(data)
@@ -339,7 +346,8 @@ def make_plots(data):
     files = []
     fig, ax = plt.subplots(figsize=(6, 4))
     for name, s in data["fd_sweep"].items():
-        ax.loglog(s["steps"], s["max_rel_err_vs_implicit"], "o-", label=name)
+        ax.loglog(s["steps"], np.asarray(s["max_rel_err_vs_implicit"], dtype=float), "o-",
+                  label=name)
     ax.set_xlabel("relative FD step h")
     ax.set_ylabel("max error of central FD vs implicit\n(relative to each metric's largest)")
     ax.invert_xaxis()
@@ -352,8 +360,16 @@ def make_plots(data):
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(6, 4))
+    cap = 1e3  # non-finite or larger errors are drawn as crosses at the cap
     for name, s in data["naive_sweep"].items():
-        ax.semilogy(s["periods"], np.maximum(s["grad_row_rel_err"], 1e-17), "o-", label=name)
+        e = np.asarray(s["grad_row_rel_err"], dtype=float)
+        bad = ~np.isfinite(e) | (e > cap)
+        line, = ax.semilogy(s["periods"], np.where(bad, np.nan, np.maximum(e, 1e-17)), "o-",
+                            label=name)
+        if bad.any():
+            ax.semilogy(np.asarray(s["periods"])[bad], np.full(bad.sum(), cap), "x", ms=10,
+                        color=line.get_color(), label=f"{name}: NaN or > {cap:g}")
+    ax.set_ylim(1e-13, 3 * cap)
     ax.set_xlabel("periods integrated from rest")
     ax.set_ylabel("max gradient error vs implicit")
     ax.set_xscale("log")
@@ -383,8 +399,26 @@ def make_plots(data):
     return files
 
 
+def finite_or_null(obj):
+    """Strict JSON: NaN / inf (e.g. a diverged derivative) become null."""
+    if isinstance(obj, dict):
+        return {k: finite_or_null(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_or_null(v) for v in obj]
+    if isinstance(obj, (float, np.floating)) and not np.isfinite(obj):
+        return None
+    return obj
+
+
 def _fmt(x, f="{:.2e}"):
-    return "-" if x is None else f.format(x)
+    if x is None:
+        return "-"
+    return f.format(x) if np.isfinite(x) else "NaN"
+
+
+def _err(x, f="{:.2e}"):
+    """An error field: null in the JSON means non-finite."""
+    return "NaN" if x is None else _fmt(x, f)
 
 
 def tables(data):
@@ -393,8 +427,8 @@ def tables(data):
              "|---|---|---|---:|---:|---:|---:|---:|---:|"]
     for s in data["summary"]:
         lines.append(f"| {s['design']} | {s['method']} | {'yes' if s['ok'] else 'NO'} | "
-                     f"{_fmt(s['max_rel_err_vs_fd'])} | {_fmt(s['row_rel_err_vs_fd'])} | "
-                     f"{_fmt(s['row_rel_err_vs_implicit'])} | {_fmt(s['value_rel_err_V'])} | "
+                     f"{_err(s['max_rel_err_vs_fd'])} | {_err(s['row_rel_err_vs_fd'])} | "
+                     f"{_err(s['row_rel_err_vs_implicit'])} | {_err(s['value_rel_err_V'])} | "
                      f"{_fmt(s['seconds'], '{:.3g}')} | {s['steps'] or '-'} |")
     lines += ["", "| kernel | compile (s) | XLA temp memory (bytes) | note |",
               "|---|---:|---:|---|"]
@@ -405,17 +439,18 @@ def tables(data):
         f"eps={e}" for e in data["epsilon_sweep"]["epsilon"]) + " | fitted rate |",
         "|---|" + "---:|" * (len(data["epsilon_sweep"]["epsilon"]) + 1)]
     for m, s in data["epsilon_sweep"]["gap"].items():
-        lines.append(f"| {m} | " + " | ".join(_fmt(g) for g in s["gap"])
+        lines.append(f"| {m} | " + " | ".join(_err(g) for g in s["gap"])
                      + f" | {s['fitted_rate']:.2f} |")
     lines += ["", "| naive: design (tol) | periods -> max gradient error vs implicit |",
               "|---|---|"]
     for name, s in data["naive_sweep"].items():
         lines.append(f"| {name} (rtol {s['tol']['rtol']:g}) | " + ", ".join(
-            f"{N}: {e:.1e}" for N, e in zip(s["periods"], s["grad_row_rel_err"])) + " |")
+            f"{N}: {_err(e, '{:.1e}')}" for N, e in zip(s["periods"], s["grad_row_rel_err"]))
+            + " |")
     lines += ["", "| FD step sweep: design | " + " | ".join(f"{h:.0e}" for h in FD_STEPS)
               + " |", "|---|" + "---:|" * len(FD_STEPS)]
     for name, s in data["fd_sweep"].items():
-        lines.append(f"| {name} | " + " | ".join(_fmt(e, "{:.1e}")
+        lines.append(f"| {name} | " + " | ".join(_err(e, "{:.1e}")
                                                  for e in s["max_rel_err_vs_implicit"]) + " |")
     m = data["meta"]
     lines += ["", f"Machine: {m['machine']}, jax {m['jax']}, diffrax {m['diffrax']} on "

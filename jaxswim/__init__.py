@@ -40,7 +40,7 @@ from ._optimize import OptimizeResult as OptimizeResult
 from ._optimize import optimize as optimize
 from ._optimize import table1 as table1
 from ._optimize import eta_supremum as eta_supremum
-from ._gradients import METHODS as GRADIENT_METHODS
+from ._gradients import METHODS as GRADIENT_METHODS  # noqa: F401
 from ._gradients import metric_gradients as metric_gradients
 from ._units import PhysicalSwimmer as PhysicalSwimmer
 from ._units import physical_swimmer as physical_swimmer

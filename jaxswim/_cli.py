@@ -12,9 +12,7 @@ import json
 import math
 import os
 import sys
-import time
 
-import numpy as np
 
 # Fig. 2(a) of the paper: the default design of `jaxswim simulate`.
 FIG2A = dict(case="i", omega=0.5, alpha=10.0, delta=2.0, gamma=3.0, epsilon=0.4)
@@ -59,7 +57,12 @@ def _build_parser():
     sim.add_argument("--engine", choices=("collocation", "shooting"), default="collocation",
                      help="collocation (fast, default) or diffrax shooting (reference)")
     sim.add_argument("--grad", action="store_true",
-                     help="also d(V, X, P, eta)/d(omega, alpha, delta) (implicit function thm)")
+                     help="also d(V, X, P, eta)/d(omega, alpha, delta)")
+    sim.add_argument("--grad-method", default="implicit",
+                     choices=("implicit", "reverse", "forward", "fd"),
+                     help="implicit function theorem through the collocation (default), "
+                     "reverse or forward mode through diffrax over one period of the orbit, "
+                     "or central finite differences")
     sw = sub.add_parser("sweep", help="evaluate a grid of designs, write CSV")
     sw.add_argument("--case", default="i")
     sw.add_argument("--epsilon", required=True, metavar="E or LO:HI:N[:log]")
@@ -140,9 +143,6 @@ def _leading(args):
 
 
 def _simulate(args):
-    import jax
-    import jax.numpy as jnp
-
     import jaxswim as js
 
     case = js._model.canonical_case(args.case)
@@ -160,15 +160,14 @@ def _simulate(args):
         print(f"jaxswim: warning: the steady state did not converge (residual "
               f"{float(ss.residual):.1e}); the values are not trustworthy", file=sys.stderr)
     if args.grad:
-        def metrics(p):
-            s = js.Swimmer.nondimensional(case, p[0], p[1], p[2], args.gamma, args.epsilon)
-            r = js.steady_state(s)
-            return jnp.stack([r.V, r.X, r.P, r.eta])
-
-        jac = np.asarray(jax.jacfwd(metrics)(jnp.array([args.omega, args.alpha, args.delta])))
-        out["grad"] = {k: {p: float(jac[i, j]) for j, p in enumerate(("omega", "alpha",
-                                                                        "delta"))}
-                       for i, k in enumerate(("V", "X", "P", "eta"))}
+        grad = js.metric_gradients(case, args.omega, args.alpha, args.delta, args.gamma,
+                                   args.epsilon, method=args.grad_method)
+        out["grad"] = {k: {p: float(v) for p, v in g.items()} for k, g in grad.items()}
+        bad = [f"d{k}/d{p}" for k, g in out["grad"].items() for p, v in g.items()
+               if not math.isfinite(v)]
+        if bad:
+            raise RuntimeError(f"non-finite gradient {', '.join(bad)} (method "
+                               f"{args.grad_method})")
     if args.json:
         print(json.dumps(out))
         return 0
@@ -182,7 +181,7 @@ def _simulate(args):
         print(f"  {k:<4}{_fmt(out[k]):>14}{_fmt(lv):>15}{ratio:>10.5f}")
     print("  (normalised units of the case; leading order = epsilon^2 x coefficient)")
     if args.grad:
-        print("  gradients d/d(omega, alpha, delta):")
+        print(f"  gradients d/d(omega, alpha, delta), method {args.grad_method}:")
         for k, g in out["grad"].items():
             print(f"    {k:<4}" + "".join(f"{_fmt(v):>15}" for v in g.values()))
     return 0

@@ -240,3 +240,17 @@ def test_sweep_bad_range(capsys, tmp_path, rng):
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert "--omega" in err
     assert not out_csv.exists()
+
+
+def test_grad_methods_agree_through_the_cli(capsys):
+    # implicit (collocation + IFT) against central finite differences of the collocation
+    grads = {}
+    for method in ("implicit", "fd"):
+        assert main(["simulate", "--omega", "0.6", "--alpha", "7", "--delta", "1.5",
+                     "--epsilon", "0.3", "--grad", "--grad-method", method, "--json"]) == 0
+        grads[method] = json.loads(capsys.readouterr().out)["grad"]
+    for k in ("V", "X", "P", "eta"):
+        for p in ("omega", "alpha", "delta"):
+            a, b = grads["implicit"][k][p], grads["fd"][k][p]
+            assert abs(a - b) <= 1e-6 * abs(b), (k, p, a, b)
+    assert main(["simulate", "--grad", "--grad-method", "bogus"]) == 2
