@@ -45,7 +45,7 @@ from ._model import Swimmer
 # (max |epsilon|, half-period nodes m): chosen so that the highest retained harmonic (m - 1)
 # is below 1e-7 of the largest over the benchmark box and the stiff corner, which keeps V and
 # eta within ~1e-12 of a highly resolved solution (tests/test_collocation.py).
-_NODE_TABLE = ((0.3, 10), (0.6, 14), (1.0, 18), (1.6, 26))
+_NODE_TABLE = ((0.3, 10), (0.45, 12), (0.6, 14), (1.0, 18), (1.6, 26))
 
 
 def default_nodes(epsilon_max: float) -> int:
