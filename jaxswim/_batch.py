@@ -71,6 +71,7 @@ def _chunk_eval(case, omega, alpha, delta, gamma, epsilon, config):
 
 
 PARAMS = ("omega", "alpha", "delta", "gamma", "epsilon")
+_BLOCK = 8
 
 
 def sanitize(omega, alpha, delta, gamma, epsilon):
@@ -109,6 +110,10 @@ def evaluate_chunk(case, safe, config, size, devices=None) -> dict:
     m = safe[0].size
     k = len(devices)
     per = -(-max(size, m) // k)  # ceil: designs per device
+    # A fixed multiple keeps each design's arithmetic independent of the chunk size and of
+    # the number of devices (XLA's CPU code differs between small and vector-sized batches):
+    # results are bit-identical however a sweep is cut.
+    per = -(-per // _BLOCK) * _BLOCK
     pending = []
     for i, dev in enumerate(devices):
         part = []

@@ -210,3 +210,15 @@ def test_parquet_output_matches_csv(tmp_path, reference):
     rows = [line.split(",") for line in reference.decode().splitlines()[1:]]
     assert t["status"] == [r[-1] for r in rows]
     assert np.array_equal(np.array(t["V"]), np.array([float(r[6]) for r in rows]))
+
+
+def test_results_bit_identical_however_the_batch_is_cut():
+    rng = np.random.default_rng(5)
+    n = 40
+    w = np.exp(rng.uniform(np.log(0.05), np.log(2), n))
+    a, d = np.exp(rng.uniform(0, np.log(30), n)), rng.uniform(0.5, 5, n)
+    base = js.steady_state_batch("i", w, a, d, 3.0, 0.4, chunk=8)
+    for chunk in (1, 13, 40):
+        r = js.steady_state_batch("i", w, a, d, 3.0, 0.4, chunk=chunk)
+        for k in ("V", "X", "P", "eta"):
+            assert np.array_equal(r[k], base[k]), (chunk, k)
