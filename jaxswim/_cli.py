@@ -149,8 +149,6 @@ def _simulate(args):
     sw = js.Swimmer.nondimensional(case, args.omega, args.alpha, args.delta, args.gamma,
                                    args.epsilon)
     ss = js.steady_state(sw) if args.engine == "collocation" else js.shooting_steady_state(sw)
-    lo = js.leading_order(sw)
-    e2 = args.epsilon**2
     out = {"case": case, "omega": args.omega, "alpha": args.alpha, "delta": args.delta,
            "gamma": args.gamma, "epsilon": args.epsilon, "V": float(ss.V), "X": float(ss.X),
            "P": float(ss.P), "eta": float(ss.eta), "status": ss.status_name()}
@@ -171,6 +169,8 @@ def _simulate(args):
     if args.json:
         print(json.dumps(out))
         return 0
+    lo = js.leading_order(sw)  # only the readable table shows it
+    e2 = args.epsilon**2
     print(f"steady state, case ({case}): omega={args.omega:g} alpha={args.alpha:g} "
           f"delta={args.delta:g} gamma={args.gamma:g} epsilon={args.epsilon:g}")
     print(f"engine {ss.method}, status {out['status']} (residual {float(ss.residual):.1e})")

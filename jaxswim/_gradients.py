@@ -48,7 +48,7 @@ from . import _config
 from ._collocation import Collocation, collocation_steady_state, default_nodes, periodic_orbit
 from ._dynamics import vector_field
 from ._metrics import CONVERGED
-from ._model import CASES, Swimmer, canonical_case
+from ._model import CASES, Swimmer, canonical_case, preset_swimmer
 
 METHODS = ("implicit", "reverse", "forward", "naive", "fd")
 PARAMETERS = ("omega", "alpha", "delta", "gamma", "epsilon")
@@ -101,18 +101,9 @@ SOLVERS = {"kvaerno5": diffrax.Kvaerno5, "dopri8": diffrax.Dopri8, "tsit5": diff
 
 
 def _swimmer(case_id, p):
-    """:meth:`Swimmer.nondimensional` with the case as a traced index (0, 1, 2 for i, ii,
-    iii), so that one compilation serves all three cases. Same fields, same derivatives
-    (checked against ``Swimmer.nondimensional`` in the tests)."""
-    omega, alpha, delta, gamma, epsilon = p[0], p[1], p[2], p[3], p[4]
-    one, zero = jnp.ones_like(delta), jnp.zeros_like(delta)
-    h0 = 8.0 * math.pi / 3.0
-    head = case_id == 2
-    return Swimmer(r=jnp.where(head, 1.0 / delta, one), l=jnp.where(head, one, delta),
-                   gamma=gamma, mu=one, k=alpha * math.pi / 6.0,
-                   h_tail=jnp.where(case_id == 0, h0 * one, jnp.where(head, zero, h0 * delta)),
-                   h_head=jnp.where(head, h0 * one, zero), B0=one, omega=omega,
-                   epsilon=epsilon)
+    """The preset of case index ``case_id`` (traced: one compilation serves all three cases)
+    at ``p = (omega, alpha, delta, gamma, epsilon)``."""
+    return preset_swimmer(case_id, p[0], p[1], p[2], p[3], p[4])
 
 
 def _check_params(params) -> tuple:

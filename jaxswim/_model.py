@@ -170,19 +170,7 @@ class Swimmer(eqx.Module):
         for name, value in (("omega", omega), ("alpha", alpha), ("delta", delta),
                             ("gamma", gamma)):
             check_range(name, value)
-        omega, alpha, delta, gamma, epsilon = map(_f64, (omega, alpha, delta, gamma, epsilon))
-        one = jnp.ones_like(delta)
-        h0 = 8.0 * math.pi / 3.0  # B0 h = 8 pi mu L^3 / (3 t_m) with mu = L = t_m = 1
-        k = alpha * math.pi / 6.0  # alpha = t_m / t_k = 6 k t_m / (pi mu L^3)
-        zero = jnp.zeros_like(delta)
-        if case == "i":
-            r, l, h_tail, h_head = one, delta, h0 * one, zero
-        elif case == "ii":
-            r, l, h_tail, h_head = one, delta, h0 * delta, zero  # h = m l with B0 m = 8 pi / 3
-        else:
-            r, l, h_tail, h_head = 1.0 / delta, one, zero, h0 * one
-        return cls(r=r, l=l, gamma=gamma, mu=one, k=k, h_tail=h_tail, h_head=h_head,
-                   B0=one, omega=omega, epsilon=epsilon)
+        return preset_swimmer(CASES.index(case), omega, alpha, delta, gamma, epsilon)
 
     def scales(self, case) -> "Scales":
         """The units of ``case`` for this swimmer (Table I); see :class:`Scales`."""
@@ -217,6 +205,26 @@ class Swimmer(eqx.Module):
         fields = {f: getattr(self, f) for f in self.__dataclass_fields__}
         fields.update(changes)
         return type(self)(**fields)
+
+
+def preset_swimmer(case_index, omega, alpha, delta, gamma, epsilon) -> Swimmer:
+    """The presets of Table I, unchecked: ``case_index`` 0, 1, 2 for cases i, ii, iii.
+
+    The index may be a Python int or a traced integer (one compilation then serves all three
+    cases); :meth:`Swimmer.nondimensional` is the checked entry point. Normalised units:
+    ``mu = B0 = 1``, length unit 1, ``t_m = 1``, so ``B0 h = 8 pi / 3`` and
+    ``k = alpha pi / 6`` (``alpha = t_m / t_k = 6 k t_m / (pi mu L^3)``).
+    """
+    omega, alpha, delta, gamma, epsilon = map(_f64, (omega, alpha, delta, gamma, epsilon))
+    one, zero = jnp.ones_like(delta), jnp.zeros_like(delta)
+    h0 = 8.0 * math.pi / 3.0
+    head = case_index == 2  # case iii: magnetic head, length unit l, r = l / delta
+    # case i: tail moment h; case ii: h = m l with B0 m = 8 pi / 3 (length unit r)
+    h_tail = jnp.where(head, zero, jnp.where(case_index == 0, h0 * one, h0 * delta))
+    return Swimmer(r=jnp.where(head, 1.0 / delta, one), l=jnp.where(head, one, delta),
+                   gamma=gamma, mu=one, k=alpha * math.pi / 6.0, h_tail=h_tail,
+                   h_head=jnp.where(head, h0 * one, zero), B0=one, omega=omega,
+                   epsilon=epsilon)
 
 
 def _check_preset(sw: Swimmer, case: str) -> None:
