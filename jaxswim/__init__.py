@@ -6,6 +6,7 @@ Importing jaxswim switches JAX to float64; every entry point refuses to run in f
 
 from . import _config  # noqa: F401  (must come first: enables float64)
 from . import _closed_form as closed_form  # noqa: F401  (public module)
+from ._chain import Chain as Chain
 from ._batch import nondimensional_metrics as nondimensional_metrics
 from ._batch import steady_state_batch as steady_state_batch
 from ._collocation import Collocation as Collocation
@@ -16,7 +17,9 @@ from ._config import ensure_x64 as ensure_x64
 from ._dynamics import angle_rates as angle_rates
 from ._dynamics import assemble as assemble
 from ._dynamics import balance as balance
+from ._dynamics import bodies as bodies
 from ._dynamics import dissipation as dissipation
+from ._dynamics import elastic_power as elastic_power
 from ._dynamics import magnetic_power as magnetic_power
 from ._dynamics import rates as rates
 from ._dynamics import vector_field as vector_field

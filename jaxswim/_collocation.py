@@ -1,6 +1,6 @@
 """The periodic steady state by Fourier collocation (harmonic balance) and Newton's method.
 
-The angles ``a(tau) = (theta, phi)`` of the periodic orbit, ``tau = omega t``, are sampled at
+The angles ``a(tau) = (theta, phi_1, .., phi_N)`` of the chain's periodic orbit, ``tau = omega t``, are sampled at
 ``m`` equispaced nodes of the half period ``[0, pi)`` (``m`` even). The model is symmetric
 under the reflection ``(a, psi) -> (-a, -psi)`` and the drive has ``psi(tau + pi) = -psi(tau)``,
 so the orbit is half-wave antisymmetric, ``a(tau + pi) = -a(tau)``: it holds only odd
@@ -9,8 +9,10 @@ harmonics, and half the period determines it. The collocation equations are
     omega * (D a)_j = f(a_j, psi_j),    psi_j = epsilon sin(tau_j),   j = 0..m-1,
 
 with ``D`` the Fourier spectral differentiation matrix of odd-harmonic functions (harmonics
-1, 3, ..., m-1) folded onto the half period: ``2m`` unknowns, an eighth of the work of a
-full-period collocation at the same resolution. Newton's method from the leading-order
+1, 3, ..., m-1) folded onto the half period: ``(N+1) m`` unknowns, an eighth of the work of a
+full-period collocation at the same resolution (``docs/model.md``, "Steady state"). The
+symmetry holds for every ``N``: each moment lies along its body, so the reflection
+``y -> -y`` maps the chain and its drive onto themselves. Newton's method from the leading-order
 orbit solves them; the cost is the same for every design (stiffness does not matter: periods
 of 1e5 time units cost what periods of 10 do), which ``vmap`` rewards. Means of the joint's
 x-velocity and of the field's power over the nodes are spectrally accurate.
@@ -37,10 +39,10 @@ import jax.scipy.linalg  # noqa: F401
 import numpy as np
 
 from . import _config
-from ._dynamics import dissipation, magnetic_power, rates, rates_given_angle_rates
+from ._chain import Chain, as_chain, single_design
+from ._dynamics import _state, angle_rates_and_jacobian, dissipation, magnetic_power, rates, rates_given_angle_rates
 from ._leading_order import linear_response
 from ._metrics import SteadyState, make_steady_state
-from ._model import Swimmer
 
 # (max |epsilon|, half-period nodes m): chosen so that the highest retained harmonic (m - 1)
 # is below 1e-7 of the largest over the benchmark box and the stiff corner, which keeps V and
@@ -74,6 +76,20 @@ class Collocation(eqx.Module):
     max_iterations: int = eqx.field(static=True, default=30)
     tail_tol: float = eqx.field(static=True, default=1e-7)
 
+    def __check_init__(self):
+        if self.n is not None and (isinstance(self.n, bool) or not isinstance(
+                self.n, (int, np.integer)) or self.n < 2 or self.n % 2):
+            raise ValueError(f"n must be an even integer >= 2 or None; got n={self.n!r}")
+        for name in ("tol", "tail_tol"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                    math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number; got {name}={v!r}")
+        m = self.max_iterations
+        if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1:
+            raise ValueError(f"max_iterations must be a positive integer; got "
+                             f"max_iterations={m!r}")
+
     def nodes_for(self, epsilon) -> int:
         if self.n is not None:
             if self.n < 2 or self.n % 2:
@@ -100,41 +116,40 @@ def differentiation_matrix(m: int) -> np.ndarray:
     return full[:m, :m] - full[:m, m:]
 
 
-def _node_rates(sw: Swimmer, a, psi_j):
-    """Full ``qdot`` (4,) at node angles ``a`` (2,)."""
-    q = jnp.concatenate([jnp.zeros(2, a.dtype), a])
-    return rates(sw, q, psi_j)
+def _node_rates(sw: Chain, a, psi_j):
+    """Full ``qdot`` (N+3,) at node angles ``a`` (N+1,)."""
+    return rates(sw, _state(a), psi_j)
 
 
-def _residual(sw: Swimmer, A, D, psis):
-    """Collocation residual, shape (n, 2)."""
+def _residual(sw: Chain, A, D, psis):
+    """Collocation residual, shape (n, N+1)."""
     f = jax.vmap(lambda a, p: _node_rates(sw, a, p)[2:])(A, psis)
     return sw.omega * (D @ A) - f
 
 
-def _linearise(sw: Swimmer, A, D, psis):
-    """Residual (n, 2) and its Jacobian (2n, 2n) in one pass over the nodes."""
-    n = A.shape[0]
+def _blocks(sw: Chain, A, psis):
+    """``f`` (n, d) and its per-node Jacobians ``F_j = df/da`` (n, d, d) at the nodes."""
+    return jax.vmap(lambda a, p: angle_rates_and_jacobian(sw, a, p))(A, psis)
 
-    def node(a, p):
-        f = _node_rates(sw, a, p)[2:]
-        return f, f
 
-    Jf, f = jax.vmap(jax.jacfwd(node, has_aux=True))(A, psis)  # (n, 2, 2), (n, 2)
+def _linearise(sw: Chain, A, D, psis):
+    """Residual (n, d) and its Jacobian (d n, d n) in one pass over the nodes (d = N+1)."""
+    n, d = A.shape
+    f, Jf = _blocks(sw, A, psis)  # (n, d), (n, d, d)
     R = sw.omega * (D @ A) - f
     blocks = jnp.einsum("jk,jcd->jckd", jnp.eye(n), Jf)
-    full = sw.omega * jnp.einsum("jk,cd->jckd", D, jnp.eye(2)) - blocks
-    return R, full.reshape(2 * n, 2 * n)
+    full = sw.omega * jnp.einsum("jk,cd->jckd", D, jnp.eye(d)) - blocks
+    return R, full.reshape(d * n, d * n)
 
 
-def _newton(sw: Swimmer, A0, D, psis, tol, max_iterations):
+def _newton(sw: Chain, A0, D, psis, tol, max_iterations):
     """Newton on the collocation equations; stops when the step is below ``tol`` relative.
 
     Returns the orbit, the last relative step, the iteration count and the LU factors of the
     last Jacobian (reused by the implicit-function step).
     """
     tiny = jnp.finfo(jnp.float64).tiny
-    m2 = 2 * A0.shape[0]
+    m2 = A0.size
 
     def cond(state):
         _, step, it, _ = state
@@ -146,22 +161,31 @@ def _newton(sw: Swimmer, A0, D, psis, tol, max_iterations):
         lu = jax.scipy.linalg.lu_factor(J)
         dA = jax.scipy.linalg.lu_solve(lu, R.reshape(-1)).reshape(A.shape)
         step = jnp.max(jnp.abs(dA)) / jnp.maximum(jnp.max(jnp.abs(A)), tiny)
+        step = jnp.where(jnp.isfinite(step), step, jnp.inf)
         return A - dA, step, it + 1, lu
 
     lu0 = (jnp.eye(m2, dtype=A0.dtype), jnp.arange(m2, dtype=jnp.int32))
     init = (A0, jnp.asarray(jnp.inf, A0.dtype), jnp.asarray(0), lu0)
-    A, step, it, lu = jax.lax.while_loop(cond, body, init)
-    return A, step, it, lu
+    return jax.lax.while_loop(cond, body, init)
+
+
+def periodic_orbit(model, n: int, *, tol=1e-10, max_iterations=30):
+    """Node values of the periodic orbit, differentiable by the implicit-function theorem.
+
+    **Arguments:** ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one
+    design); ``n``: half-period nodes (even); Newton's ``tol`` and ``max_iterations``.
+
+    **Returns:** ``(tau, A, residual, iterations, tail)``: half-period nodes ``tau`` (n,),
+    angles ``A`` (n, N+1) there (``a(tau + pi) = -a(tau)`` gives the rest), the last relative
+    Newton step, Newton iterations and the tail ratio of the highest odd harmonic.
+    """
+    _config.ensure_x64()
+    return _periodic_orbit(single_design(model, "periodic_orbit"), n, tol=tol,
+                           max_iterations=max_iterations)
 
 
 @eqx.filter_jit
-def periodic_orbit(sw: Swimmer, n: int, *, tol=1e-10, max_iterations=30):
-    """Node values of the periodic orbit, differentiable by the implicit-function theorem.
-
-    **Returns:** ``(tau, A, residual, iterations, tail)``: half-period nodes ``tau`` (n,),
-    angles ``A`` (n, 2) there (``a(tau + pi) = -a(tau)`` gives the rest), the last relative
-    Newton step, Newton iterations and the tail ratio of the highest odd harmonic.
-    """
+def _periodic_orbit(sw: Chain, n: int, *, tol=1e-10, max_iterations=30):
     tau = math.pi * np.arange(n) / n
     D = jnp.asarray(differentiation_matrix(n))
     psis = sw.epsilon * jnp.sin(jnp.asarray(tau))
@@ -182,31 +206,36 @@ def periodic_orbit(sw: Swimmer, n: int, *, tol=1e-10, max_iterations=30):
     return jnp.asarray(tau), A, res, it, tail
 
 
-def collocation_steady_state(sw: Swimmer, config: Collocation | None = None) -> SteadyState:
-    """Periodic steady state of ``sw`` by Fourier collocation; see the module docstring.
+def collocation_steady_state(model, config: Collocation | None = None) -> SteadyState:
+    """Periodic steady state of one design by Fourier collocation; see the module docstring.
 
-    **Arguments:** ``sw``: the :class:`Swimmer`; ``config``: a :class:`Collocation`.
+    **Arguments:** ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one
+    design: a batched model raises ``ValueError``; vmap this function or use
+    ``steady_state_batch``); ``config``: a :class:`Collocation`.
 
     **Returns:** a :class:`SteadyState` (``residual`` is the last relative Newton step). Pure and
-    differentiable; vmap over a batched ``Swimmer`` for many designs at once.
+    differentiable; ``jax.vmap`` it over a batched model for many designs at once.
     """
     _config.ensure_x64()
+    if config is not None and not isinstance(config, Collocation):
+        raise ValueError(f"config must be a Collocation; got config={config!r}")
     config = Collocation() if config is None else config
+    sw = single_design(model, "steady_state")
     n = config.nodes_for(sw.epsilon)
     return _collocation_jit(sw, config, n)
 
 
 @eqx.filter_jit
-def _collocation_jit(sw: Swimmer, config: Collocation, n: int) -> SteadyState:
-    tau, A, res, _, tail = periodic_orbit(sw, n, tol=config.tol,
-                                          max_iterations=config.max_iterations)
+def _collocation_jit(sw: Chain, config: Collocation, n: int) -> SteadyState:
+    tau, A, res, _, tail = _periodic_orbit(sw, n, tol=config.tol,
+                                           max_iterations=config.max_iterations)
     psis = sw.epsilon * jnp.sin(tau)
     # angle rates from the spectral derivative (equal to f(a, psi) at convergence, but free of
     # the cancellation in f at low frequency, where f is O(omega) out of O(1) torques)
     Adot = sw.omega * (jnp.asarray(differentiation_matrix(n)) @ A)
 
     def node(a, adot, p):
-        q = jnp.concatenate([jnp.zeros(2, a.dtype), a])
+        q = _state(a)
         qd = rates_given_angle_rates(sw, a, adot, p)
         return jnp.stack([qd[0], magnetic_power(sw, q, qd, p), dissipation(sw, q, qd)])
 

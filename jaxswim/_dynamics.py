@@ -1,23 +1,31 @@
-"""Equations of motion from the force and torque balance, eqs. (2)-(6) of the paper.
+"""Equations of motion of the chain from its force and torque balance (``docs/model.md``).
 
-Generalised coordinates ``q = (x, y, theta, phi)``: ``(x, y)`` is the joint, ``theta`` the
-cargo's orientation and ``phi`` the joint angle. The cargo centre is at
-``(x, y) - r (cos theta, sin theta)`` and the tail centre at
-``(x, y) + (l/2) (cos(theta+phi), sin(theta+phi))``; at rest the tail points along ``+x``.
+Generalised coordinates ``q = (x, y, theta, phi_1 .. phi_N)`` (``N + 3``): ``(x, y)`` is
+joint 0 (where link 1 meets the cargo's surface), ``theta`` the cargo's orientation and
+``phi_j`` the relative angle at joint ``j - 1``. The absolute angle of link ``j`` is
+``beta_j = theta + phi_1 + .. + phi_j``; at rest every link points along ``+x``.
 
-The balance is written once, as a function :func:`balance` that is affine in ``qdot``;
-``A(q)`` is its Jacobian in ``qdot`` (taken by autodiff, never typed in) and ``b(t, q)`` minus
-its value at ``qdot = 0``. Rows are scaled by ``gamma / (2 pi mu)`` and signed as in eq. (6):
+The balance is written once, as :func:`balance`, affine in ``qdot``; ``A(q)`` is its Jacobian
+in ``qdot`` (autodiff, never typed in) and ``b(t, q)`` minus its value at ``qdot = 0``. Rows,
+scaled by ``gamma / (2 pi mu)`` and signed as eq. (6) of the paper for ``N = 1``:
 
-1-2. total force on the swimmer, negated;
-3.   total torque about the joint, negated;
-4.   torque about the joint on the cargo alone (drag) equals the spring torque ``-k phi``
-     minus the torque of the field on the cargo.
+1-2.        total force on the swimmer, negated;
+3.          total torque about joint 0, negated;
+4..N+3.     for each joint ``j = 0..N-1``: torque about joint ``j`` on everything in front of
+            it (the cargo and links ``1..j``), drag and field, plus the spring torque
+            ``k_j phi_{j+1}`` it receives from the body behind (zero: the joint's balance).
 
-The angle dynamics do not depend on ``(x, y)`` and form a closed 2-D system
-``(theta, phi)' = f(theta, phi, psi)``; :func:`angle_rates` solves for it with a
-structure-aware block elimination (two 2x2 solves by Cramer's rule), cheaper in large vmapped
-batches than a generic 4x4 ``jnp.linalg.solve``.
+Without a cargo (``r = 0``, which requires ``h_head = 0``) joint 0 joins link 1 to a massless,
+drag-free point: its spring holds ``phi_1`` at 0 at once, so row 4 becomes ``phi_1' = 0``
+(``docs/model.md``, "No cargo").
+
+The angle dynamics do not depend on ``(x, y)`` and form a closed system
+``a' = f(a, psi)`` with ``a = (theta, phi_1..phi_N)``; :func:`solve_rates` eliminates the
+translational rows first (a 2x2 solve by Cramer's rule) and solves the ``(N+1)``-square
+Schur complement (Cramer's rule again for ``N = 1``, LU otherwise).
+
+Every public function takes a :class:`~jaxswim.Chain` or a :class:`~jaxswim.Swimmer` (its
+``N = 1`` preset).
 """
 
 from __future__ import annotations
@@ -27,79 +35,92 @@ import math
 import jax
 import jax.numpy as jnp
 
-from ._model import Swimmer
+from ._chain import Chain, as_chain
 
 
-def psi(sw: Swimmer, t):
+def psi(model, t):
     """Field direction ``psi(t) = epsilon sin(omega t)`` [rad]."""
-    return sw.epsilon * jnp.sin(sw.omega * t)
-
-
-def _kinematics(sw: Swimmer, q, qdot):
-    """Velocities of the cargo and tail centres, angular velocities, lever arms, tail axes."""
-    _, _, th, ph = q
-    xd, yd, thd, phd = qdot
-    c, s = jnp.cos(th), jnp.sin(th)
-    ct, st = jnp.cos(th + ph), jnp.sin(th + ph)
-    r, l = sw.r, sw.l
-    r_r = jnp.stack([-r * c, -r * s])  # joint -> cargo centre
-    r_l = jnp.stack([0.5 * l * ct, 0.5 * l * st])  # joint -> tail centre
-    w_r = thd
-    w_l = thd + phd
-    v_r = jnp.stack([xd, yd]) + w_r * jnp.stack([-r_r[1], r_r[0]])
-    v_l = jnp.stack([xd, yd]) + w_l * jnp.stack([-r_l[1], r_l[0]])
-    t_hat = jnp.stack([ct, st])
-    n_hat = jnp.stack([-st, ct])
-    return r_r, r_l, v_r, v_l, w_r, w_l, t_hat, n_hat
+    return model.epsilon * jnp.sin(model.omega * t)
 
 
 def _cross(a, b):
-    return a[0] * b[1] - a[1] * b[0]
+    """z-component of ``a x b`` for 2-vectors along the last axis."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def drag(sw: Swimmer, q, qdot):
-    """Viscous forces and torques (eqs. 3-4) on the tail and cargo.
-
-    **Returns:** ``(f_l, M_l, f_r, M_r, v_l, w_l, v_r, w_r, r_l, r_r)``.
-    """
-    r_r, r_l, v_r, v_l, w_r, w_l, t_hat, n_hat = _kinematics(sw, q, qdot)
-    c_t = 2 * math.pi * sw.mu / sw.gamma
-    c_n = 2 * c_t
-    f_l = -c_t * sw.l * jnp.dot(v_l, t_hat) * t_hat - c_n * sw.l * jnp.dot(v_l, n_hat) * n_hat
-    M_l = -c_n * sw.l**3 / 12 * w_l
-    f_r = -6 * math.pi * sw.mu * sw.r * v_r
-    M_r = -8 * math.pi * sw.mu * sw.r**3 * w_r
-    return f_l, M_l, f_r, M_r, v_l, w_l, v_r, w_r, r_l, r_r
+def _perp(a):
+    """``e_z x a`` (rotation by +90 degrees) along the last axis."""
+    return jnp.stack([-a[..., 1], a[..., 0]], axis=-1)
 
 
-def magnetic_torques(sw: Swimmer, q, psi_t):
-    """Field torques about z on the tail and on the cargo (eq. 2 and case iii) [N m]."""
-    _, _, th, ph = q
-    M_tail = sw.h_tail * sw.B0 * jnp.sin(psi_t - th - ph)
-    M_head = sw.h_head * sw.B0 * jnp.sin(psi_t - th)
-    return M_tail, M_head
+def _exclusive_cumsum(x):
+    return jnp.cumsum(x, axis=0) - x
 
 
-def balance(sw: Swimmer, q, qdot, psi_t):
-    """Residual ``G = A(q) qdot - b`` of the four balance equations (5), scaled as eq. (6).
+class _Bodies:
+    """Kinematics and drag of every body at ``(q, qdot)`` (arrays over links first)."""
 
-    Affine in ``qdot``; zero on solutions. Shape ``(4,)``.
-    """
-    f_l, M_l, f_r, M_r, *_, r_l, r_r = drag(sw, q, qdot)
-    M_tail, M_head = magnetic_torques(sw, q, psi_t)
-    spring = -sw.k * q[3]  # tau = -k phi
-    force = f_l + f_r
-    torque_total = M_r + M_tail + M_head + M_l + _cross(r_l, f_l) + _cross(r_r, f_r)
-    torque_cargo = M_r + _cross(r_r, f_r) - spring + M_head
-    scale = sw.gamma / (2 * math.pi * sw.mu)
-    return scale * jnp.stack([-force[0], -force[1], -torque_total, torque_cargo])
+    def __init__(self, ch: Chain, q, qdot):
+        th, phi = q[2], q[3:]
+        xd, thd, phid = qdot[:2], qdot[2], qdot[3:]
+        beta = th + jnp.cumsum(phi)  # absolute link angles (N,)
+        betad = thd + jnp.cumsum(phid)
+        t_hat = jnp.stack([jnp.cos(beta), jnp.sin(beta)], axis=-1)  # (N, 2)
+        n_hat = _perp(t_hat)
+        seg = ch.l[:, None] * t_hat
+        start = _exclusive_cumsum(seg)  # link starts relative to joint 0 (N, 2)
+        centre = start + 0.5 * seg
+        dseg = ch.l[:, None] * betad[:, None] * n_hat  # d/dt of each segment
+        v = xd + _exclusive_cumsum(dseg) + 0.5 * dseg  # centre velocities (N, 2)
+        c_t = 2 * math.pi * ch.mu / ch.gamma
+        c_n = 2 * c_t
+        vt = jnp.sum(v * t_hat, axis=-1)
+        vn = jnp.sum(v * n_hat, axis=-1)
+        self.f = -(c_t * ch.l * vt)[:, None] * t_hat - (c_n * ch.l * vn)[:, None] * n_hat
+        self.M = -c_n * ch.l**3 / 12 * betad
+        # cargo
+        e = jnp.stack([jnp.cos(th), jnp.sin(th)])
+        self.r_c = -ch.r * e  # joint 0 -> cargo centre
+        self.v_c = xd + thd * _perp(self.r_c)
+        self.f_c = -6 * math.pi * ch.mu * ch.r * self.v_c
+        self.M_c = -8 * math.pi * ch.mu * ch.r**3 * thd
+        self.beta, self.betad, self.v, self.start, self.centre = beta, betad, v, start, centre
+        self.th, self.thd = th, thd
 
 
-def assemble(sw: Swimmer, q, psi_t):
-    """``A(q)`` (4x4) and ``b`` (4,) of eq. (6), from the force balance by autodiff."""
+def magnetic_torques(model, q, psi_t):
+    """Field torques about z: ``(on each link (N,), on the cargo)`` [N m]."""
+    ch = as_chain(model)
+    beta = q[2] + jnp.cumsum(q[3:])
+    return ch.h * ch.B0 * jnp.sin(psi_t - beta), ch.h_head * ch.B0 * jnp.sin(psi_t - q[2])
+
+
+def balance(model, q, qdot, psi_t):
+    """Residual ``G = A(q) qdot - b`` of the ``N + 3`` balance equations (see the module
+    docstring). Affine in ``qdot``; zero on solutions. Shape ``(N + 3,)``."""
+    ch = as_chain(model)
+    B = _Bodies(ch, q, qdot)
+    M_mag, M_head = magnetic_torques(ch, q, psi_t)
+    force = B.f_c + jnp.sum(B.f, axis=0)
+    link_torque = B.M + M_mag + _cross(B.centre, B.f)  # about joint 0, per link
+    cargo_torque = B.M_c + M_head + _cross(B.r_c, B.f_c)
+    total = cargo_torque + jnp.sum(link_torque)
+    # torque about joint j (at start[j]) on the cargo and links 1..j
+    front_f = B.f_c + _exclusive_cumsum(B.f)
+    front = cargo_torque + _exclusive_cumsum(link_torque) - _cross(B.start, front_f)
+    joints = front + ch.k * q[3:]
+    # no cargo: joint 0's spring holds phi_1 = 0 (module docstring); scaled like the others
+    joints = joints.at[0].set(jnp.where(ch.r > 0, joints[0], qdot[3] * ch.l[0] ** 3))
+    scale = ch.gamma / (2 * math.pi * ch.mu)
+    return scale * jnp.concatenate([-force, -total[None], joints])
+
+
+def assemble(model, q, psi_t):
+    """``A(q)`` (N+3, N+3) and ``b`` (N+3,), from the force balance by autodiff."""
+    ch = as_chain(model)
     q = jnp.asarray(q, dtype=jnp.float64)
-    zero = jnp.zeros(4, dtype=q.dtype)
-    G = lambda qd: balance(sw, q, qd, psi_t)  # noqa: E731
+    zero = jnp.zeros(q.shape, dtype=q.dtype)
+    G = lambda qd: balance(ch, q, qd, psi_t)  # noqa: E731
     return jax.jacfwd(G)(zero), -G(zero)
 
 
@@ -110,66 +131,109 @@ def _solve2(M, v):
     return inv @ v
 
 
+def _solve_square(M, v):
+    """``M^-1 v`` for the Schur complement: Cramer for 2x2 (the paper's swimmer), LU else."""
+    return _solve2(M, v) if M.shape[0] == 2 else jnp.linalg.solve(M, v)
+
+
 def solve_rates(A, b):
     """Solve ``A qdot = b`` by block elimination of the translational rows.
 
     ``A = [[P, Q], [R, S]]`` with ``P`` the 2x2 translational drag block (positive definite):
     ``(S - R P^-1 Q) adot = b_a - R P^-1 b_x`` and ``xdot = P^-1 (b_x - Q adot)``.
-    Returns ``qdot`` (4,).
+    Returns ``qdot`` (N+3,).
     """
     P, Q, R, S = A[:2, :2], A[:2, 2:], A[2:, :2], A[2:, 2:]
     bx, ba = b[:2], b[2:]
     PinvQ = _solve2(P, Q)
     Pinvb = _solve2(P, bx)
-    adot = _solve2(S - R @ PinvQ, ba - R @ Pinvb)
+    adot = _solve_square(S - R @ PinvQ, ba - R @ Pinvb)
     xdot = Pinvb - PinvQ @ adot
     return jnp.concatenate([xdot, adot])
 
 
-def rates(sw: Swimmer, q, psi_t):
-    """``qdot`` (4,) at state ``q`` (4,) and field direction ``psi_t``."""
-    A, b = assemble(sw, q, psi_t)
+def rates(model, q, psi_t):
+    """``qdot`` (N+3,) at state ``q`` (N+3,) and field direction ``psi_t``."""
+    A, b = assemble(model, q, psi_t)
     return solve_rates(A, b)
 
 
-def rates_given_angle_rates(sw: Swimmer, a, adot, psi_t):
-    """Full ``qdot`` (4,) when the angle rates ``adot`` (2,) are known (translation from the
-    force rows of eq. 6: ``P xdot = b_x - Q adot``). Used where ``adot`` is available more
+def angle_rates_and_jacobian(model, a, psi_t):
+    """``f(a, psi)`` (N+1,) of the angle dynamics and ``df/da`` (N+1, N+1).
+
+    The balance ``G(q, qdot) = A(q) qdot - b(q)`` is affine in ``qdot``, so at the solution
+    ``dqdot/da = -A^-1 dG/da`` with ``qdot`` held: one forward pass of the balance per angle
+    and one solve with ``N + 1`` right-hand sides, instead of differentiating the solve.
+    """
+    ch = as_chain(model)
+    q = _state(a)
+    A, b = assemble(ch, q, psi_t)
+    qdot = solve_rates(A, b)
+    G_a = jax.jacfwd(lambda aa: balance(ch, _state(aa), qdot, psi_t))(q[2:])  # (N+3, d)
+    dq = -solve_rates(A, G_a)
+    return qdot[2:], dq[2:]
+
+
+def _state(a):
+    a = jnp.asarray(a, jnp.float64)
+    return jnp.concatenate([jnp.zeros(2, dtype=a.dtype), a])
+
+
+def rates_given_angle_rates(model, a, adot, psi_t):
+    """Full ``qdot`` (N+3,) when the angle rates ``adot`` (N+1,) are known (translation from
+    the force rows: ``P xdot = b_x - Q adot``). Used where ``adot`` is available more
     accurately than from the torque rows (the spectral derivative on a periodic orbit)."""
-    q = jnp.concatenate([jnp.zeros(2, dtype=jnp.float64), jnp.asarray(a, jnp.float64)])
-    A, b = assemble(sw, q, psi_t)
+    A, b = assemble(model, _state(a), psi_t)
     xdot = _solve2(A[:2, :2], b[:2] - A[:2, 2:] @ adot)
     return jnp.concatenate([xdot, adot])
 
 
-def angle_rates(sw: Swimmer, a, psi_t):
-    """``(theta, phi)'`` (2,) of the closed angle dynamics; ``a = (theta, phi)``."""
-    q = jnp.concatenate([jnp.zeros(2, dtype=jnp.float64), jnp.asarray(a, jnp.float64)])
-    return rates(sw, q, psi_t)[2:]
+def angle_rates(model, a, psi_t):
+    """``(theta, phi_1..phi_N)'`` (N+1,) of the closed angle dynamics at angles ``a``."""
+    return rates(model, _state(a), psi_t)[2:]
 
 
-def magnetic_power(sw: Swimmer, q, qdot, psi_t):
-    """Power delivered by the field, ``M_tail (theta+phi)' + M_head theta'`` (eq. 14)."""
-    M_tail, M_head = magnetic_torques(sw, q, psi_t)
-    return M_tail * (qdot[2] + qdot[3]) + M_head * qdot[2]
+def magnetic_power(model, q, qdot, psi_t):
+    """Power delivered by the field, ``sum_j M_j beta_j' + M_head theta'``."""
+    M_mag, M_head = magnetic_torques(model, q, psi_t)
+    betad = qdot[2] + jnp.cumsum(qdot[3:])
+    return jnp.sum(M_mag * betad) + M_head * qdot[2]
 
 
-def dissipation(sw: Swimmer, q, qdot):
-    """Rate of viscous dissipation, ``-(f_l.v_l + M_l w_l + f_r.v_r + M_r w_r)`` (>= 0)."""
-    f_l, M_l, f_r, M_r, v_l, w_l, v_r, w_r, *_ = drag(sw, q, qdot)
-    return -(jnp.dot(f_l, v_l) + M_l * w_l + jnp.dot(f_r, v_r) + M_r * w_r)
+def dissipation(model, q, qdot):
+    """Rate of viscous dissipation, ``-sum over bodies (f . v + M w)`` (>= 0)."""
+    B = _Bodies(as_chain(model), q, qdot)
+    return -(jnp.sum(B.f * B.v) + jnp.sum(B.M * B.betad) + jnp.dot(B.f_c, B.v_c)
+             + B.M_c * B.thd)
 
 
-def vector_field(t, y, sw: Swimmer):
-    """diffrax vector field of the augmented state ``y = (x, y, theta, phi, W, E)``.
+def elastic_power(model, q, qdot):
+    """Rate of change of the springs' energy, ``sum_j k_j phi_j phi_j'``."""
+    ch = as_chain(model)
+    return jnp.sum(ch.k * q[3:] * qdot[3:])
+
+
+def vector_field(t, y, model):
+    """diffrax vector field of the augmented state ``y = (q, W, E)`` (N+5,).
 
     ``W`` is the work done by the field and ``E`` the energy dissipated by viscosity since
-    ``t0``. Pure, jit/vmap/grad-able; ``sw`` travels as ``args``.
+    ``t0``. Pure, jit/vmap/grad-able; the model travels as ``args``.
     """
-    q = y[:4]
-    p = psi(sw, t)
-    qdot = rates(sw, q, p)
+    ch = as_chain(model)
+    q = y[:-2]
+    p = psi(ch, t)
+    qdot = rates(ch, q, p)
     return jnp.concatenate([
         qdot,
-        jnp.stack([magnetic_power(sw, q, qdot, p), dissipation(sw, q, qdot)]),
+        jnp.stack([magnetic_power(ch, q, qdot, p), dissipation(ch, q, qdot)]),
     ])
+
+
+def bodies(model, q):
+    """Positions for drawing: ``(cargo centre (2,), link start points (N+1, 2))`` at ``q``,
+    in the lab frame (joint 0 at ``q[:2]``)."""
+    ch = as_chain(model)
+    B = _Bodies(ch, q, jnp.zeros_like(q))
+    ends = jnp.concatenate([B.start, B.start[-1:] + ch.l[-1] * jnp.stack(
+        [jnp.cos(B.beta[-1]), jnp.sin(B.beta[-1])])[None]], axis=0)
+    return q[:2] + B.r_c, q[:2] + ends

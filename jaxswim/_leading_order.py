@@ -1,6 +1,6 @@
 """Automatic small-amplitude expansion of any swimmer, by autodiff at the rest state.
 
-With ``z = (theta, phi, psi)`` and the closed angle dynamics ``a' = f(a, psi)``:
+With ``z = (a, psi)``, ``a = (theta, phi_1..phi_N)`` the chain's angles, and the closed angle dynamics ``a' = f(a, psi)``:
 
 - first order: ``a_1 = Re(a_hat e^{i omega t})`` with ``(i omega - J) a_hat = -i g``,
   ``J = df/da`` and ``g = df/dpsi`` at rest (``psi_1 = sin omega t = Re(-i e^{i omega t})``);
@@ -27,8 +27,9 @@ import jax
 import jax.numpy as jnp
 
 from . import _config
-from ._dynamics import angle_rates, dissipation, magnetic_power, rates_given_angle_rates
-from ._model import Swimmer
+from ._chain import Chain, single_design
+from ._dynamics import _state, angle_rates, dissipation, magnetic_power, rates_given_angle_rates
+from ._metrics import straight_drag
 
 
 class LeadingOrder(eqx.Module):
@@ -37,10 +38,12 @@ class LeadingOrder(eqx.Module):
     - ``V``: mean speed along x; ``X = 2 pi V / omega``: displacement per cycle.
     - ``P``: mean power of the field; ``P_dissipation``: mean viscous dissipation (equal).
     - ``eta = V^2 / P`` (the paper's normalisation); ``eta_lighthill = C V^2 / P``
-      with ``C = 6 pi mu r + 2 pi mu l / gamma`` the drag of the straight swimmer along x.
-    - ``theta_hat, phi_hat``: complex first-order amplitudes (per unit epsilon), so that
-      ``theta_1(t) = Re(theta_hat e^{i omega t}) = C sin + D cos`` with ``C = -Im``, ``D = Re``.
-    - ``J`` (2,2), ``g`` (2,): the linearised angle dynamics ``a' = J a + g psi``.
+      with ``C = 6 pi mu r + 2 pi mu L / gamma`` the drag of the straight swimmer along x.
+    - ``a_hat`` (N+1,): complex first-order amplitudes of ``(theta, phi_1..phi_N)`` per unit
+      epsilon, ``a_1(t) = Re(a_hat e^{i omega t})``; ``theta_hat = a_hat[0]`` and
+      ``phi_hat = a_hat[1]`` (the paper's ``theta_1 = C sin + D cos`` has ``C = -Im``,
+      ``D = Re``).
+    - ``J`` (N+1, N+1), ``g`` (N+1,): the linearised angle dynamics ``a' = J a + g psi``.
     """
 
     V: jax.Array
@@ -51,52 +54,56 @@ class LeadingOrder(eqx.Module):
     eta_lighthill: jax.Array
     theta_hat: jax.Array
     phi_hat: jax.Array
+    a_hat: jax.Array
     J: jax.Array
     g: jax.Array
 
 
-def _instantaneous(sw: Swimmer, zeta):
-    """(x', P_field, P_viscous) at ``zeta = (theta, phi, psi, theta', phi')``.
+def _instantaneous(sw: Chain, zeta):
+    """(x', P_field, P_viscous) at ``zeta = (a, psi, a')`` (2N + 3,).
 
     The angle rates are independent variables here: x' and the powers are then bilinear
     forms in angles and rates, whose means carry the factor omega explicitly. Substituting
     the rates from the torque balance instead would make each mean a difference of O(1)
     terms cancelling to O(omega^2), losing accuracy like 1/omega^2 at low frequency.
     """
-    a, p, adot = zeta[:2], zeta[2], zeta[3:]
-    q = jnp.concatenate([jnp.zeros(2, zeta.dtype), a])
+    d = (zeta.shape[0] - 1) // 2
+    a, p, adot = zeta[:d], zeta[d], zeta[d + 1:]
+    q = _state(a)
     qdot = rates_given_angle_rates(sw, a, adot, p)
     return jnp.stack([qdot[0], magnetic_power(sw, q, qdot, p), dissipation(sw, q, qdot)])
 
 
-def linear_response(sw: Swimmer):
+def linear_response(sw: Chain):
     """First order: ``(J, g, a_hat)`` with ``a' = J a + g psi`` and the complex amplitude
-    ``a_hat`` (2,) of ``a_1 = Re(a_hat e^{i omega t})`` per unit ``epsilon``.
+    ``a_hat`` (N+1,) of ``a_1 = Re(a_hat e^{i omega t})`` per unit ``epsilon``.
 
-    Solved as the complex 2x2 system ``(i omega - J) a_hat = -i g`` (condition number about
+    Solved as the complex (N+1)-square system ``(i omega - J) a_hat = -i g`` (condition number about
     ``|lambda_fast / lambda_slow|`` of ``J`` at low frequency; forming ``J^2 + omega^2`` for a
     real solve would square it).
     """
-    fun = lambda z: angle_rates(sw, z[:2], z[2])  # noqa: E731
-    jac = jax.jacfwd(fun)(jnp.zeros(3, dtype=jnp.float64))
-    J, g = jac[:, :2], jac[:, 2]
-    return J, g, jnp.linalg.solve(1j * sw.omega * jnp.eye(2) - J, -1j * g)
+    d = sw.links + 1
+    fun = lambda z: angle_rates(sw, z[:d], z[d])  # noqa: E731
+    jac = jax.jacfwd(fun)(jnp.zeros(d + 1, dtype=jnp.float64))
+    J, g = jac[:, :d], jac[:, d]
+    return J, g, jnp.linalg.solve(1j * sw.omega * jnp.eye(d) - J, -1j * g)
 
 
-def leading_order(sw: Swimmer) -> LeadingOrder:
+def leading_order(model) -> LeadingOrder:
     """Leading-order (``epsilon**2``) mean speed, displacement, power and efficiency.
 
-    **Arguments:** ``sw``, a :class:`Swimmer` (its ``epsilon`` is ignored).
+    **Arguments:** ``model``, a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one
+    design; its ``epsilon`` is ignored; vmap for many).
 
     **Returns:** a :class:`LeadingOrder`. Pure: jit, vmap and grad apply.
     """
     _config.ensure_x64()
-    return _leading_order_jit(sw)
+    return _leading_order_jit(single_design(model, "leading_order"))
 
 
 @eqx.filter_jit
-def _leading_order_jit(sw: Swimmer) -> LeadingOrder:
-    z0 = jnp.zeros(5, dtype=jnp.float64)
+def _leading_order_jit(sw: Chain) -> LeadingOrder:
+    z0 = jnp.zeros(2 * sw.links + 3, dtype=jnp.float64)
     J, g, a_hat = linear_response(sw)
     omega = sw.omega
     # <u_2> = 1/4 Re(z^H H z) = 1/4 (re^T H re + im^T H im) for z = re + i im: two second
@@ -111,8 +118,9 @@ def _leading_order_jit(sw: Swimmer) -> LeadingOrder:
 
     V, P, P_diss = 0.25 * (second(jnp.real(z_hat)) + second(jnp.imag(z_hat)))
     # (<a_2> = 0 by the reflection symmetry, so no first-derivative term)
-    drag = 6 * math.pi * sw.mu * sw.r + 2 * math.pi * sw.mu * sw.l / sw.gamma
+    drag = straight_drag(sw)
     return LeadingOrder(
         V=V, X=2 * math.pi * V / omega, P=P, P_dissipation=P_diss, eta=V**2 / P,
-        eta_lighthill=drag * V**2 / P, theta_hat=a_hat[0], phi_hat=a_hat[1], J=J, g=g,
+        eta_lighthill=drag * V**2 / P, theta_hat=a_hat[0], phi_hat=a_hat[1], a_hat=a_hat,
+        J=J, g=g,
     )

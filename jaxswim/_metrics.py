@@ -8,7 +8,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from ._model import Swimmer
 
 #: Per-design status codes (``SteadyState.status``).
 CONVERGED = 0
@@ -25,7 +24,7 @@ class SteadyState(eqx.Module):
     - ``P``: mean power of the field (work of the magnetic torque over ``T``);
       ``P_dissipation``: mean viscous dissipation (equal to ``P`` in the steady state).
     - ``eta = V^2 / P`` (the paper's normalisation); ``eta_lighthill = C V^2 / P``, with
-      ``C = 6 pi mu r + 2 pi mu l / gamma`` the drag of the rigid straight swimmer along x
+      ``C = 6 pi mu r + 2 pi mu L / gamma`` the drag of the rigid straight swimmer along x
       (dimensionless).
     - ``residual``: how far from periodic / from solving the collocation equations (max abs).
     - ``status``: ``CONVERGED`` (0), ``NOT_CONVERGED`` (1) or ``INVALID`` (2), int array.
@@ -56,9 +55,16 @@ class SteadyState(eqx.Module):
         return [STATUS_NAMES[int(v)] for v in s.ravel()]
 
 
-def make_steady_state(sw: Swimmer, *, V, P, P_dissipation, residual, converged, method):
+def straight_drag(ch):
+    """Drag coefficient of the rigid straight chain along its axis,
+    ``C = 6 pi mu r + 2 pi mu L / gamma`` (``L`` the total tail length)."""
+    return 6 * math.pi * ch.mu * ch.r + 2 * math.pi * ch.mu * jnp.sum(ch.l, axis=-1) / ch.gamma
+
+
+def make_steady_state(sw, *, V, P, P_dissipation, residual, converged, method):
+    """A :class:`SteadyState` from the means of a chain ``sw`` (V, P, dissipation)."""
     T = 2 * math.pi / sw.omega
-    drag = 6 * math.pi * sw.mu * sw.r + 2 * math.pi * sw.mu * sw.l / sw.gamma
+    drag = straight_drag(sw)
     status = jnp.where(converged, CONVERGED, NOT_CONVERGED).astype(jnp.int32)
     # epsilon = 0 gives V = P = 0: eta is then 0 (its limit), never 0/0
     ratio = jnp.where(P > 0, V**2 / jnp.where(P > 0, P, 1.0), 0.0)

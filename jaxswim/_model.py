@@ -200,6 +200,16 @@ class Swimmer(eqx.Module):
         return Nondimensional(case=s.case, omega=self.omega * s.time, alpha=alpha,
                               delta=self.l / self.r, gamma=self.gamma, epsilon=self.epsilon)
 
+    def chain(self):
+        """This swimmer as the ``N = 1`` :class:`~jaxswim.Chain` (the engines' one model):
+        ``l, k, h`` become one-element link arrays, ``h = h_tail``."""
+        from ._chain import Chain
+
+        one = lambda x: x[..., None]  # noqa: E731
+        return Chain(r=self.r, l=one(self.l), k=one(self.k), h=one(self.h_tail),
+                     h_head=self.h_head, gamma=self.gamma, mu=self.mu, B0=self.B0,
+                     omega=self.omega, epsilon=self.epsilon)
+
     def replace(self, **changes) -> "Swimmer":
         """A copy with some fields changed (validated again)."""
         fields = {f: getattr(self, f) for f in self.__dataclass_fields__}

@@ -19,16 +19,16 @@ import jax
 import jax.numpy as jnp
 
 from . import _config
+from ._chain import single_design
 from ._dynamics import angle_rates, psi, vector_field
 from ._leading_order import linear_response
 from ._metrics import SteadyState, make_steady_state
-from ._model import Swimmer
 
 
 class Trajectory(eqx.Module):
     """A simulated trajectory.
 
-    - ``ts`` (n,): save times; ``q`` (n, 4): ``(x, y, theta, phi)`` at those times.
+    - ``ts`` (n,): save times; ``q`` (n, N+3): ``(x, y, theta, phi_1..phi_N)`` there.
     - ``work`` (n,): work done by the field since ``t0``; ``dissipated`` (n,): viscous energy.
     - ``result``: diffrax's ``RESULTS`` member (success or the failure), ``stats``: its stats.
     """
@@ -51,15 +51,16 @@ def default_controller(rtol=1e-10, atol=1e-12):
     return diffrax.PIDController(rtol=rtol, atol=atol)
 
 
-def simulate(sw: Swimmer, t1, *, t0=0.0, q0=None, ts=None, solver=None,
+def simulate(model, t1, *, t0=0.0, q0=None, ts=None, solver=None,
              stepsize_controller=None, adjoint=None, max_steps=1_000_000, dt0=None,
              throw=True) -> Trajectory:
     """Integrate the swimmer from ``q0`` (default: rest, ``q = 0``) over ``[t0, t1]``.
 
     **Arguments:**
 
-    - ``sw``: the :class:`Swimmer` (its drive included); ``t1``, ``t0``: times [time unit].
-    - ``q0``: initial ``(x, y, theta, phi)``, shape (4,).
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (its drive
+      included); ``t1``, ``t0``: times [time unit].
+    - ``q0``: initial ``(x, y, theta, phi_1..phi_N)``, shape (N+3,).
     - ``ts``: save times, shape (n,); default ``[t0, t1]``.
     - ``solver``, ``stepsize_controller``, ``adjoint``, ``max_steps``, ``dt0``: passed to
       ``diffrax.diffeqsolve`` (defaults: Kvaerno5, PID at rtol 1e-10 / atol 1e-12,
@@ -70,12 +71,15 @@ def simulate(sw: Swimmer, t1, *, t0=0.0, q0=None, ts=None, solver=None,
     **Returns:** a :class:`Trajectory`.
     """
     _config.ensure_x64()
+    sw = single_design(model, "simulate")
+    nq = sw.links + 3
     solver = default_solver() if solver is None else solver
     controller = default_controller() if stepsize_controller is None else stepsize_controller
     adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
-    q0 = jnp.zeros(4) if q0 is None else jnp.asarray(q0, jnp.float64)
-    if q0.shape != (4,):
-        raise ValueError(f"q0 must have shape (4,); got q0.shape={q0.shape}")
+    q0 = jnp.zeros(nq) if q0 is None else jnp.asarray(q0, jnp.float64)
+    if q0.shape != (nq,):
+        raise ValueError(f"q0 must have shape ({nq},) (x, y, theta and {sw.links} joint "
+                         f"angles); got q0.shape={q0.shape}")
     # times as arrays, never Python floats: a new float would be a new static argument and
     # recompile diffeqsolve
     t0, t1 = jnp.asarray(t0, jnp.float64), jnp.asarray(t1, jnp.float64)
@@ -90,7 +94,7 @@ def simulate(sw: Swimmer, t1, *, t0=0.0, q0=None, ts=None, solver=None,
         max_steps=max_steps, throw=throw,
     )
     ys = sol.ys
-    return Trajectory(ts=sol.ts, q=ys[:, :4], work=ys[:, 4], dissipated=ys[:, 5],
+    return Trajectory(ts=sol.ts, q=ys[:, :nq], work=ys[:, nq], dissipated=ys[:, nq + 1],
                       result=sol.result, stats=sol.stats)
 
 
@@ -98,7 +102,7 @@ def _angle_term(t, a, sw):
     return angle_rates(sw, a, psi(sw, t))
 
 
-def _period_map(sw: Swimmer, a0, solver, controller, max_steps):
+def _period_map(sw, a0, solver, controller, max_steps):
     T = 2 * math.pi / sw.omega
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(_angle_term), solver, 0.0, T, T * 1e-3, a0, args=sw,
@@ -108,12 +112,12 @@ def _period_map(sw: Swimmer, a0, solver, controller, max_steps):
     return sol.ys[-1], sol.result
 
 
-def shooting_steady_state(sw: Swimmer, *, solver=None, stepsize_controller=None,
+def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
                           max_steps=200_000, newton_iterations=6, tol=1e-11) -> SteadyState:
     """Periodic steady state by Newton shooting on the period map (time-domain reference).
 
     Starts from the leading-order orbit at ``t = 0``; each of ``newton_iterations`` Newton
-    steps integrates one period and its 2x2 sensitivity (forward mode through diffrax).
+    steps integrates one period and its (N+1)-square sensitivity (forward mode through diffrax).
     Afterwards one period is integrated from the periodic state with the full model (eq. 6,
     with the work and dissipation integrals) to give the means. ``status`` is ``CONVERGED``
     when the periodicity residual ``max|a(T) - a(0)|``, relative to ``max|a(0)|``, is below
@@ -121,6 +125,7 @@ def shooting_steady_state(sw: Swimmer, *, solver=None, stepsize_controller=None,
     A reference for tests and benchmarks, not the fast engine.
     """
     _config.ensure_x64()
+    sw = single_design(model, "shooting_steady_state")
     solver = default_solver() if solver is None else solver
     controller = (default_controller(1e-12, 1e-14) if stepsize_controller is None
                   else stepsize_controller)
@@ -144,6 +149,7 @@ def _shoot(sw, solver, controller, max_steps, newton_iterations, tol):
     res = jnp.max(jnp.abs(aT - a)) / jnp.maximum(jnp.max(jnp.abs(a)), 1e-300)
     T = 2 * math.pi / sw.omega
     y0 = jnp.concatenate([jnp.zeros(2), a, jnp.zeros(2)])
+    nq = a.shape[0] + 2
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field), solver, 0.0, T, T * 1e-3, y0, args=sw,
         stepsize_controller=controller, max_steps=max_steps, throw=False,
@@ -151,5 +157,5 @@ def _shoot(sw, solver, controller, max_steps, newton_iterations, tol):
     y = sol.ys[-1]
     ok = ((res < tol) & (result == diffrax.RESULTS.successful)
           & (sol.result == diffrax.RESULTS.successful))
-    return make_steady_state(sw, V=y[0] / T, P=y[4] / T, P_dissipation=y[5] / T,
+    return make_steady_state(sw, V=y[0] / T, P=y[nq] / T, P_dissipation=y[nq + 1] / T,
                              residual=res, converged=ok, method="shooting")

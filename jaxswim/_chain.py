@@ -1,0 +1,228 @@
+"""The chain swimmer: a spherical cargo followed by ``N`` rigid slender magnetic links.
+
+This is the one physical model of jaxswim; the paper's two-body swimmer (:class:`Swimmer`)
+is its ``N = 1`` preset and the uniform elastic filament (:meth:`Chain.filament`) its
+many-link preset. The equations are derived in ``docs/model.md`` (section "The chain").
+
+Bodies front to back: the cargo (radius ``r``; ``r = 0`` means no cargo), then links
+``j = 1..N`` of lengths ``l_j``. Link 1 starts at joint 0 on the cargo's surface, on the
+cargo's axis; link ``j + 1`` starts where link ``j`` ends. Joint 0 (cargo-link 1) and joint
+``j`` (link j - link j+1) carry torsion springs ``k_j`` (``k[0]`` .. ``k[N-1]``) on the
+relative angles ``phi_1 .. phi_N``. Each link carries a magnetic moment ``h_j`` along its
+axis and the cargo ``h_head`` along its own axis. Drag: resistive-force theory for the links
+(``c_t = 2 pi mu / gamma``, ``c_n = 2 c_t``, rotation ``c_n l^3 / 12`` about the centre),
+Stokes drag for the cargo. Field: magnitude ``B0``, direction ``psi(t) = epsilon sin(omega t)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _config  # noqa: F401  (switches on float64)
+from ._model import _is_concrete, _show, check_value
+
+
+def _f64(x):
+    return jnp.asarray(x, dtype=jnp.float64)
+
+
+def _check_number(name, value, *, positive=False, nonnegative=False, allow_inf=False):
+    """Validate a concrete real scalar or array; raise ``ValueError`` naming it."""
+    if not _is_concrete(value):
+        return
+    if isinstance(value, (dict, str, bytes)) or value is None:
+        raise ValueError(f"{name} must be a real number; got {name}={value!r}")
+    arr = np.asarray(value)
+    if np.iscomplexobj(arr) or arr.dtype == object:
+        raise ValueError(f"{name} must be a real number; got {name}={value!r}")
+    arr = arr.astype(float)
+    bad = np.isnan(arr) | (np.isinf(arr) & (not allow_inf or np.isneginf(arr)))
+    if np.any(bad):
+        raise ValueError(f"{name} must be {'a real number' if allow_inf else 'finite'}; "
+                         f"got {name}={_show(value)}")
+    if positive and not np.all(arr > 0):
+        raise ValueError(f"{name} must be positive; got {name}={_show(value)}")
+    if nonnegative and not np.all(arr >= 0):
+        raise ValueError(f"{name} must be non-negative; got {name}={_show(value)}")
+
+
+class Chain(eqx.Module):
+    """A cargo followed by ``N`` links: the geometry, drag, springs, moments and drive.
+
+    Any consistent unit system may be used. One design has scalar ``r, h_head, gamma, mu,
+    B0, omega, epsilon`` and per-link arrays ``l, k, h`` of shape ``(N,)``; a batch of
+    designs adds leading axes (use ``jax.vmap`` over them, or the batch API).
+
+    **Fields:**
+
+    - ``r``: cargo radius [length], ``>= 0`` (``0``: no cargo; then ``h_head`` must be 0).
+    - ``l``: link lengths [length], shape ``(N,)``, ``> 0``.
+    - ``k``: joint stiffnesses [torque / rad], shape ``(N,)``, ``>= 0``: ``k[0]`` is joint 0
+      (cargo - link 1), ``k[j]`` joint ``j`` (link ``j`` - link ``j + 1``).
+    - ``h``: link moments along their axes [A m^2], shape ``(N,)``.
+    - ``h_head``: cargo moment along its axis [A m^2].
+    - ``gamma``: slenderness factor ``log(l/a)`` of the links, ``> 0``.
+    - ``mu``: viscosity, ``> 0``; ``B0``: field magnitude, ``> 0``.
+    - ``omega``: drive frequency [rad / time], ``> 0``; ``epsilon``: amplitude [rad].
+
+    Generalised coordinates ``q = (x, y, theta, phi_1, .., phi_N)`` (``N + 3``): joint 0,
+    the cargo's orientation and the joint angles. Construction checks every concrete value
+    and raises ``ValueError`` naming the parameter.
+    """
+
+    r: jax.Array = eqx.field(converter=_f64)
+    l: jax.Array = eqx.field(converter=_f64)
+    k: jax.Array = eqx.field(converter=_f64)
+    h: jax.Array = eqx.field(converter=_f64)
+    h_head: jax.Array = eqx.field(converter=_f64)
+    gamma: jax.Array = eqx.field(converter=_f64)
+    mu: jax.Array = eqx.field(converter=_f64)
+    B0: jax.Array = eqx.field(converter=_f64)
+    omega: jax.Array = eqx.field(converter=_f64)
+    epsilon: jax.Array = eqx.field(converter=_f64)
+
+    def __check_init__(self):
+        if self.l.ndim < 1:
+            raise ValueError(f"l must be an array of link lengths, shape (N,); got "
+                             f"l={_show(self.l)}")
+        n = self.l.shape[-1]
+        if n < 1:
+            raise ValueError("a chain needs at least one link; got l of shape "
+                             f"{self.l.shape}")
+        for name in ("k", "h"):
+            shape = getattr(self, name).shape
+            if shape[-1:] != (n,):
+                raise ValueError(f"{name} must have one value per link, shape (..., {n}); got "
+                                 f"{name}.shape={shape}")
+        for name in ("l", "gamma", "mu", "B0", "omega"):
+            check_value(name, getattr(self, name), positive=True)
+        check_value("r", self.r, nonnegative=True)
+        check_value("k", self.k, nonnegative=True)
+        for name in ("h", "h_head", "epsilon"):
+            check_value(name, getattr(self, name))
+        if _is_concrete(self.r) and _is_concrete(self.h_head):
+            r, hh = np.asarray(self.r), np.asarray(self.h_head)
+            if np.any((r == 0) & (hh != 0)):
+                raise ValueError("a magnetic head needs a cargo: r = 0 (no cargo) requires "
+                                 f"h_head = 0; got r={_show(r)}, h_head={_show(hh)}")
+        if _is_concrete(self.h) and _is_concrete(self.h_head):
+            none = np.all(np.asarray(self.h) == 0, axis=-1) & (np.asarray(self.h_head) == 0)
+            if np.any(none):
+                raise ValueError("at least one magnetic moment must be non-zero; got "
+                                 f"h={_show(self.h)}, h_head={_show(self.h_head)}")
+
+    @property
+    def links(self) -> int:
+        """``N``, the number of links (static: from the shape of ``l``)."""
+        return self.l.shape[-1]
+
+    @property
+    def length(self):
+        """Total tail length ``sum_j l_j``."""
+        return jnp.sum(self.l, axis=-1)
+
+    def replace(self, **changes) -> "Chain":
+        """A copy with some fields changed (validated again)."""
+        fields = {f: getattr(self, f) for f in self.__dataclass_fields__}
+        fields.update(changes)
+        return type(self)(**fields)
+
+    # ------------------------------------------------------------------ filament preset
+    @classmethod
+    def filament(cls, links, sp, mn, delta, mh=0.0, kappa0=2.0, gamma=3.0,
+                 epsilon=0.0) -> "Chain":
+        """A uniform elastic, uniformly magnetised tail of ``links`` equal links, with a cargo.
+
+        Nondimensional (``docs/model.md``, "The filament preset"): tail length ``L = 1``,
+        ``omega = 1``, normal drag per length ``zeta_n = c_n = 1`` (``mu = gamma / 4 pi``),
+        ``B0 = 1``. Bending stiffness ``A = Sp^-4``, moment per length ``m = Mn A``.
+
+        **Arguments:**
+
+        - ``links``: ``N >= 1`` (a Python int: the shape of the model).
+        - ``sp``: sperm number ``L (zeta_n omega / A)^(1/4)``, ``> 0``.
+        - ``mn``: magnetoelastic number ``m B0 L^2 / A``.
+        - ``delta``: ``L / r``, ``> 0``; ``inf`` means no cargo.
+        - ``mh``: head moment ``h_head B0 L / A`` (default 0; must be 0 without a cargo).
+        - ``kappa0``: base spring ``k_0 = kappa0 A / l`` (default 2; 0 is a free hinge).
+        - ``gamma``: slenderness (default 3); ``epsilon``: field amplitude [rad].
+
+        **Returns:** a :class:`Chain` with ``h_j = m l``, ``k_j = A / l`` (``j >= 1``),
+        ``k_0 = kappa0 A / l``, ``l = 1 / N``. Outputs are in units ``L omega`` (speed),
+        ``L`` (displacement) and ``zeta_n L^3 omega^2`` (power).
+        """
+        n = check_links(links)
+        _check_number("sp", sp, positive=True)
+        _check_number("mn", mn)
+        _check_number("delta", delta, positive=True, allow_inf=True)
+        _check_number("mh", mh)
+        _check_number("kappa0", kappa0, nonnegative=True)
+        _check_number("gamma", gamma, positive=True)
+        _check_number("epsilon", epsilon)
+        if _is_concrete(delta) and _is_concrete(mh):
+            if np.any(np.isinf(np.asarray(delta, float)) & (np.asarray(mh, float) != 0)):
+                raise ValueError("a magnetic head needs a cargo: delta = inf (no cargo) "
+                                 f"requires mh = 0; got mh={_show(mh)}")
+        return filament_chain(n, sp, mn, delta, mh, kappa0, gamma, epsilon)
+
+
+def check_links(links) -> int:
+    """``links`` as a positive Python int, or ``ValueError`` naming it."""
+    if isinstance(links, bool) or not isinstance(links, (int, np.integer)):
+        try:
+            ok = float(links) == int(links)
+        except (TypeError, ValueError, OverflowError):
+            ok = False
+        if not ok or isinstance(links, bool):
+            raise ValueError(f"links must be a positive integer; got links={links!r}")
+    n = int(links)
+    if n < 1:
+        raise ValueError(f"links must be a positive integer; got links={links!r}")
+    if n > 4096:
+        raise ValueError(f"links must be at most 4096; got links={links!r}")
+    return n
+
+
+def filament_chain(n: int, sp, mn, delta, mh, kappa0, gamma, epsilon) -> Chain:
+    """The filament preset, unchecked (traced parameters allowed; ``n`` static)."""
+    sp, mn, delta, mh, kappa0, gamma, epsilon = map(
+        _f64, (sp, mn, delta, mh, kappa0, gamma, epsilon))
+    A = sp ** -4.0
+    l = 1.0 / n
+    ones = jnp.ones(jnp.shape(sp) + (n,), jnp.float64)
+    k = (A / l)[..., None] * ones
+    k = k.at[..., 0].multiply(kappa0)
+    h = (mn * A * l)[..., None] * ones
+    return Chain(r=1.0 / delta, l=l * ones, k=k, h=h, h_head=mh * A, gamma=gamma,
+                 mu=gamma / (4 * math.pi), B0=jnp.ones_like(sp), omega=jnp.ones_like(sp),
+                 epsilon=epsilon)
+
+
+def as_chain(model) -> Chain:
+    """The :class:`Chain` of ``model`` (a :class:`Chain`, or a :class:`Swimmer`: its ``N = 1``
+    preset); ``ValueError`` for anything else."""
+    from ._model import Swimmer
+
+    if isinstance(model, Chain):
+        return model
+    if isinstance(model, Swimmer):
+        return model.chain()
+    raise ValueError(f"expected a jaxswim Swimmer or Chain; got {type(model).__name__} "
+                     f"{model!r:.60}")
+
+
+def single_design(model, where: str) -> Chain:
+    """``as_chain(model)`` for ONE design: a batched model (leading axes) raises ``ValueError``
+    (use ``jax.vmap`` or ``steady_state_batch``). Checked at trace time, so it costs nothing."""
+    ch = as_chain(model)
+    if ch.l.ndim != 1 or any(jnp.ndim(getattr(ch, f)) != 0 for f in
+                             ("r", "h_head", "gamma", "mu", "B0", "omega", "epsilon")):
+        raise ValueError(f"{where} takes one design; got a batched model (l.shape="
+                         f"{ch.l.shape}, omega.shape={jnp.shape(ch.omega)}): use jax.vmap, "
+                         "or steady_state_batch for many designs")
+    return ch
