@@ -126,9 +126,6 @@ def run(args):
 
 
 if __name__ == "__main__":
-    from jaxswim._cli import main
+    from _script import script_main
 
-    argv = sys.argv[1:]
-    if "--out" not in argv and not any(a.startswith("--out=") for a in argv):
-        argv += ["--out", os.path.dirname(os.path.abspath(__file__))]
-    sys.exit(main(["reproduce", "fig2a", *argv]))
+    script_main(run, __doc__)

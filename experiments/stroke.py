@@ -192,9 +192,7 @@ def _design_name(spec):
 
 
 if __name__ == "__main__":
-    from jaxswim._cli import main
+    from _script import script_main
 
-    argv = sys.argv[1:]
-    if "--out" not in argv and not any(a.startswith("--out=") for a in argv):
-        argv += ["--out", os.path.dirname(os.path.abspath(__file__))]
-    sys.exit(main(["reproduce", "stroke", *argv]))
+    script_main(run, __doc__, extra=[("--swimmer", dict(
+        default="dreyfus", help="a preset name (default dreyfus) or a .toml/.json file"))])

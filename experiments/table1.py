@@ -3,18 +3,32 @@
 
 Prints them beside the paper's printed values (case (i) only; cases (ii), (iii) are withheld)
 with relative differences, and writes ``table1.csv`` in ``--out`` (default: this folder).
-Equivalent to ``jaxswim reproduce table1 [--out DIR]``.
+The same rows as ``jaxswim reproduce table1 [--out DIR]``.
 
-    python experiments/table1.py [--out DIR] [--json]
+    python experiments/table1.py [--out DIR]
 """
 
+import argparse
 import os
 import sys
 
-from jaxswim._cli import main
+import jaxswim as js
+from jaxswim._optimize import write_table1
+
+
+def run(args):
+    rows = js.table1(progress=lambda m: print(f"  {m} ...", file=sys.stderr))
+    path = os.path.join(args.out, "table1.csv")
+    write_table1(rows, path)
+    for r in rows:
+        paper = r["paper"] if isinstance(r["paper"], str) else f"{r['paper']:.6g}"
+        print(f"  {r['case']:<5}{r['objective']:<8}{r['quantity']:<19}{r['model']:>14.6g}"
+              f"{paper:>12}  {r['note']}")
+    print(f"wrote {path}")
+    return 0
+
 
 if __name__ == "__main__":
-    argv = sys.argv[1:]
-    if "--out" not in argv and not any(a.startswith("--out=") for a in argv):
-        argv += ["--out", os.path.dirname(os.path.abspath(__file__))]
-    sys.exit(main(["reproduce", "table1", *argv]))
+    ap = argparse.ArgumentParser(description="Table I of Gutman & Or (2016)")
+    ap.add_argument("--out", default=os.path.dirname(os.path.abspath(__file__)))
+    sys.exit(run(ap.parse_args()))

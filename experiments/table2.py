@@ -23,11 +23,11 @@ COLUMNS = ["name", "case", "model", "epsilon", "delta", "omega", "V_alpha", "X_a
 
 
 def rows(models=("leading-order", "full"), names=None, progress=None):
-    from jaxswim import _presets
+    from jaxswim import _predict
 
     out = []
     for model in models:
-        for p in _presets.table2(model, names, progress=progress):
+        for p in _predict.table2(model, names, progress=progress):
             d = p.as_json()
             d.update(model=model, epsilon=p.swimmer.epsilon, delta=p.swimmer.delta,
                      omega=p.omega, alpha_opt=p.alpha_opt, k_opt=p.k_opt,
@@ -95,9 +95,6 @@ def run(args):
 
 
 if __name__ == "__main__":
-    from jaxswim._cli import main
+    from _script import script_main
 
-    argv = sys.argv[1:]
-    if "--out" not in argv and not any(a.startswith("--out=") for a in argv):
-        argv += ["--out", os.path.dirname(os.path.abspath(__file__))]
-    sys.exit(main(["reproduce", "table2", *argv]))
+    script_main(run, __doc__)

@@ -48,9 +48,12 @@ from ._gradients import metric_gradients as metric_gradients
 from ._units import PhysicalSwimmer as PhysicalSwimmer
 from ._units import physical_swimmer as physical_swimmer
 from ._presets import PRESETS as PRESETS
-from ._presets import Prediction as Prediction
+from ._predict import Prediction as Prediction
 from ._presets import Preset as Preset
 from ._presets import load_swimmer_file as load_swimmer_file
-from ._presets import predict as predict
+from ._predict import predict as predict
 from ._presets import preset as preset
-from ._presets import table2 as table2
+from ._predict import table2 as table2
+from ._design import Family as Family
+from ._design import Filament as Filament
+from ._design import PaperCase as PaperCase

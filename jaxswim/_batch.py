@@ -14,11 +14,14 @@ import numpy as np
 
 from . import _config
 from ._collocation import Collocation, collocation_steady_state, default_nodes
+from ._leading_order import leading_order
 from ._metrics import CONVERGED, INVALID, NOT_CONVERGED, STATUS_NAMES
-from ._model import RANGES, Swimmer, canonical_case
+from ._design import Family, PaperCase
+from ._model import Swimmer
 
-_SAFE = dict(omega=1.0, alpha=1.0, delta=1.0, gamma=3.0, epsilon=0.1)
 METRICS = ("V", "X", "P", "eta")
+#: parameters of the paper's swimmer (``PaperCase.params``)
+PARAMS = PaperCase.params
 
 
 def nondimensional_metrics(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, config=None):
@@ -37,58 +40,66 @@ def nondimensional_metrics(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, co
     return ss.V, ss.X, ss.P, ss.eta, ss.status
 
 
-def invalid_reason(omega, alpha, delta, gamma, epsilon) -> np.ndarray:
-    """Per-design reason string ('' when valid) for arrays of nondimensional parameters."""
-    arrays = dict(omega=omega, alpha=alpha, delta=delta, gamma=gamma, epsilon=epsilon)
-    n = np.broadcast(*arrays.values()).size
-    reason = np.full(n, "", dtype=object)
-    rules = [("omega", "> 0"), ("alpha", ">= 0"), ("delta", "> 0"), ("gamma", "> 0"),
-             ("epsilon", "finite")]
-    for name, rule in rules[::-1]:
-        v = np.broadcast_to(np.asarray(arrays[name], dtype=float), (n,))
-        bad = ~np.isfinite(v)
-        if rule == "> 0":
-            bad |= ~(v > 0)
-        elif rule == ">= 0":
-            bad |= ~(v >= 0)
-        for i in np.flatnonzero(bad):
-            reason[i] = f"{name} must be {rule}; got {name}={float(v[i])!r}"
-        if name in RANGES:
-            lo, hi = RANGES[name]
-            for i in np.flatnonzero(~bad & ((v < lo) | (v > hi))):
-                reason[i] = f"{name} must lie in [{lo:g}, {hi:g}]; got {name}={float(v[i])!r}"
-    return reason
+def design_metrics(family: Family, p: dict, config: Collocation):
+    """``(V, X, P, eta, status)`` of the steady state of design ``p`` (a dict of the family's
+    parameters, traced allowed) of ``family``: pure and differentiable."""
+    ss = collocation_steady_state(family.chain(p), config)
+    return ss.V, ss.X, ss.P, ss.eta, ss.status
+
+
+def design_leading_order(family: Family, p: dict):
+    """``(V, X, P, eta)``: the ``epsilon**2`` coefficients of design ``p`` of ``family``,
+    by the automatic expansion (pure, differentiable)."""
+    lo = leading_order(family.chain(p))
+    return lo.V, lo.X, lo.P, lo.eta
+
+
+def as_family(case) -> Family:
+    """A :class:`Family`, or a paper case name as its :class:`PaperCase`."""
+    return case if isinstance(case, Family) else PaperCase(case)
 
 
 @eqx.filter_jit
-def _chunk_eval(case, omega, alpha, delta, gamma, epsilon, config):
-    def one(w, a, d, g, e):
-        sw = Swimmer.nondimensional(case, w, a, d, g, e)
-        ss = collocation_steady_state(sw, config)
-        return ss.V, ss.X, ss.P, ss.eta, ss.status
-
-    return jax.vmap(one)(omega, alpha, delta, gamma, epsilon)
+def _chunk_eval(family, p, config):
+    return jax.vmap(lambda q: design_metrics(family, q, config))(p)
 
 
-PARAMS = ("omega", "alpha", "delta", "gamma", "epsilon")
 _BLOCK = 8
 
 
-def sanitize(omega, alpha, delta, gamma, epsilon):
-    """Broadcast the five parameter arrays to ``(n,)``, find invalid designs, and replace them
-    by a safe design so a batch never fails as a whole.
+def sanitize(family: Family, designs: dict):
+    """Broadcast the family's parameter arrays to ``(n,)``, find invalid designs, and replace
+    them by the family's safe design so a batch never fails as a whole.
 
-    **Returns:** ``(original, safe, reason)``: two lists of five float arrays and the per-design
+    **Returns:** ``(original, safe, reason)``: two dicts of float arrays and the per-design
     reason string ('' when valid).
     """
-    arrs = np.broadcast_arrays(*[np.atleast_1d(np.asarray(x, dtype=float))
-                                 for x in (omega, alpha, delta, gamma, epsilon)])
-    original = [a.ravel().copy() for a in arrs]
-    reason = invalid_reason(*original)
+    values = []
+    for k in family.params:
+        v = designs.get(k, family.defaults.get(k))
+        if v is None:
+            raise ValueError(f"{k} is required for {family.describe()}; got {k}=None")
+        if np.iscomplexobj(v) or isinstance(v, (str, bytes, dict)):
+            raise ValueError(f"{k} must be real numbers; got {k}={v!r}")
+        try:
+            values.append(np.atleast_1d(np.asarray(v, dtype=float)))
+        except (TypeError, ValueError):
+            raise ValueError(f"{k} must be real numbers; got {k}={v!r}") from None
+    extra = sorted(set(designs) - set(family.params))
+    if extra:
+        raise ValueError(f"unknown parameter {extra[0]!r} for {family.describe()}; choose "
+                         f"from {', '.join(family.params)}")
+    try:
+        arrs = np.broadcast_arrays(*values)
+    except ValueError:
+        shapes = ", ".join(f"{k}{np.shape(v)}" for k, v in zip(family.params, values))
+        raise ValueError(f"parameter arrays must broadcast to one shape; got {shapes}") from None
+    original = {k: a.ravel().copy() for k, a in zip(family.params, arrs)}
+    reason = family.invalid_reason(original)
     invalid = reason != ""
-    safe = [a.copy() for a in original]
-    for a, key in zip(safe, PARAMS):
-        a[invalid] = _SAFE[key]
+    safe = {k: a.copy() for k, a in original.items()}
+    for k, a in safe.items():
+        a[invalid] = family.safe[k]
     return original, safe, reason
 
 
@@ -98,7 +109,7 @@ def config_for(epsilon_values) -> Collocation:
     return Collocation(n=default_nodes(float(np.max(np.abs(e))) if e.size else 0.0))
 
 
-def evaluate_chunk(case, safe, config, size, devices=None) -> dict:
+def evaluate_chunk(family, safe, config, size, devices=None) -> dict:
     """Evaluate ``m <= size`` (already sanitised) designs as one padded call of ``size``
     designs, split evenly over ``devices`` (default: this process's local devices).
 
@@ -107,7 +118,7 @@ def evaluate_chunk(case, safe, config, size, devices=None) -> dict:
     **Returns:** numpy arrays ``V, X, P, eta`` and ``status`` of the ``m`` designs.
     """
     devices = jax.local_devices() if devices is None else list(devices)
-    m = safe[0].size
+    m = next(iter(safe.values())).size
     k = len(devices)
     per = -(-max(size, m) // k)  # ceil: designs per device
     # A fixed multiple keeps each design's arithmetic independent of the chunk size and of
@@ -116,12 +127,12 @@ def evaluate_chunk(case, safe, config, size, devices=None) -> dict:
     per = -(-per // _BLOCK) * _BLOCK
     pending = []
     for i, dev in enumerate(devices):
-        part = []
-        for a, key in zip(safe, PARAMS):
+        part = {}
+        for key, a in safe.items():
             piece = a[i * per:(i + 1) * per]
-            piece = np.concatenate([piece, np.full(per - piece.size, _SAFE[key])])
-            part.append(jnp.asarray(piece) if k == 1 else jax.device_put(piece, dev))
-        pending.append(_chunk_eval(case, *part, config))
+            piece = np.concatenate([piece, np.full(per - piece.size, family.safe[key])])
+            part[key] = jnp.asarray(piece) if k == 1 else jax.device_put(piece, dev)
+        pending.append(_chunk_eval(family, part, config))
     res = [np.concatenate([np.asarray(p[j]) for p in pending])[:m] for j in range(5)]
     out = dict(zip(METRICS, res[:4]))
     out["status"] = res[4].astype(np.int32)
@@ -143,15 +154,19 @@ def finish_status(out: dict, reason: np.ndarray) -> None:
     out["reason"] = reason
 
 
-def steady_state_batch(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, *, config=None,
-                       chunk: int = 2048, progress: bool | Callable | None = None,
-                       devices=None) -> dict:
+def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsilon=0.4, *,
+                       config=None, chunk: int = 2048,
+                       progress: bool | Callable | None = None, devices=None,
+                       **params) -> dict:
     """Steady-state metrics of many nondimensional designs.
 
     **Arguments:**
 
-    - ``case``: ``'i'``, ``'ii'`` or ``'iii'``.
-    - ``omega, alpha, delta, gamma, epsilon``: arrays broadcast to one shape ``(n,)``.
+    - ``case``: ``'i'``, ``'ii'`` or ``'iii'`` with arrays ``omega, alpha, delta, gamma,
+      epsilon``; or a model family (:class:`~jaxswim.PaperCase`, :class:`~jaxswim.Filament`)
+      with its parameters as keywords, e.g. ``steady_state_batch(Filament(16), sp=..., mn=...,
+      delta=10.0, epsilon=0.3)`` (``gamma``, ``epsilon`` keep their defaults 3, 0.4).
+      Arrays broadcast to one shape ``(n,)``.
     - ``config``: a :class:`Collocation`; by default its node count is chosen once from the
       largest valid ``|epsilon|``, so every chunk reuses one compilation.
     - ``chunk``: designs per vmapped call (the last is padded); memory is bounded by it.
@@ -163,20 +178,34 @@ def steady_state_batch(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, *, con
     ``reason`` (object array of strings, '' when valid). Invalid designs never raise.
     """
     _config.ensure_x64()
-    case = canonical_case(case)
-    if int(chunk) < 1:
+    family = as_family(case)
+    if isinstance(family, PaperCase):
+        for k, v in (("omega", omega), ("alpha", alpha), ("delta", delta)):
+            if v is not None:
+                params[k] = v
+    elif any(v is not None for v in (omega, alpha)):
+        raise ValueError(f"{family.describe()} takes its parameters ({', '.join(family.params)})"
+                         " as keywords; got positional omega/alpha")
+    elif delta is not None:
+        params["delta"] = delta
+    params.setdefault("gamma", gamma)
+    params.setdefault("epsilon", epsilon)
+    if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise ValueError(f"chunk must be a positive integer; got chunk={chunk!r}")
+    if config is not None and not isinstance(config, Collocation):
+        raise ValueError(f"config must be a Collocation; got config={config!r}")
     chunk = int(chunk)
-    _, safe, reason = sanitize(omega, alpha, delta, gamma, epsilon)
-    n = safe[0].size
-    config = config_for(safe[4]) if config is None else config
+    _, safe, reason = sanitize(family, params)
+    n = reason.size
+    config = config_for(safe["epsilon"]) if config is None else config
     out = {k: np.empty(n) for k in METRICS}
     out["status"] = np.empty(n, dtype=np.int32)
     report = _progress_reporter(progress, n)
     size = min(chunk, n)
     for start in range(0, n, chunk):
         stop = min(start + chunk, n)
-        res = evaluate_chunk(case, [a[start:stop] for a in safe], config, size, devices)
+        res = evaluate_chunk(family, {k: a[start:stop] for k, a in safe.items()}, config,
+                             size, devices)
         for k, v in res.items():
             out[k][start:stop] = v
         report(stop)

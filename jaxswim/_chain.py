@@ -173,7 +173,9 @@ class Chain(eqx.Module):
 
 def check_links(links) -> int:
     """``links`` as a positive Python int, or ``ValueError`` naming it."""
-    if isinstance(links, bool) or not isinstance(links, (int, np.integer)):
+    if isinstance(links, (bool, str, bytes)):
+        raise ValueError(f"links must be a positive integer; got links={links!r}")
+    if not isinstance(links, (int, np.integer)):
         try:
             ok = float(links) == int(links)
         except (TypeError, ValueError, OverflowError):

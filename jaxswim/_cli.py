@@ -13,13 +13,11 @@ import math
 import os
 import sys
 
+import numpy as np
+
 
 # Fig. 2(a) of the paper: the default design of `jaxswim simulate`.
 FIG2A = dict(case="i", omega=0.5, alpha=10.0, delta=2.0, gamma=3.0, epsilon=0.4)
-
-
-# `reproduce` targets drawn by the scripts in experiments/ (a source checkout).
-_FIGURES = ("fig2a", "fig2b", "table2", "stroke")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -63,12 +61,33 @@ def _build_parser():
                      help="implicit function theorem through the collocation (default), "
                      "reverse or forward mode through diffrax over one period of the orbit, "
                      "or central finite differences")
+    fil = sub.add_parser("filament", help="a flexible magnetic tail of N links with a cargo")
+    fil.add_argument("--links", type=int, required=True, help="number of links N >= 1")
+    fil.add_argument("--sp", type=float, required=True, help="sperm number L (zeta_n omega/A)^1/4")
+    fil.add_argument("--mn", type=float, required=True, help="magnetoelastic number m B0 L^2/A")
+    fil.add_argument("--delta", type=float, required=True,
+                     help="L / r (inf: no cargo)")
+    fil.add_argument("--mh", type=float, default=0.0, help="head moment h_head B0 L/A (default 0)")
+    fil.add_argument("--kappa0", type=float, default=2.0,
+                     help="base spring k_0 = kappa0 A/l (default 2)")
+    fil.add_argument("--gamma", type=float, default=3.0, help="slenderness (default 3)")
+    fil.add_argument("--epsilon", type=float, default=None, help="field amplitude [rad]")
+    fil.add_argument("--model", choices=("leading-order", "full"), default=None,
+                     help="leading-order (epsilon^2 coefficients) or full (values at epsilon); "
+                     "default full when --epsilon is given, else leading-order")
+    fil.add_argument("--grad", action="store_true", help="also d(V, X, P, eta)/d(sp, mn, delta)")
+    fil.add_argument("--json", action="store_true", help="print JSON")
     sw = sub.add_parser("sweep", help="evaluate a grid of designs, write CSV")
-    sw.add_argument("--case", default="i")
+    sw.add_argument("--case", default=None, help="i, ii or iii (default i)")
+    sw.add_argument("--links", type=int, default=None,
+                    help="sweep the N-link filament (parameters --sp --mn --delta [--mh "
+                    "--kappa0 --gamma] --epsilon) instead of a paper case")
     sw.add_argument("--epsilon", required=True, metavar="E or LO:HI:N[:log]")
     sw.add_argument("--gamma", default="3", metavar="G or LO:HI:N[:log]")
-    for name in ("omega", "alpha", "delta"):
-        sw.add_argument(f"--{name}", required=True, metavar="LO:HI:N[:log]")
+    for name in ("omega", "alpha", "delta", "sp", "mn"):
+        sw.add_argument(f"--{name}", default=None, metavar="LO:HI:N[:log]")
+    sw.add_argument("--mh", default="0", metavar="MH or LO:HI:N[:log]")
+    sw.add_argument("--kappa0", default="2", metavar="K or LO:HI:N[:log]")
     sw.add_argument("--out", required=True, help="output file, .csv or .parquet")
     sw.add_argument("--chunk", type=int, default=None,
                     help="designs per compiled call (default: from the free memory)")
@@ -83,8 +102,15 @@ def _build_parser():
     sw.add_argument("--num-processes", type=int, default=1)
     sw.add_argument("--process-id", type=int, default=0)
     sw.add_argument("--json", action="store_true", help="print a JSON summary")
-    op = sub.add_parser("optimize", help="maximise V, X or eta over (omega, alpha, delta)")
-    op.add_argument("--case", default="i", help="i, ii or iii (default i)")
+    op = sub.add_parser("optimize", help="maximise V, X or eta over (omega, alpha, delta), or "
+                        "over (sp, mn, delta) of the N-link filament with --links N")
+    op.add_argument("--case", default=None, help="i, ii or iii (default i)")
+    op.add_argument("--links", type=int, default=None,
+                    help="optimise the N-link filament's (sp, mn, delta) instead of a paper case")
+    op.add_argument("--mh", type=float, default=None,
+                    help="--links only: head moment h_head B0 L/A (default 0)")
+    op.add_argument("--kappa0", type=float, default=None,
+                    help="--links only: base spring k_0 = kappa0 A/l (default 2)")
     op.add_argument("--objective", choices=("V", "X", "eta"), default="V",
                     help="quantity to maximise (default V; V, X in the swimming direction)")
     op.add_argument("--model", choices=("leading-order", "full"), default="leading-order",
@@ -100,13 +126,11 @@ def _build_parser():
     op.add_argument("--seed", type=int, default=0, help="seed of the starts (default 0)")
     op.add_argument("--json", action="store_true", help="print JSON")
     rp = sub.add_parser("reproduce", help="reproduce a result of the paper")
-    rp.add_argument("what", choices=("table1",) + _FIGURES,
-                    help="table1: the optima of Table I; fig2a, fig2b: Fig. 2; table2: "
-                    "Table II; stroke: the swimmer's shape over one period")
+    rp.add_argument("what", choices=("table1",),
+                    help="table1: the optima of Table I (the figures are drawn by the scripts "
+                    "in experiments/: python experiments/fig2a.py, ...)")
     rp.add_argument("--out", default="experiments", help="output folder (default experiments)")
     rp.add_argument("--json", action="store_true", help="print the rows as JSON")
-    rp.add_argument("--swimmer", default="dreyfus",
-                    help="stroke only: a preset name (default dreyfus) or a .toml/.json file")
     swp = sub.add_parser("swimmer", help="Table II predictions of a real swimmer (SI units)")
     swp.add_argument("name", nargs="?", help="preset name (see --list)")
     swp.add_argument("--list", action="store_true", help="list the presets")
@@ -187,15 +211,45 @@ def _simulate(args):
     return 0
 
 
+def _family(args):
+    """The model family of ``--case`` (a paper case, default i) or ``--links N`` (the
+    filament); both at once is refused."""
+    from ._design import Filament, PaperCase
+
+    if args.links is None:
+        return PaperCase("i" if args.case is None else args.case)
+    if args.case is not None:
+        raise ValueError(f"--case applies to the paper's swimmer, not to --links; got "
+                         f"--case={args.case}")
+    return Filament(args.links)
+
+
+def _sweep_family(args):
+    """The family of a sweep; parameters of the other family are refused."""
+    fam = _family(args)
+    if args.links is not None:
+        wrong = [n for n in ("omega", "alpha") if getattr(args, n) is not None]
+    else:
+        wrong = [n for n in ("sp", "mn") if getattr(args, n) is not None]
+        wrong += [n for n, d in (("mh", "0"), ("kappa0", "2")) if getattr(args, n) != d]
+    if wrong:
+        raise ValueError(f"--{wrong[0]} is not a parameter of {fam.describe()}; got "
+                         f"--{wrong[0]}={getattr(args, wrong[0])}")
+    missing = [n for n in fam.design if getattr(args, n) is None]
+    if missing:
+        raise ValueError(f"{fam.describe()} needs --{missing[0]} (a number or LO:HI:N[:log]); "
+                         "got none")
+    return fam
+
+
 def _sweep(args):
-    import jaxswim as js
     from jaxswim import _sweep as sweep
 
-    case = js._model.canonical_case(args.case)
+    fam = _sweep_family(args)
     ranges = {n: sweep.parse_range(n, getattr(args, n), need_n=args.sample is None)
-              for n in ("omega", "alpha", "delta", "gamma", "epsilon")}
+              for n in fam.params}
     for n, (lo, hi, _, _) in ranges.items():
-        if not (math.isfinite(lo) and math.isfinite(hi)) and n in ("gamma", "epsilon"):
+        if not (math.isfinite(lo) and math.isfinite(hi)) and n not in fam.design:
             raise ValueError(f"--{n} must be finite; got --{n}={getattr(args, n)}")
     designs = sweep.make_designs(ranges, sample=args.sample, n=args.n, seed=args.seed)
     pidx, pcount = 0, 1
@@ -208,7 +262,7 @@ def _sweep(args):
                                    num_processes=args.num_processes,
                                    process_id=args.process_id)
         pidx, pcount = jax.process_index(), jax.process_count()
-    summary = sweep.run_sweep(case, designs, args.out, chunk=args.chunk, resume=args.resume,
+    summary = sweep.run_sweep(fam, designs, args.out, chunk=args.chunk, resume=args.resume,
                               progress=sys.stderr.isatty() and not args.json,
                               process_index=pidx, process_count=pcount)
     if pcount > 1:
@@ -229,7 +283,79 @@ def _sweep(args):
     return 0
 
 
-def _parse_assignments(flag, items, split_range):
+def _filament(args):
+    import jax
+    import jax.numpy as jnp
+
+    from ._batch import design_leading_order, design_metrics
+    from ._collocation import Collocation, default_nodes
+    from ._design import Filament
+    from ._metrics import STATUS_NAMES
+
+    fam = Filament(args.links)
+    model = args.model or ("full" if args.epsilon is not None else "leading-order")
+    if model == "full" and args.epsilon is None:
+        raise ValueError("--model full needs --epsilon (the field amplitude); got none")
+    if model == "leading-order" and args.epsilon is not None:
+        raise ValueError("--epsilon applies only to --model full (the leading order is "
+                         f"epsilon-free); got --epsilon={args.epsilon!r}")
+    eps = 0.0 if args.epsilon is None else args.epsilon
+    p = fam.check(dict(sp=args.sp, mn=args.mn, delta=args.delta, mh=args.mh,
+                       kappa0=args.kappa0, gamma=args.gamma, epsilon=eps))
+    if model == "full":
+        config = Collocation(n=default_nodes(abs(eps)))
+
+        def metrics(q):
+            V, X, P, eta, status = design_metrics(fam, q, config)
+            return jnp.stack([V, X, P, eta]), status
+    else:
+        def metrics(q):
+            return jnp.stack(design_leading_order(fam, q)), jnp.asarray(0)
+
+    q = {k: jnp.asarray(v) for k, v in p.items()}
+    vals, status = jax.jit(metrics)(q)
+    out = {"links": fam.links, **{k: p[k] for k in fam.params}, "model": model}
+    out["epsilon"] = args.epsilon
+    if math.isinf(out["delta"]):
+        out["delta"] = "inf"
+    out.update({k: float(v) for k, v in zip(("V", "X", "P", "eta"), vals)})
+    out["status"] = STATUS_NAMES[int(status)]
+    if out["status"] == "converged":
+        _check_finite(out)
+    else:
+        print("jaxswim: warning: the steady state did not converge; the values are not "
+              "trustworthy", file=sys.stderr)
+    if args.grad:
+        names = fam.design
+
+        def sub(x):
+            return metrics({**q, **dict(zip(names, x))})[0]
+
+        jac = np.asarray(jax.jit(jax.jacfwd(sub))(jnp.stack([q[k] for k in names])))
+        out["grad"] = {m: {k: float(jac[i, j]) for j, k in enumerate(names)}
+                       for i, m in enumerate(("V", "X", "P", "eta"))}
+        bad = [f"d{m}/d{k}" for m, g in out["grad"].items() for k, v in g.items()
+               if not math.isfinite(v)]
+        if bad:
+            raise RuntimeError(f"non-finite gradient {', '.join(bad)}")
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    what = (f"values at epsilon={eps:g}" if model == "full" else "coefficients of epsilon^2")
+    print(f"{fam.links}-link filament: Sp={p['sp']:g} Mn={p['mn']:g} delta={p['delta']:g} "
+          f"Mh={p['mh']:g} kappa0={p['kappa0']:g} gamma={p['gamma']:g}")
+    print(f"{model} model, {what}, status {out['status']}")
+    print("  (units: V in L omega, X in L, P in zeta_n L^3 omega^2)")
+    for k in ("V", "X", "P", "eta"):
+        print(f"  {k:<4}{_fmt(out[k])}")
+    if args.grad:
+        print("  gradients d/d(sp, mn, delta):")
+        for k, g in out["grad"].items():
+            print(f"    {k:<4}" + "".join(f"{_fmt(v):>15}" for v in g.values()))
+    return 0
+
+
+def _parse_assignments(flag, items, split_range, names=("omega", "alpha", "delta")):
     out = {}
     for item in items:
         name, sep, text = item.partition("=")
@@ -237,9 +363,9 @@ def _parse_assignments(flag, items, split_range):
         if not sep or not name:
             form = "NAME=LO:HI" if split_range else "NAME=VALUE"
             raise ValueError(f"--{flag} must be {form}; got --{flag} {item!r}")
-        if name not in ("omega", "alpha", "delta"):
-            raise ValueError(f"--{flag} names must be omega, alpha or delta; got --{flag} "
-                             f"{item!r}")
+        if name not in names:
+            raise ValueError(f"--{flag} names must be {', '.join(names[:-1])} or {names[-1]};"
+                             f" got --{flag} {item!r}")
         if name in out:
             raise ValueError(f"--{flag} {name} given twice; got --{flag} {item!r}")
         try:
@@ -257,8 +383,18 @@ def _parse_assignments(flag, items, split_range):
 def _optimize(args):
     import jaxswim as js
 
-    fix = _parse_assignments("fix", args.fix, False)
-    bounds = _parse_assignments("bounds", args.bounds, True)
+    family = _family(args)
+    if args.links is not None:
+        constants = {k: v for k, v in (("mh", args.mh), ("kappa0", args.kappa0))
+                     if v is not None}
+    else:
+        for k in ("mh", "kappa0"):
+            if getattr(args, k) is not None:
+                raise ValueError(f"--{k} applies only with --links; got --{k}="
+                                 f"{getattr(args, k)!r}")
+        constants = None
+    fix = _parse_assignments("fix", args.fix, False, family.design)
+    bounds = _parse_assignments("bounds", args.bounds, True, family.design)
     if args.model == "full" and args.epsilon is None:
         raise ValueError("--model full needs --epsilon (the field amplitude); got none")
     if args.model == "leading-order" and args.epsilon is not None:
@@ -266,11 +402,12 @@ def _optimize(args):
                          f"epsilon-free); got --epsilon={args.epsilon!r}")
     if args.starts < 1:
         raise ValueError(f"--starts must be >= 1; got --starts={args.starts}")
-    res = js.optimize(args.objective, args.case, model=args.model, epsilon=args.epsilon,
+    res = js.optimize(args.objective, family, model=args.model, epsilon=args.epsilon,
                       gamma=args.gamma, fix=fix, bounds=bounds, n_starts=args.starts,
-                      seed=args.seed, progress=sys.stderr.isatty() and not args.json)
+                      seed=args.seed, progress=sys.stderr.isatty() and not args.json,
+                      constants=constants)
     out = res.to_dict()
-    for k in ("omega", "alpha", "delta", "value", "V", "X", "P", "eta"):
+    for k in family.design + ("value", "V", "X", "P", "eta"):
         if not math.isfinite(out[k]):
             raise RuntimeError(f"optimizer produced non-finite {k}")
     if args.json:
@@ -278,12 +415,12 @@ def _optimize(args):
         return 0
     units = ("coefficients of epsilon^2" if args.model == "leading-order"
              else f"values at epsilon={args.epsilon:g}")
-    print(f"maximum of {out['objective']}, case ({out['case']}), {out['model']} model, "
+    print(f"maximum of {out['objective']}, {family.describe()}, {out['model']} model, "
           f"gamma={args.gamma:g}, {args.starts} starts:")
-    for k in ("omega", "alpha", "delta"):
+    for k in family.design:
         tag = " (fixed)" if k in fix else (" (at bound)" if k in res.at_bound else "")
         print(f"  {k:<6}{_fmt(out[k])}{tag}")
-    print(f"metrics ({units}, normalised units of the case):")
+    print(f"metrics ({units}, normalised units of {family.describe()}):")
     for k in ("V", "X", "P", "eta"):
         print(f"  {k:<6}{_fmt(out[k])}")
     print(f"converged: {'yes' if out['converged'] else 'NO'} (|d log {out['objective']}/d log p|"
@@ -294,23 +431,8 @@ def _optimize(args):
     return 0
 
 
-def _experiment(name):
-    """The module ``experiments/<name>.py`` of the source checkout."""
-    import importlib.util
-
-    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    path = os.path.join(here, "experiments", f"{name}.py")
-    if not os.path.isfile(path):
-        raise ValueError(f"reproduce {name} needs the experiments/ folder of a source "
-                         f"checkout; got no file {path!r}")
-    spec = importlib.util.spec_from_file_location(f"_jaxswim_experiment_{name}", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def _swimmer(args):
-    from . import _presets
+    from . import _predict, _presets
 
     if args.list:
         if args.name or args.file:
@@ -330,19 +452,15 @@ def _swimmer(args):
         raise ValueError("swimmer needs exactly one of NAME, --file or --list; got "
                          + ("both" if args.name else "neither"))
     p = _presets.load_swimmer_file(args.file) if args.file else _presets.preset(args.name)
-    pred = _presets.predict(p, args.model)
+    pred = _predict.predict(p, args.model)
     if args.json:
         print(json.dumps(pred.as_json()))
     else:
-        print(_presets.format_prediction(pred))
+        print(_predict.format_prediction(pred))
     return 0
 
 
 def _reproduce(args):
-    if args.what in _FIGURES:
-        if not os.path.isdir(args.out):
-            raise ValueError(f"--out must be an existing folder; got --out={args.out!r}")
-        return _experiment(args.what).run(args)
     import jaxswim as js
 
     path = os.path.join(args.out, "table1.csv")
@@ -350,7 +468,9 @@ def _reproduce(args):
         raise ValueError(f"--out must be an existing folder; got --out={args.out!r}")
     show = (lambda m: print(f"  {m} ...", file=sys.stderr)) if sys.stderr.isatty() else None
     rows = js.table1(progress=show)
-    _write_table1(rows, path)
+    from ._optimize import write_table1
+
+    write_table1(rows, path)
     if args.json:
         print(json.dumps(rows))
         return 0
@@ -369,18 +489,6 @@ def _reproduce(args):
     return 0
 
 
-def _write_table1(rows, path):
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["case", "objective", "quantity", "model", "paper", "rel_diff", "note"])
-        for r in rows:
-            w.writerow([r["case"], r["objective"], r["quantity"], repr(r["model"]),
-                        r["paper"] if isinstance(r["paper"], str) else repr(r["paper"]),
-                        "" if r["rel_diff"] is None else repr(r["rel_diff"]), r["note"]])
-    os.replace(tmp, path)
-
-
 def _check_finite(out):
     bad = [k for k in ("V", "X", "P", "eta") if not math.isfinite(out[k])]
     if bad:
@@ -391,6 +499,7 @@ def main(argv=None) -> int:
     try:
         args = _build_parser().parse_args(argv)
         return {"leading-order": _leading, "simulate": _simulate, "sweep": _sweep,
+                "filament": _filament,
                 "optimize": _optimize, "reproduce": _reproduce,
                 "swimmer": _swimmer}[args.command](args)
     except (_UsageError, ValueError) as e:

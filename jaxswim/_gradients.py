@@ -48,10 +48,11 @@ from . import _config
 from ._collocation import Collocation, collocation_steady_state, default_nodes, periodic_orbit
 from ._dynamics import vector_field
 from ._metrics import CONVERGED
+from ._design import PaperCase
 from ._model import CASES, Swimmer, canonical_case, preset_swimmer
 
 METHODS = ("implicit", "reverse", "forward", "naive", "fd")
-PARAMETERS = ("omega", "alpha", "delta", "gamma", "epsilon")
+PARAMETERS = PaperCase.params  # the family names its parameters once
 METRICS = ("V", "X", "P", "eta")
 
 

@@ -21,15 +21,19 @@ converged start is returned.
 Stopping rule: a start has converged when ``|| P(d log|f| / d log p) ||_2 < gtol``, the
 projected gradient of the log of the objective in the free log-parameters.
 
-For the leading order of cases i and ii the objective is evaluated with the paper's closed
-forms (identical to :func:`leading_order`, and cheaper to compile); case iii uses the
-autodiff expansion :func:`leading_order`. A user-defined objective is compiled once per
-function object: define it once and reuse it.
+The objective always goes through the model: the leading order is the automatic expansion
+:func:`leading_order` of the family's chain (the paper's closed forms are test oracles only,
+so a change of physics can never bypass the optimiser). Any model family works
+(:class:`~jaxswim.PaperCase`, :class:`~jaxswim.Filament`): the free parameters are the
+family's ``design`` names. A user-defined objective is compiled once per function object:
+define it once and reuse it.
 """
 
 from __future__ import annotations
 
+import csv
 import dataclasses
+import os
 import functools
 import math
 import sys
@@ -42,20 +46,20 @@ import optax
 
 from . import _closed_form as _cf
 from . import _config
-from ._batch import nondimensional_metrics
-from ._collocation import Collocation, default_nodes
+from ._batch import as_family, design_leading_order
+from ._collocation import Collocation, collocation_steady_state, default_nodes
+from ._design import Family, Filament, PaperCase
 from ._leading_order import leading_order
-from ._model import Swimmer, canonical_case
+from ._model import CASES
 
-PARAMS = ("omega", "alpha", "delta")
+PARAMS = PaperCase.design
 OBJECTIVES = ("V", "X", "eta")
 MODELS = ("leading-order", "full")
 #: Default bounds (natural units): wide enough that an optimum at one of them means the
 #: objective has no interior maximum in that direction (see ``OptimizeResult.supremum``).
-DEFAULT_BOUNDS = {"omega": (1e-6, 1e3), "alpha": (1e-6, 1e4), "delta": (0.05, 50.0)}
+DEFAULT_BOUNDS = PaperCase.bounds
 #: Random starts are drawn log-uniformly from this box (intersected with the bounds).
-START_BOX = {"omega": (1e-2, 10.0), "alpha": (1e-1, 1e2), "delta": (0.3, 10.0)}
-_REFERENCE = (0.5, 10.0, 2.0)  # design at which the swimming direction of a case is read
+START_BOX = PaperCase.start_box
 _AT_BOUND_TOL = 1e-9  # |log p - log bound| below which a parameter is "at" the bound
 
 
@@ -89,12 +93,10 @@ class OptimizeResult:
     - ``case, model, objective, epsilon, gamma, sign, bounds, fixed``: the problem solved.
     """
 
-    case: str
+    case: str | None
     objective: str
     model: str
-    omega: float
-    alpha: float
-    delta: float
+    design: dict
     value: float
     V: float
     X: float
@@ -115,16 +117,30 @@ class OptimizeResult:
     bounds: dict
     fixed: dict
     starts: dict
+    family: Family = None
+    constants: dict = dataclasses.field(default_factory=dict)
+
+    def __getattr__(self, name):
+        # the optimal design's parameters by name: res.omega, res.sp, ...
+        design = self.__dict__.get("design", {})
+        if name in design:
+            return design[name]
+        raise AttributeError(name)
 
     def to_dict(self) -> dict:
         """The CLI's JSON object (stable keys first, extras after)."""
-        out = {k: getattr(self, k) for k in ("case", "objective", "model", "omega", "alpha",
-                                             "delta", "value", "V", "X", "P", "eta",
-                                             "grad_norm", "iterations", "converged",
-                                             "at_bound")}
+        out = {"case": self.case} if isinstance(self.family, PaperCase) else {}
+        if isinstance(self.family, Filament):
+            out["links"] = self.family.links
+        out.update(objective=self.objective, model=self.model, **self.design)
+        out.update({k: getattr(self, k) for k in ("value", "V", "X", "P", "eta", "grad_norm",
+                                                 "iterations", "converged", "at_bound")})
         out.update(evaluations=self.evaluations, supremum=self.supremum,
                    ascent_direction=self.ascent_direction, bound_gain=self.bound_gain,
                    note=self.note, epsilon=self.epsilon, gamma=self.gamma)
+        for k, v in self.constants.items():
+            if k not in out:
+                out[k] = v
         return out
 
 
@@ -139,17 +155,20 @@ def _positive_finite(name, value):
     return v
 
 
-def _check_names(kind, mapping):
+def _check_names(kind, mapping, names=PARAMS):
     for name in mapping:
-        if name not in PARAMS:
-            raise ValueError(f"{kind} names must be among {', '.join(PARAMS)}; "
+        if name not in names:
+            raise ValueError(f"{kind} names must be among {', '.join(names)}; "
                              f"got {kind}[{name!r}]")
 
 
-def _resolve_bounds(fix, bounds):
-    _check_names("fix", fix)
-    _check_names("bounds", bounds)
+def _resolve_bounds(fix, bounds, family=PaperCase("i")):
+    PARAMS = family.design
+    _check_names("fix", fix, PARAMS)
+    _check_names("bounds", bounds, PARAMS)
     fixed = {k: _positive_finite(k, v) for k, v in fix.items()}
+    for k, v in fixed.items():  # the model's own range checks apply to fixed values too
+        family.check({**family.safe, k: v})
     both = sorted(set(fixed) & set(bounds))
     if both:
         raise ValueError(f"{both[0]} is both fixed and bounded; got fix[{both[0]!r}]="
@@ -166,12 +185,14 @@ def _resolve_bounds(fix, bounds):
             c = _positive_finite(f"bounds[{name!r}] upper", c)
             if not a < c:
                 raise ValueError(f"bounds[{name!r}] must have lo < hi; got {name}={a!r}:{c!r}")
+            for v in (a, c):
+                family.check({**family.safe, name: v})
             user.append(True)
         elif name in fixed:
             a = c = fixed[name]
             user.append(True)
         else:
-            a, c = DEFAULT_BOUNDS[name]
+            a, c = family.bounds[name]
             user.append(False)
         lo.append(a)
         hi.append(c)
@@ -179,47 +200,38 @@ def _resolve_bounds(fix, bounds):
 
 
 # ---------------------------------------------------------------------------------- model
-def _closed_form_metrics(case, w, a, d, gamma):
-    """Leading order of cases i and ii from the paper's closed forms (eqs. 12, 15, 16).
+def _metrics_fn(family, model, n):
+    """``(p (k,), consts (c,), case_id) -> dict`` of metrics, pure jax: ``p`` the design
+    parameters, ``consts`` the family's constants (both in the family's order); ``case_id``
+    (traced) picks the paper's case, so one compilation serves all three."""
+    config = Collocation(n=max(int(n), 2))
 
-    Case ii is case i with ``omega = omega'/delta``, ``alpha = alpha'/delta`` (its time unit
-    is ``t'_m = delta t_m``), so ``V' = delta V``, ``X' = X``, ``P' = delta**2 P`` and
-    ``eta' = eta``. Equal to :func:`leading_order` to ~1e-11 (tests/test_optimize.py); an
-    order of magnitude cheaper to compile with its gradient.
-    """
-    k = d if case == "ii" else jnp.ones_like(d)
-    w, a = w / k, a / k
-    V = k * _cf.speed(w, a, d, gamma)
-    return V, _cf.displacement(w, a, d, gamma), k**2 * _cf.power(w, a, d, gamma), \
-        _cf.efficiency(w, a, d, gamma)
-
-
-def _metrics_fn(case, model, n):
-    """``(p (3,), gamma, epsilon) -> dict`` of metrics, pure jax."""
-    def metrics(p, gamma, epsilon):
-        w, a, d = p[0], p[1], p[2]
-        if model == "leading-order" and case in ("i", "ii"):
-            V, X, P, eta = _closed_form_metrics(case, w, a, d, gamma)
+    def metrics(p, consts, case_id):
+        q = dict(zip(family.design, p))
+        q.update(zip(family.constants, consts))
+        ch = (PaperCase.chain_of_case(case_id, q) if isinstance(family, PaperCase)
+              else family.chain(q))
+        if model == "leading-order":
+            lo = leading_order(ch)
+            V, X, P, eta = lo.V, lo.X, lo.P, lo.eta
             status = jnp.asarray(0, jnp.int32)
-        elif model == "leading-order":
-            lo = leading_order(Swimmer.nondimensional(case, w, a, d, gamma))
-            V, X, P, eta, status = lo.V, lo.X, lo.P, lo.eta, jnp.asarray(0, jnp.int32)
         else:
-            V, X, P, eta, status = nondimensional_metrics(case, w, a, d, gamma, epsilon,
-                                                          config=Collocation(n=n))
-        return dict(V=V, X=X, P=P, eta=eta, status=status, omega=w, alpha=a, delta=d,
-                    gamma=gamma, epsilon=epsilon)
+            ss = collocation_steady_state(ch, config)
+            V, X, P, eta, status = ss.V, ss.X, ss.P, ss.eta, ss.status
+        return dict(V=V, X=X, P=P, eta=eta, status=status, **q)
     return metrics
 
 
 def _objective_fn(objective):
+    """``(metrics, sign, index) -> f``: a callable objective, or the built-in ones selected
+    by a traced ``index`` into ``(sign V, sign X, eta)`` (one compilation for all three)."""
     if callable(objective):
-        return lambda m, sign: objective(m)
-    return lambda m, sign: (m["eta"] if objective == "eta" else sign * m[objective])
+        return lambda m, sign, index: objective(m)
+    return lambda m, sign, index: jnp.stack([sign * m["V"], sign * m["X"], m["eta"]])[index]
 
 
 @functools.lru_cache(maxsize=64)
-def _build(objective, case, model, n, use_log, memory_size):
+def _build(objective, family, model, n, use_log, memory_size):
     """``(init, run, value_and_grad)`` for one kind of problem; ``run`` is jitted.
 
     ``run`` advances every start (vmapped) by a ``lax.while_loop`` in which each pass
@@ -227,10 +239,11 @@ def _build(objective, case, model, n, use_log, memory_size):
     once, which keeps compilation small. The L-BFGS direction comes from
     ``optax.scale_by_lbfgs``; the step is a projected backtracking line search that accepts on
     the Armijo condition or, where rounding hides the decrease, on the approximate Wolfe
-    condition (Hager & Zhang). Everything but the objective (bounds, fixed values, gamma,
-    epsilon, starts, tolerances) is a traced argument, so one compilation serves them all.
+    condition (Hager & Zhang). Everything but the objective (bounds, fixed values, the
+    family's constants, starts, tolerances) is a traced argument, so one compilation serves
+    them all.
     """
-    metrics = _metrics_fn(case, model, n)
+    metrics = _metrics_fn(family, model, n)
     objf = _objective_fn(objective)
     opt = optax.scale_by_lbfgs(memory_size=memory_size)
     c1 = 1e-4
@@ -238,10 +251,10 @@ def _build(objective, case, model, n, use_log, memory_size):
 
     def h_fn(x, args):
         """``log f`` (use_log) or ``f``; -inf where invalid. Aux: ``(f, metrics)``."""
-        gamma, eps, sign, free, pfix = args
+        consts, sign, free, pfix, index, case_id = args
         # fixed parameters enter exactly (not as exp(log p))
-        m = metrics(jnp.where(free, jnp.exp(x), pfix), gamma, eps)
-        f = jnp.asarray(objf(m, sign), jnp.float64)
+        m = metrics(jnp.where(free, jnp.exp(x), pfix), consts, case_id)
+        f = jnp.asarray(objf(m, sign, index), jnp.float64)
         h = jnp.log(jnp.maximum(f, tiny)) if use_log else f
         ok = (m["status"] == 0) & jnp.isfinite(f)
         return jnp.where(ok, h, -jnp.inf), (f, m)
@@ -333,19 +346,24 @@ def _build(objective, case, model, n, use_log, memory_size):
     return init, run, vg
 
 
-def _sign(case, gamma):
-    lo = leading_order(Swimmer.nondimensional(case, *_REFERENCE, gamma))
-    return 1.0 if float(lo.V) >= 0 else -1.0
+def _sign(family, consts):
+    """The sign of the leading-order V at the family's reference design (the swimming
+    direction: -1 for case iii, which swims towards its head)."""
+    q = dict(family.reference)
+    q.update(zip(family.constants, consts))
+    V = design_leading_order(family, q)[0]
+    return 1.0 if float(V) >= 0 else -1.0
 
 
-def _starts(start, n_starts, seed, lo, hi, fixed):
+def _starts(start, n_starts, seed, lo, hi, fixed, family=PaperCase("i")):
+    PARAMS, START_BOX = family.design, family.start_box
     if start is not None:
         if not isinstance(start, dict):
             raise ValueError(f"start must be a dict of parameter values; got start={start!r}")
-        _check_names("start", start)
+        _check_names("start", start, PARAMS)
         cols = {k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in start.items()}
         n = max(c.size for c in cols.values()) if cols else 1
-        x0 = np.empty((n, 3))
+        x0 = np.empty((n, len(PARAMS)))
         for j, name in enumerate(PARAMS):
             if name in cols:
                 v = cols[name]
@@ -363,7 +381,7 @@ def _starts(start, n_starts, seed, lo, hi, fixed):
     if n < 1:
         raise ValueError(f"n_starts must be a positive integer; got n_starts={n_starts!r}")
     rng = np.random.default_rng(seed)
-    x0 = np.empty((n, 3))
+    x0 = np.empty((n, len(PARAMS)))
     for j, name in enumerate(PARAMS):
         a, b = np.log(START_BOX[name])
         la, lb = np.log(lo[j]), np.log(hi[j])
@@ -377,8 +395,15 @@ def _starts(start, n_starts, seed, lo, hi, fixed):
 def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, gamma=3.0,
              fix=None, bounds=None, start=None, n_starts=8, seed=0, learning_rate=None,
              max_iterations=300, gtol=1e-8, memory_size=10, log_objective=None,
-             progress: bool | Callable | None = None) -> OptimizeResult:
-    """Maximise a performance measure over the design ``(omega, alpha, delta)`` of ``case``.
+             progress: bool | Callable | None = None, links=None,
+             constants=None) -> OptimizeResult:
+    """Maximise a performance measure over the design of a model family.
+
+    The paper's swimmer (``case`` ``'i'``, ``'ii'``, ``'iii'``) has the design
+    ``(omega, alpha, delta)``; the ``links``-link filament (``links=N``, or
+    ``case=Filament(N)``) has ``(sp, mn, delta)`` with the constants ``mh``, ``kappa0``
+    (``constants={'mh': .., 'kappa0': ..}``, defaults 0 and 2), ``gamma`` and ``epsilon``.
+    The result's design is ``res.design`` (also ``res.omega``, ``res.sp``, ... by name).
 
     **Arguments:**
 
@@ -423,7 +448,15 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
     interior maximum: it rises as ``omega, alpha -> 0`` at a fixed ratio).
     """
     _config.ensure_x64()
-    case = canonical_case(case)
+    if links is not None:
+        if not (isinstance(case, str) and case == "i"):
+            raise ValueError(f"give either links or case, not both; got links={links!r}, "
+                             f"case={case!r}")
+        family = Filament(links)
+    else:
+        family = as_family(case)
+    PARAMS = family.design
+    case = family.case if isinstance(family, PaperCase) else None
     if model not in MODELS:
         raise ValueError(f"model must be one of {', '.join(MODELS)}; got model={model!r}")
     if callable(objective):
@@ -455,18 +488,38 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
     gtol = _positive_finite("gtol", gtol)
     if learning_rate is not None:
         learning_rate = _positive_finite("learning_rate", learning_rate)
-    fixed, lo, hi, user = _resolve_bounds(dict(fix or {}), dict(bounds or {}))
+    for k, v in (("fix", fix), ("bounds", bounds), ("constants", constants)):
+        if v is not None and not isinstance(v, dict):
+            raise ValueError(f"{k} must be a dict; got {k}={v!r}")
+    fixed, lo, hi, user = _resolve_bounds(dict(fix or {}), dict(bounds or {}), family)
     use_log = (not callable(objective)) if log_objective is None else bool(log_objective)
     free = np.array([p not in fixed for p in PARAMS])
-    x0 = _starts(start, n_starts, seed, lo, hi, fixed)
+    x0 = _starts(start, n_starts, seed, lo, hi, fixed, family)
     llo, lhi = np.log(lo), np.log(hi)
-    sign = _sign(case, gamma)
-
-    init, run, vg = _build(objective, case, model, n, use_log, int(memory_size))
     eps = 0.0 if epsilon is None else epsilon
+    consts = dict(family.defaults)
+    consts.update(constants or {})
+    bad = sorted(set(constants or {}) - set(family.constants) | ({"gamma", "epsilon"}
+                                                                 & set(constants or {})))
+    if bad:
+        raise ValueError(f"constants must be among {', '.join(c for c in family.constants if c not in ('gamma', 'epsilon'))} "
+                         f"(gamma and epsilon are arguments of their own); got "
+                         f"constants[{bad[0]!r}]")
+    consts.update(gamma=gamma, epsilon=eps)
+    checked = family.check({**family.reference, **consts})
+    consts = {k: checked[k] for k in family.constants}
+    cvec = np.array([consts[k] for k in family.constants])
+    sign = _sign(family, cvec)
+
+    # one compilation for the built-in objectives and for the paper's three cases
+    key = objective if callable(objective) else "built-in"
+    fam_key = PaperCase("i") if isinstance(family, PaperCase) else family
+    init, run, vg = _build(key, fam_key, model, n, use_log, int(memory_size))
     pfix = np.array([fixed.get(k, 1.0) for k in PARAMS])
-    args = (jnp.asarray(gamma), jnp.asarray(eps), jnp.asarray(sign), jnp.asarray(free),
-            jnp.asarray(pfix))
+    index = OBJECTIVES.index(objective) if not callable(objective) else 0
+    case_id = CASES.index(case) if case is not None else 0
+    args = (jnp.asarray(cvec), jnp.asarray(sign), jnp.asarray(free), jnp.asarray(pfix),
+            jnp.asarray(index, jnp.int32), jnp.asarray(case_id, jnp.int32))
     jlo, jhi, jfree = jnp.asarray(llo), jnp.asarray(lhi), jnp.asarray(free)
     t0 = 1.0 if learning_rate is None else learning_rate
     max_evals = 20 * int(max_iterations)
@@ -490,17 +543,18 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
     # bounds reached, and the direction the objective keeps increasing in
     at_lo = free & (np.abs(x - llo) < _AT_BOUND_TOL)
     at_hi = free & (np.abs(x - lhi) < _AT_BOUND_TOL)
-    at_bound = [PARAMS[j] for j in range(3) if at_lo[j] or at_hi[j]]
+    k3 = len(PARAMS)
+    at_bound = [PARAMS[j] for j in range(k3) if at_lo[j] or at_hi[j]]
     scale = float(carry["scale"][best])
     rel = -g * scale / (1.0 if use_log else max(abs(float(f)), 1e-300))  # d log|f| / d log p
     outward = np.where(at_lo, -1.0, np.where(at_hi, 1.0, 0.0))
-    gain = {PARAMS[j]: float(rel[j] * outward[j]) for j in range(3) if outward[j] != 0}
+    gain = {PARAMS[j]: float(rel[j] * outward[j]) for j in range(k3) if outward[j] != 0}
     pushing = [k for k, v in gain.items() if v > 0]
     supremum = any(not user[PARAMS.index(k)] for k in pushing)
     direction, note = None, ""
     if pushing:
         direction = _ascent_direction(run, init, x, len(x0), llo, lhi, free, at_lo, pushing,
-                                      args, gtol, t0, int(max_iterations))
+                                      args, gtol, t0, int(max_iterations), PARAMS)
         parts = []
         for k in pushing:
             j = PARAMS.index(k)
@@ -508,10 +562,15 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
             b = lo[j] if at_lo[j] else hi[j]
             parts.append(f"the {side} bound of {k} ({b:g}; d log|f|/d log {k} = "
                          f"{rel[j]:+.3g})")
-        dtxt = ", ".join(f"{direction[k]:+.3f}" for k in PARAMS)
-        note = (f"objective {name} still increases towards {' and '.join(parts)}, along "
-                f"d(log omega, log alpha, log delta) = ({dtxt}) with the other free "
-                "parameters at their optimum: ")
+        logs = ", ".join(f"log {k}" for k in PARAMS)
+        if direction is None:
+            along = ("(the direction could not be determined: relaxing the bound did not "
+                     "move the optimum beyond the objective's accuracy)")
+        else:
+            dtxt = ", ".join(f"{direction[k]:+.3f}" for k in PARAMS)
+            along = f"along d({logs}) = ({dtxt}) with the other free parameters at their optimum"
+        note = (f"objective {name} still increases towards {' and '.join(parts)}, "
+                f"{along}: ")
         if supremum:
             note += ("no interior maximum within the default bounds; the value is the best "
                      "on the boundary and the supremum lies beyond it")
@@ -519,20 +578,22 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
             note += "a constrained optimum, limited by the bounds given"
     p0 = np.where(free, np.exp(np.clip(x0, llo, lhi)), pfix)
     ps = np.where(free, np.exp(xs), pfix)
-    starts = dict(omega_start=p0[:, 0], alpha_start=p0[:, 1], delta_start=p0[:, 2],
-                  omega=ps[:, 0], alpha=ps[:, 1], delta=ps[:, 2], value=fs, grad_norm=gn,
-                  iterations=np.asarray(carry["it"]), evaluations=np.asarray(carry["evals"]),
-                  converged=conv)
+    starts = {f"{k}_start": p0[:, j] for j, k in enumerate(PARAMS)}
+    starts.update({k: ps[:, j] for j, k in enumerate(PARAMS)})
+    starts.update(value=fs, grad_norm=gn, iterations=np.asarray(carry["it"]),
+                  evaluations=np.asarray(carry["evals"]), converged=conv)
     return OptimizeResult(
-        case=case, objective=name, model=model, omega=float(p[0]), alpha=float(p[1]),
-        delta=float(p[2]), value=float(f), V=float(m["V"]), X=float(m["X"]),
+        case=case, objective=name, model=model,
+        design={k: float(p[j]) for j, k in enumerate(PARAMS)},
+        value=float(f), V=float(m["V"]), X=float(m["X"]),
         P=float(m["P"]), eta=float(m["eta"]), grad_norm=float(gn[best]),
         iterations=int(carry["it"][best]), evaluations=int(carry["evals"][best]),
         converged=bool(conv[best]), at_bound=at_bound, supremum=bool(supremum),
         ascent_direction=direction, bound_gain=gain, note=note, epsilon=epsilon, gamma=gamma,
         sign=sign, bounds={k: (float(lo[j]), float(hi[j])) for j, k in enumerate(PARAMS)
                            if k not in fixed},
-        fixed=fixed, starts=starts)
+        fixed=fixed, starts=starts, family=family,
+        constants={k: v for k, v in consts.items() if k not in ("gamma", "epsilon")})
 
 
 def _solve(run, carry, lo, hi, free, args, gtol, t0, max_iterations, max_evals, report):
@@ -554,7 +615,7 @@ def _solve(run, carry, lo, hi, free, args, gtol, t0, max_iterations, max_evals, 
 
 
 def _ascent_direction(run, init, x, nstarts, llo, lhi, free, at_lo, pushing, args, gtol, t0,
-                      max_iterations, step=0.05):
+                      max_iterations, PARAMS=PARAMS, step=0.05):
     """Unit direction in ``(log omega, log alpha, log delta)`` along which the optimum moves
     when the active bounds are relaxed outwards by ``step`` (in log) and the other free
     parameters follow their optimum: a finite-difference sensitivity of the constrained
@@ -571,8 +632,11 @@ def _ascent_direction(run, init, x, nstarts, llo, lhi, free, at_lo, pushing, arg
     c = _solve(run, init(x0, jfree, t0), jnp.asarray(lo), jnp.asarray(hi), jfree, args, gtol,
                t0, max_iterations, 20 * max_iterations, None)
     d = np.asarray(c["x"][0]) - x
-    d = d / np.linalg.norm(d)
-    return {PARAMS[j]: float(d[j]) for j in range(3)}
+    norm = np.linalg.norm(d)
+    if not (np.isfinite(norm) and norm > 0):
+        return None  # the relaxed problem did not move: no direction can be given
+    d = d / norm
+    return {PARAMS[j]: float(d[j]) for j in range(len(PARAMS))}
 
 
 def _progress_fn(progress):
@@ -673,3 +737,16 @@ def table1(gamma=3.0, progress=None):
                 rows[-1]["paper"] = TABLE1_PAPER[("i", "eta", "value")][0]
                 rows[-1]["rel_diff"] = (at_paper - rows[-1]["paper"]) / rows[-1]["paper"]
     return rows
+
+
+def write_table1(rows, path):
+    """Write the rows of :func:`table1` to the CSV file ``path`` (atomically)."""
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["case", "objective", "quantity", "model", "paper", "rel_diff", "note"])
+        for r in rows:
+            w.writerow([r["case"], r["objective"], r["quantity"], repr(r["model"]),
+                        r["paper"] if isinstance(r["paper"], str) else repr(r["paper"]),
+                        "" if r["rel_diff"] is None else repr(r["rel_diff"]), r["note"]])
+    os.replace(tmp, path)

@@ -26,13 +26,22 @@ import time
 import numpy as np
 
 from . import _config
-from ._batch import (METRICS, PARAMS, _progress_reporter, config_for, evaluate_chunk,
+from ._batch import (METRICS, _progress_reporter, as_family, config_for, evaluate_chunk,
                      finish_status, sanitize)
+from ._design import Family, PaperCase
 from ._metrics import STATUS_NAMES
-from ._model import canonical_case
 
-COLUMNS = ("case",) + PARAMS[:3] + ("gamma", "epsilon") + METRICS + ("status",)
 MANIFEST = "manifest.json"
+
+
+def columns(family: Family) -> tuple:
+    """The output columns: the family's label (``case`` or ``links``), its parameters, the
+    metrics and the status."""
+    return tuple(family.label) + family.params + METRICS + ("status",)
+
+
+#: columns of a paper-case sweep (kept for compatibility)
+COLUMNS = columns(PaperCase("i"))
 
 
 def parse_range(name: str, text: str, *, need_n: bool = True):
@@ -61,6 +70,8 @@ def parse_range(name: str, text: str, *, need_n: bool = True):
 
 
 def grid_values(lo, hi, n, log) -> np.ndarray:
+    if n == 1 and lo == hi:  # one point (also inf, e.g. --delta inf: no cargo)
+        return np.array([float(lo)])
     return np.geomspace(lo, hi, n) if log else np.linspace(lo, hi, n)
 
 
@@ -68,11 +79,13 @@ def make_designs(ranges: dict, *, sample: str | None = None, n: int | None = Non
                  seed: int = 0) -> dict:
     """The ordered designs of a sweep.
 
-    ``ranges`` maps each of omega, alpha, delta, gamma, epsilon to ``(lo, hi, N, log)``.
-    Grid (``sample=None``): the Cartesian product in C order (omega slowest, epsilon fastest).
+    ``ranges`` maps each parameter (in the family's order, e.g. omega, alpha, delta, gamma,
+    epsilon) to ``(lo, hi, N, log)``.
+    Grid (``sample=None``): the Cartesian product in C order (first slowest, last fastest).
     ``sample='random'`` or ``'sobol'``: ``n`` points, uniform (log-uniform with ``log``) in
     each range, reproducible for a given ``seed``; Sobol needs scipy.
     """
+    PARAMS = tuple(ranges)
     if sample is None:
         axes = [grid_values(*ranges[p]) for p in PARAMS]
         mesh = np.meshgrid(*axes, indexing="ij")
@@ -104,22 +117,22 @@ def make_designs(ranges: dict, *, sample: str | None = None, n: int | None = Non
     return out
 
 
-def default_chunk(epsilon_max: float) -> int:
+def default_chunk(epsilon_max: float, angles: int = 2) -> int:
     """Designs per chunk from the available memory: each design's Newton system holds a few
-    (2m)^2 float64 matrices; keep a chunk under 1/8 of the free memory, 256..16384."""
+    (angles m)^2 float64 matrices; keep a chunk under 1/8 of the free memory, 16..16384."""
     m = config_for([epsilon_max]).n
-    per_design = 64 * (2 * m) ** 2 * 8
+    per_design = 64 * (angles * m) ** 2 * 8
     try:
         avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (ValueError, OSError, AttributeError):  # pragma: no cover
         avail = 2**32
     c = int(avail / 8 / per_design)
-    return int(min(16384, max(256, 2 ** int(math.log2(max(c, 1))))))
+    return int(min(16384, max(16 if angles > 2 else 256, 2 ** int(math.log2(max(c, 1))))))
 
 
-def _fingerprint(case, designs) -> str:
-    h = hashlib.sha256(case.encode())
-    for p in PARAMS:
+def _fingerprint(family, designs) -> str:
+    h = hashlib.sha256(json.dumps(family.label, sort_keys=True).encode())
+    for p in family.params:
         h.update(np.ascontiguousarray(designs[p], dtype=np.float64).tobytes())
     return h.hexdigest()
 
@@ -157,10 +170,10 @@ def _open_parts(parts, manifest, resume):
         if not resume:
             raise ValueError(f"{parts} holds an unfinished sweep: rerun with --resume to "
                              "finish it, or remove the folder to start again")
-        if old.get("fingerprint") != manifest["fingerprint"] or old.get("case") != manifest[
-                "case"] or old.get("designs") != manifest["designs"]:
+        if old.get("fingerprint") != manifest["fingerprint"] or old.get("model") != manifest[
+                "model"] or old.get("designs") != manifest["designs"]:
             raise ValueError(f"--resume refused: {parts} belongs to a sweep with different "
-                             f"parameters (case {old.get('case')}, {old.get('designs')} "
+                             f"parameters ({old.get('model')}, {old.get('designs')} "
                              "designs); use the same parameters or another --out")
         return old
     os.makedirs(parts, exist_ok=True)
@@ -171,7 +184,8 @@ def _open_parts(parts, manifest, resume):
 def run_sweep(case, designs: dict, out: str, *, chunk: int | None = None,
               resume: bool = False, progress=None, process_index: int = 0,
               process_count: int = 1, wait_timeout: float = 3600.0, config=None) -> dict:
-    """Evaluate ``designs`` (dict of five equal-length arrays) and write ``out``.
+    """Evaluate ``designs`` (dict of equal-length arrays, one per parameter of the family
+    ``case``: a paper case name or a :class:`Family`) and write ``out``.
 
     **Returns:** the summary ``{"designs","computed","reused","failed","devices",
     "processes","seconds","designs_per_s", …}`` with per-status counts and the failure
@@ -182,7 +196,7 @@ def run_sweep(case, designs: dict, out: str, *, chunk: int | None = None,
 
     _config.ensure_x64()
     t0 = time.perf_counter()
-    case = canonical_case(case)
+    family = as_family(case)
     if not (out.endswith(".csv") or out.endswith(".parquet")):
         raise ValueError(f"--out must end in .csv or .parquet; got --out={out!r}")
     if out.endswith(".parquet"):
@@ -190,18 +204,19 @@ def run_sweep(case, designs: dict, out: str, *, chunk: int | None = None,
             import pyarrow  # noqa: F401
         except ImportError:
             raise ValueError("--out FILE.parquet needs pyarrow (pip install 'jaxswim[parquet]')")
-    original, safe, reason = sanitize(*(designs[p] for p in PARAMS))
-    n = safe[0].size
-    config = config_for(safe[4]) if config is None else config
+    original, safe, reason = sanitize(family, designs)
+    n = reason.size
+    size_per = family.chain(family.safe).links + 1
+    config = config_for(safe["epsilon"]) if config is None else config
     if chunk is None:
-        chunk = default_chunk(float(np.max(np.abs(safe[4]))) if n else 0.0)
+        chunk = default_chunk(float(np.max(np.abs(safe["epsilon"]))) if n else 0.0, size_per)
     if int(chunk) < 1:
         raise ValueError(f"--chunk must be >= 1; got --chunk={chunk!r}")
-    manifest = dict(case=case, designs=int(n), chunk=int(chunk), nodes=config.n,
-                    fingerprint=_fingerprint(case, dict(zip(PARAMS, original))))
+    manifest = dict(model=family.label, designs=int(n), chunk=int(chunk), nodes=config.n,
+                    fingerprint=_fingerprint(family, original))
     parts = out + ".parts"
     if resume and os.path.exists(out) and not os.path.exists(parts):
-        return _finished_already(out, case, original, t0, process_count)
+        return _finished_already(out, family, original, t0, process_count)
     if process_index == 0:
         manifest = _open_parts(parts, manifest, resume)
     else:
@@ -223,7 +238,7 @@ def run_sweep(case, designs: dict, out: str, *, chunk: int | None = None,
     try:
         for i in todo:
             sl = slice(i * chunk, min((i + 1) * chunk, n))
-            res = evaluate_chunk(case, [a[sl] for a in safe], config, size)
+            res = evaluate_chunk(family, {k: a[sl] for k, a in safe.items()}, config, size)
             _atomic_write(_chunk_path(parts, i), lambda f, r=res: np.savez(f, **r))
             done += sl.stop - sl.start
             report(done)
@@ -248,7 +263,7 @@ def run_sweep(case, designs: dict, out: str, *, chunk: int | None = None,
                 for k in res:
                     res[k][sl] = z[k]
         finish_status(res, reason)
-        _write_table(out, case, original, res)
+        _write_table(out, family, original, res)
         for name in os.listdir(parts):
             os.remove(os.path.join(parts, name))
         os.rmdir(parts)
@@ -276,27 +291,32 @@ def _read_table(out):
     return {k: np.asarray(data[k]) for k in data.dtype.names}
 
 
-def _finished_already(out, case, original, t0, process_count):
+def _finished_already(out, family, original, t0, process_count):
     """``--resume`` of a sweep whose output is complete: check it is the same sweep."""
     t = _read_table(out)
-    same = (len(t.get("omega", [])) == original[0].size
+    n = next(iter(original.values())).size
+    same = (all(p in t for p in family.params) and len(t[family.params[0]]) == n
             and all(np.array_equal(np.asarray(t[p], float), a, equal_nan=True)
-                    for p, a in zip(PARAMS, original))
-            and all(str(c) == case for c in t["case"]))
+                    for p, a in original.items())
+            and all(k in t and all(str(c) == str(v) for c in t[k])
+                    for k, v in family.label.items()))
     if not same:
         raise ValueError(f"--resume refused: {out} holds a sweep with different parameters; "
                          "use the same parameters or another --out")
     counts = {name: int(np.sum(t["status"] == name)) for name in STATUS_NAMES.values()}
     seconds = time.perf_counter() - t0
-    return dict(designs=int(original[0].size), computed=0, reused=int(original[0].size),
+    return dict(designs=int(n), computed=0, reused=int(n),
                 failed=counts["not_converged"] + counts["invalid"], devices=None,
                 processes=process_count, **counts, reasons={}, seconds=seconds,
                 designs_per_s=None)
 
 
-def _write_table(out, case, original, res):
-    cols = {"case": np.full(original[0].size, case, dtype=object)}
-    for p, a in zip(PARAMS, original):
+def _write_table(out, family, original, res):
+    n = next(iter(original.values())).size
+    COLUMNS = columns(family)
+    (label, value), = family.label.items()
+    cols = {label: np.full(n, value, dtype=object)}
+    for p, a in original.items():
         cols[p] = a
     for k in METRICS:
         cols[k] = res[k]
@@ -313,7 +333,7 @@ def _write_table(out, case, original, res):
     def write(f):
         f.write((",".join(COLUMNS) + "\n").encode())
         num = np.stack([cols[c] for c in COLUMNS[1:-1]], axis=1)
-        lines = [",".join([case] + [repr(float(v)) for v in row] + [st])
+        lines = [",".join([str(value)] + [repr(float(v)) for v in row] + [st])
                  for row, st in zip(num, cols["status"])]
         f.write(("\n".join(lines) + ("\n" if lines else "")).encode())
 

@@ -335,23 +335,3 @@ class SIResult(NamedTuple):
     @property
     def X_um(self):
         return um(self.X)
-
-
-def leading_order_si(sw: PhysicalSwimmer, alpha=None) -> SIResult:
-    """Leading-order ``V, X, P`` of ``sw`` in SI at its own ``epsilon`` (``eps^2`` times the
-    coefficients), at its stiffness ``k`` or at nondimensional ``alpha``."""
-    from ._leading_order import leading_order
-
-    lo = leading_order(sw.model(alpha))
-    return SIResult(*(sw.to_si(getattr(lo, q), q, epsilon2=True) for q in ("V", "X", "P")))
-
-
-def steady_state_si(sw: PhysicalSwimmer, alpha=None) -> SIResult:
-    """Full nonlinear steady-state ``V, X, P`` of ``sw`` in SI (``RuntimeError`` if the
-    collocation does not converge)."""
-    from ._collocation import collocation_steady_state
-
-    ss = collocation_steady_state(sw.model(alpha))
-    if int(np.asarray(ss.status)) != 0:
-        raise RuntimeError(f"steady state of swimmer {sw.name or '(unnamed)'} did not converge")
-    return SIResult(*(sw.to_si(getattr(ss, q), q) for q in ("V", "X", "P")))

@@ -4,6 +4,7 @@ test_units / test_presets and the experiments' own output."""
 
 from __future__ import annotations
 
+import argparse
 import importlib.util
 import json
 import os
@@ -50,9 +51,10 @@ def test_fig2a_png(tmp_path):
     assert (data["status"] == 0).all()
 
 
-def test_fig2b_png_via_cli(capsys, tmp_path):
+def test_fig2b_png_via_script_run(capsys, tmp_path):
     pytest.importorskip("matplotlib")
-    rc, out, err = run(capsys, "reproduce", "fig2b", "--out", tmp_path)
+    rc = experiment("fig2b").run(argparse.Namespace(out=str(tmp_path)))
+    out, err = capsys.readouterr()
     assert rc == 0, err
     assert is_png(tmp_path / "fig2b.png")
     assert "alpha = 10.87" in out or "alpha = 10.88" in out
@@ -107,7 +109,6 @@ def test_swimmer_file(capsys, tmp_path):
     (["swimmer"], "NAME"),
     (["swimmer", "walker", "--model", "exact"], "model"),
     (["swimmer", "--file", "/nonexistent/x.toml"], "file"),
-    (["reproduce", "stroke", "--swimmer", "tottori", "--out", "."], "B0"),
 ])
 def test_swimmer_bad_input_exit_2(capsys, argv, word):
     rc, out, err = run(capsys, *argv)
@@ -121,3 +122,16 @@ def test_swimmer_file_bad_value_exit_2(capsys, tmp_path):
     f.write_text(json.dumps({"case": "ii", "B0": 8.9e-3, "r": "big"}))
     rc, out, err = run(capsys, "swimmer", "--file", f)
     assert rc == 2 and "r" in err and out == ""
+
+
+def test_stroke_of_incomplete_preset_is_refused():
+    with pytest.raises(ValueError, match="B0"):
+        experiment("stroke").run(argparse.Namespace(out=".", swimmer="tottori"))
+
+
+def test_experiments_do_not_call_the_cli():
+    """Dependencies point one way: experiments call the library, not the CLI."""
+    for name in os.listdir(os.path.join(ROOT, "experiments")):
+        if name.endswith(".py"):
+            with open(os.path.join(ROOT, "experiments", name)) as f:
+                assert "_cli" not in f.read(), name

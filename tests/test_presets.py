@@ -8,7 +8,7 @@ import math
 import pytest
 
 import jaxswim as js
-from jaxswim import _presets
+from jaxswim import _predict, _presets  # noqa: F401
 
 NAMES = ["walker", "tottori", "dreyfus", "gao", "khalil"]
 
@@ -43,7 +43,7 @@ def test_tottori_reports_missing_inputs():
     assert out["missing"] == ["B0", "r", "a"]
     assert out["measured_V"] == pytest.approx(25.0) and out["measured_X"] == pytest.approx(2.5)
     assert "unavailable" in pred.unavailable and "B0" in pred.unavailable
-    assert "unavailable" in _presets.format_prediction(pred)
+    assert "unavailable" in _predict.format_prediction(pred)
 
 
 def test_walker_prediction_leading_order():

@@ -7,7 +7,8 @@ import math
 import pytest
 
 import jaxswim as js
-from jaxswim._units import MT, UM, PhysicalSwimmer, leading_order_si, physical_swimmer
+from jaxswim._predict import leading_order_si
+from jaxswim._units import MT, UM, PhysicalSwimmer, physical_swimmer
 
 WALKER = dict(B0=4 * MT, epsilon=1.0, r=0.24 * UM, delta=5.5, a=0.11 * UM, h=1.4e-16,
               mu=1e-3, f=80.0)

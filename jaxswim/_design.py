@@ -1,0 +1,222 @@
+"""Model families: where a design's parameter names, rules and presets are written, once.
+
+A *family* maps a dict of nondimensional parameters (floats or arrays, traced or not) to a
+:class:`~jaxswim.Chain`, and says which parameters there are, which of them an optimiser
+may free (``design``), what a valid value is, and a safe value to put in place of an invalid
+one in a batch. Batches, sweeps, gradients, the optimiser and the CLI take their parameter
+names from the family instead of spelling them out.
+
+- :class:`PaperCase` (``case`` = ``'i'``, ``'ii'``, ``'iii'``): the paper's two-body swimmer,
+  parameters ``omega, alpha, delta, gamma, epsilon`` (Table I units; ``docs/model.md``,
+  "The paper's swimmer as N = 1").
+- :class:`Filament` (``links`` = N): the uniform elastic magnetic tail with a cargo,
+  parameters ``sp, mn, delta, mh, kappa0, gamma, epsilon`` (``docs/model.md``, "The filament
+  preset").
+
+Families are frozen dataclasses (hashable, so they can be static arguments of ``jit``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ._chain import Chain, check_links, filament_chain
+from ._model import CASES, RANGES, canonical_case, preset_swimmer
+
+#: A rule is (kind, lo, hi): kind "pos" (> 0), "nonneg" (>= 0), "real" (finite),
+#: "pos_or_inf" (> 0, inf allowed); lo, hi the float64-safe range (None: unbounded).
+_Rule = tuple
+
+
+@dataclasses.dataclass(frozen=True)
+class Family:
+    """Base class of a model family (see the module docstring)."""
+
+    #: every parameter, in column order
+    params = ()
+    #: the parameters an optimiser may free (all positive)
+    design = ()
+    #: default values (None: required)
+    defaults = {}
+    bounds = {}
+    start_box = {}
+    reference = {}
+    #: a valid design to put in place of an invalid one in a batch
+    safe = {}
+    rules = {}
+
+    def chain(self, p: dict) -> Chain:
+        """The :class:`Chain` of parameters ``p`` (unchecked: traced values allowed)."""
+        raise NotImplementedError
+
+    @property
+    def constants(self) -> tuple:
+        """Parameters that are not design parameters (held fixed by the optimiser)."""
+        return tuple(k for k in self.params if k not in self.design)
+
+    @property
+    def label(self) -> dict:
+        """What identifies the family in files (sweep manifests, CSV columns)."""
+        raise NotImplementedError
+
+    # -------------------------------------------------------------- validation
+    def check(self, p: dict) -> dict:
+        """Validate concrete parameters; return them as floats (defaults filled in) or raise
+        ``ValueError`` naming the first bad one."""
+        out = {}
+        for name in self.params:
+            value = p.get(name, self.defaults.get(name))
+            if value is None:
+                raise ValueError(f"{name} is required; got {name}=None")
+            out[name] = _number(name, value)
+        extra = sorted(set(p) - set(self.params))
+        if extra:
+            raise ValueError(f"unknown parameter {extra[0]!r} for {self.describe()}; "
+                             f"choose from {', '.join(self.params)}")
+        reason = self.invalid_reason({k: np.asarray([v]) for k, v in out.items()})[0]
+        if reason:
+            raise ValueError(reason)
+        return out
+
+    def invalid_reason(self, arrays: dict) -> np.ndarray:
+        """Per-design reason string ('' when valid) for equal-length arrays of parameters."""
+        n = np.broadcast(*[np.asarray(arrays[k]) for k in self.params]).size
+        reason = np.full(n, "", dtype=object)
+        for name in self.params[::-1]:  # the first parameter's reason wins
+            kind, lo, hi = self.rules[name]
+            v = np.broadcast_to(np.asarray(arrays[name], dtype=float), (n,))
+            finite = np.isfinite(v)
+            if kind == "pos":
+                bad, rule = ~(finite & (v > 0)), "positive and finite"
+            elif kind == "nonneg":
+                bad, rule = ~(finite & (v >= 0)), "non-negative and finite"
+            elif kind == "pos_or_inf":
+                bad, rule = ~(v > 0), "positive (inf allowed)"
+            else:
+                bad, rule = ~finite, "finite"
+            for i in np.flatnonzero(bad):
+                reason[i] = f"{name} must be {rule}; got {name}={float(v[i])!r}"
+            out = np.zeros(n, bool)
+            if lo is not None:
+                out |= v < lo
+            if hi is not None:
+                out |= finite & (v > hi)
+            for i in np.flatnonzero(~bad & out):
+                reason[i] = (f"{name} must lie in [{lo:g}, {hi:g}] (beyond it float64 results "
+                             f"under- or overflow); got {name}={float(v[i])!r}")
+        self._extra_rules(arrays, reason, n)
+        return reason
+
+    def _extra_rules(self, arrays, reason, n):
+        pass
+
+    def describe(self) -> str:
+        raise NotImplementedError
+
+
+def _number(name, value) -> float:
+    if isinstance(value, (bool, str, bytes, dict, list, tuple)) or value is None:
+        raise ValueError(f"{name} must be a real number; got {name}={value!r}")
+    if np.iscomplexobj(value):
+        raise ValueError(f"{name} must be a real number; got {name}={value!r}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number; got {name}={value!r}") from None
+    if arr.ndim != 0:
+        raise ValueError(f"{name} must be one number here; got {name} of shape {arr.shape}")
+    return float(arr)
+
+
+@dataclasses.dataclass(frozen=True)
+class PaperCase(Family):
+    """The paper's swimmer (Gutman & Or 2016) in the normalised units of ``case``."""
+
+    case: str = "i"
+    params = ("omega", "alpha", "delta", "gamma", "epsilon")
+    design = ("omega", "alpha", "delta")
+    defaults = {"gamma": 3.0, "epsilon": 0.0}
+    safe = dict(omega=1.0, alpha=1.0, delta=1.0, gamma=3.0, epsilon=0.1)
+    #: optimiser defaults: bounds, the box of random starts, the design at which the
+    #: swimming direction is read
+    bounds = {"omega": (1e-6, 1e3), "alpha": (1e-6, 1e4), "delta": (0.05, 50.0)}
+    start_box = {"omega": (1e-2, 10.0), "alpha": (1e-1, 1e2), "delta": (0.3, 10.0)}
+    reference = {"omega": 0.5, "alpha": 10.0, "delta": 2.0}
+    rules = {"omega": ("pos",) + RANGES["omega"], "alpha": ("nonneg", None, RANGES["alpha"][1]),
+             "delta": ("pos",) + RANGES["delta"], "gamma": ("pos",) + RANGES["gamma"],
+             "epsilon": ("real", None, None)}
+
+    def __post_init__(self):
+        object.__setattr__(self, "case", canonical_case(self.case))
+
+    def chain(self, p):
+        return self.chain_of_case(CASES.index(self.case), p)
+
+    @staticmethod
+    def chain_of_case(case_index, p):
+        """The chain of case ``case_index`` (0, 1, 2; may be traced, so that one compilation
+        serves all three cases) at parameters ``p``."""
+        return preset_swimmer(case_index, p["omega"], p["alpha"], p["delta"], p["gamma"],
+                              p["epsilon"]).chain()
+
+    @property
+    def label(self):
+        return {"case": self.case}
+
+    def describe(self):
+        return f"case ({self.case})"
+
+
+@dataclasses.dataclass(frozen=True)
+class Filament(Family):
+    """The uniform magnetic filament of ``links`` links with a cargo (or none: ``delta=inf``)."""
+
+    links: int = 16
+    params = ("sp", "mn", "delta", "mh", "kappa0", "gamma", "epsilon")
+    design = ("sp", "mn", "delta")
+    defaults = {"mh": 0.0, "kappa0": 2.0, "gamma": 3.0, "epsilon": 0.0}
+    safe = dict(sp=3.0, mn=2.0, delta=10.0, mh=0.0, kappa0=2.0, gamma=3.0, epsilon=0.1)
+    bounds = {"sp": (0.1, 100.0), "mn": (1e-3, 1e3), "delta": (0.05, 1e4)}
+    start_box = {"sp": (1.0, 10.0), "mn": (0.5, 8.0), "delta": (1.0, 30.0)}
+    reference = {"sp": 3.0, "mn": 2.0, "delta": 10.0}
+    rules = {"sp": ("pos", 1e-3, 1e3), "mn": ("real", -1e6, 1e6),
+             "delta": ("pos_or_inf", 1e-6, 1e6), "mh": ("real", -1e6, 1e6),
+             "kappa0": ("nonneg", None, 1e6), "gamma": ("pos",) + RANGES["gamma"],
+             "epsilon": ("real", None, None)}
+
+    def __post_init__(self):
+        object.__setattr__(self, "links", check_links(self.links))
+
+    def chain(self, p):
+        return filament_chain(self.links, p["sp"], p["mn"], p["delta"], p["mh"], p["kappa0"],
+                              p["gamma"], p["epsilon"])
+
+    def _extra_rules(self, arrays, reason, n):
+        d = np.broadcast_to(np.asarray(arrays["delta"], float), (n,))
+        mh = np.broadcast_to(np.asarray(arrays["mh"], float), (n,))
+        mn = np.broadcast_to(np.asarray(arrays["mn"], float), (n,))
+        for i in np.flatnonzero((reason == "") & np.isinf(d) & (mh != 0)):
+            reason[i] = f"a magnetic head needs a cargo: delta = inf requires mh = 0; got mh={mh[i]!r}"
+        for i in np.flatnonzero((reason == "") & (mn == 0) & (mh == 0)):
+            reason[i] = "at least one magnetic moment must be non-zero; got mn=0.0, mh=0.0"
+
+    @property
+    def label(self):
+        return {"links": self.links}
+
+    def describe(self):
+        return f"the {self.links}-link filament"
+
+
+def paper(case) -> PaperCase:
+    return PaperCase(case)
+
+
+def filament(links) -> Filament:
+    return Filament(links)
+
+
+__all__ = ["Family", "PaperCase", "Filament", "math"]
