@@ -36,7 +36,8 @@ def random_chain(n, rng, *, epsilon=0.3):
         mu=rng.uniform(0.8, 1.25), B0=rng.uniform(0.8, 1.25), omega=1.0, epsilon=epsilon)
 
 
-# jitted once per shape: the eager autodiff assembly is slow op by op
+# jitted once per shape: the eager autodiff assembly is slow op by op (~7 s of CPU for N = 1)
+assemble = jax.jit(js.assemble)
 rates = jax.jit(js.rates)
 dissipation = jax.jit(js.dissipation)
 
@@ -75,9 +76,9 @@ def test_one_link_chain_is_the_swimmer(case):
         np.testing.assert_allclose(other.a_hat, lo.a_hat, rtol=1e-12)
     # the swimmer's 4x4 system is the chain's
     q, p = random_state(1, np.random.default_rng(1))
-    A_sw, b_sw = js.assemble(sw, q, p)
+    A_sw, b_sw = assemble(sw, q, p)
     for other in (ch, hand):
-        A, b = js.assemble(other, q, p)
+        A, b = assemble(other, q, p)
         assert A.shape == (4, 4)
         np.testing.assert_allclose(A, A_sw, rtol=1e-12, atol=1e-12 * np.abs(A_sw).max())
         np.testing.assert_allclose(b, b_sw, rtol=1e-12, atol=1e-12 * np.abs(b_sw).max())
@@ -195,12 +196,14 @@ def _check_against_shooting(ch, config=None, **shooting):
 
 @pytest.mark.parametrize("eps", [0.3, pytest.param(0.8, marks=pytest.mark.slow)])
 def test_collocation_matches_shooting(eps):
-    # the design is not stiff, so the explicit Tsit5 serves (several times cheaper than the
-    # default Kvaerno5 here, whose runs are in the slow test below). eps = 0.8 is slow only
-    # for the collocation at n = 18 that it compiles (~10 s on a loaded 2-core machine).
+    # The design is not stiff, so an explicit solver serves: Dopri5 runs this in ~2 s of CPU
+    # against ~10 s for the default Kvaerno5 (whose runs are the slow test below); the
+    # compilation (~18 s of CPU) is the same for either. eps = 0.8 is slow only for the
+    # collocation at n = 18 that it compiles.
     _check_against_shooting(
-        js.Chain.filament(4, *FIL, epsilon=eps), solver=diffrax.Tsit5(),
-        stepsize_controller=diffrax.PIDController(rtol=1e-12, atol=1e-14))
+        js.Chain.filament(4, *FIL, epsilon=eps), solver=diffrax.Dopri5(),
+        stepsize_controller=diffrax.PIDController(rtol=1e-12, atol=1e-14),
+        max_steps=16384, newton_iterations=5)
 
 
 @pytest.mark.slow
