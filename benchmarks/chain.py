@@ -473,16 +473,23 @@ def targets(r: dict) -> dict:
     return out
 
 
+def cpu_exponent(r: dict) -> float | None:
+    """The engine's cost exponent from its CPU time per design (same N as the wall-time fit)."""
+    ns = r["cost_exponent"]["N"]
+    rows = {int(k): v for k, v in r["per_N"].items()}
+    return fit_exponent(ns, [rows[int(N)]["jaxswim"]["designs_per_cpu_s"] for N in ns])
+
+
 def markdown(r: dict) -> str:
     lines = [
-        "| N | batch | jaxswim designs/s | best of 3 | compile [s] | status (conv/not/inv) | peers designs | "
+        "| N | batch | jaxswim designs/s | best of 3 | per CPU-s | compile [s] | status (conv/not/inv) | peers designs | "
         "diffrax designs/s | jaxswim/diffrax | diffrax V rel. diff. max | scipy designs/s | "
         "jaxswim/scipy | scipy V rel. diff. max | diffrax vs scipy V max |",
-        "|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        "|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for N, row in r["per_N"].items():
         e = row["jaxswim"]
         cells = [str(N), str(e["designs"]), fmt(e["designs_per_s"]), fmt(e["best_designs_per_s"]),
-                 fmt(e["compile_s"], ".1f"),
+                 fmt(e["designs_per_cpu_s"]), fmt(e["compile_s"], ".1f"),
                  "/".join(map(str, e["status_counts"]))]
         peers = [row[k]["designs"] for k in ("diffrax", "scipy") if not row[k].get("skipped")]
         cells.append(str(max(peers)) if peers else "-")
@@ -501,7 +508,9 @@ def markdown(r: dict) -> str:
     ce, p, t = r["cost_exponent"], r["paper_swimmer"], r["targets"]
     lines += ["", "| quantity | value |", "|---|---:|",
               f"| cost exponent of jaxswim, 1/rate ~ N^p, N = "
-              f"{', '.join(map(str, ce['N']))} | {fmt(ce['jaxswim'], '.2f')} |"]
+              f"{', '.join(map(str, ce['N']))} | {fmt(ce['jaxswim'], '.2f')} |",
+              f"| the same from designs per CPU-second (insensitive to other jobs' load) | "
+              f"{fmt(cpu_exponent(r), '.2f')} |"]
     for k in ("diffrax", "scipy"):
         if ce[k]["exponent"] is not None:
             lines.append(f"| cost exponent of {k}, N = {', '.join(map(str, ce[k]['N']))} | "
@@ -531,7 +540,7 @@ def markdown(r: dict) -> str:
               f"{m['backend']}, OPENBLAS_NUM_THREADS={m['openblas_num_threads']}; load average at start "
               f"{m['loadavg']}, at end "
               f"{m['loadavg_end']} (other jobs share the cores: wall times are noisy; the "
-              "JSON also has CPU times). jaxswim: median of "
+              "process's CPU time, all threads, is in 'per CPU-s'). jaxswim: median of "
               f"{r['settings']['repeats']} repeats "
               "after a warm-up; diffrax: one timed call after an ahead-of-time compile; scipy: "
               f"sum of per-design solve times. Peers run from rest for {PERIODS} periods, so "

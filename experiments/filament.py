@@ -94,8 +94,10 @@ def plot_v_sp(sp, V, peaks, path):
 
     fig, ax = plt.subplots(figsize=(6.4, 4.4), constrained_layout=True)
     colours = plt.cm.viridis(np.linspace(0.0, 0.85, len(V)))
-    for c, (N, v) in zip(colours, V.items()):
-        ax.semilogx(sp, v, "-", color=c, lw=1.6, label=f"N = {N}")
+    styles = ["-", "-", "--", ":"]  # N = 16 and 64 nearly coincide: dashed over dotted
+    widths = [1.6, 1.6, 1.6, 2.6]
+    for c, ls, lw, (N, v) in zip(colours, styles, widths, V.items()):
+        ax.semilogx(sp, v, ls, color=c, lw=lw, label=f"N = {N}")
         s0, v0 = peaks[N]
         ax.plot([s0], [v0], "o", color=c, ms=5)
     ax.axhline(0.0, color="0.5", lw=0.6)
