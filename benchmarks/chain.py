@@ -176,6 +176,35 @@ def bench_engine(N: int, d: dict, repeats: int) -> dict:
                 status_counts=np.bincount(status, minlength=3).tolist(), V=V)
 
 
+def bench_solvers(N: int, d: dict, repeats: int) -> dict:
+    """Newton's two linear solvers (``DenseSolve``, ``FourierSolve``) on the same designs, the
+    calls alternated so that both see the same load; the default (``auto_solver``) is one."""
+    fns, out = {}, {}
+    for name, solver in (("dense", jaxswim.DenseSolve()), ("fourier", jaxswim.FourierSolve())):
+        config = jaxswim.Collocation(n=NODES, solver=solver)
+
+        def one(sp, mn, delta, config=config):
+            ss = jaxswim.steady_state(chain(N, sp, mn, delta), config)
+            return ss.V, ss.status
+
+        fns[name], _ = aot(jax.vmap(one), *args_of(d))
+        jax.block_until_ready(fns[name](*args_of(d)))
+    times = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, f in fns.items():
+            t0 = time.perf_counter()
+            jax.block_until_ready(f(*args_of(d)))
+            times[k].append(time.perf_counter() - t0)
+    V = {k: np.asarray(f(*args_of(d))[0]) for k, f in fns.items()}
+    n = d["sp"].size
+    for k in fns:
+        out[k] = dict(times=times[k], designs_per_s=n / statistics.median(times[k]))
+    out["fourier_over_dense"] = out["fourier"]["designs_per_s"] / out["dense"]["designs_per_s"]
+    out["V_max_rel_diff"] = float(np.max(np.abs(V["fourier"] - V["dense"]) / np.abs(V["dense"])))
+    out["default"] = type(jaxswim.Collocation().solver_for(N)).__name__
+    return out
+
+
 def bench_batch_api(N: int, d: dict, repeats: int) -> dict:
     """The user-facing batch API on the same designs (validation, padding, chunking)."""
     from jaxswim._design import Filament
@@ -406,6 +435,11 @@ def run(s: dict) -> dict:
         log(f"N = {N}: jaxswim engine, {s['batch'][N]} designs ...")
         row["jaxswim"] = eng = bench_engine(N, d, s["repeats"])
         log(f"    {eng['designs_per_s']:.3g} designs/s, compile {eng['compile_s']:.1f} s")
+        if N >= 2:
+            row["solvers"] = sv = bench_solvers(N, d, s["repeats"])
+            log(f"    Newton solvers: dense {sv['dense']['designs_per_s']:.3g}, Fourier "
+                f"{sv['fourier']['designs_per_s']:.3g} designs/s (V rel. diff. "
+                f"{sv['V_max_rel_diff']:.1g}; default {sv['default']})")
         m = s["peers"][N]
         dp = subset(d, m)
         for name, bench, rows in (("diffrax", bench_diffrax, dfx_rows),
@@ -515,6 +549,15 @@ def markdown(r: dict) -> str:
         if ce[k]["exponent"] is not None:
             lines.append(f"| cost exponent of {k}, N = {', '.join(map(str, ce[k]['N']))} | "
                          f"{fmt(ce[k]['exponent'], '.2f')} |")
+    for N, row in r["per_N"].items():
+        if "solvers" in row:
+            sv = row["solvers"]
+            lines.append(f"| N = {N}: Newton's linear solver, dense LU / Fourier-preconditioned, "
+                         f"designs/s (Fourier/dense; V rel. diff.; default) | "
+                         f"{fmt(sv['dense']['designs_per_s'])} / "
+                         f"{fmt(sv['fourier']['designs_per_s'])} "
+                         f"({fmt(sv['fourier_over_dense'], '.2f')}x; "
+                         f"{fmt(sv['V_max_rel_diff'], '.1e')}; {sv['default']}) |")
     for N, row in r["per_N"].items():
         if "batch_api" in row:
             b = row["batch_api"]

@@ -13,6 +13,9 @@ from ._collocation import Collocation as Collocation
 from ._collocation import collocation_steady_state as steady_state  # noqa: F401
 from ._collocation import default_nodes as default_nodes
 from ._collocation import periodic_orbit as periodic_orbit
+from ._collocation import DenseSolve as DenseSolve
+from ._collocation import FourierSolve as FourierSolve
+from ._collocation import LinearSolver as LinearSolver
 from ._config import ensure_x64 as ensure_x64
 from ._dynamics import angle_rates as angle_rates
 from ._dynamics import assemble as assemble

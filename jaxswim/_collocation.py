@@ -17,11 +17,10 @@ orbit solves them; the cost is the same for every design (stiffness does not mat
 of 1e5 time units cost what periods of 10 do), which ``vmap`` rewards. Means of the joint's
 x-velocity and of the field's power over the nodes are spectrally accurate.
 
-Gradients use the implicit-function theorem: the converged nodes are held fixed
-(``stop_gradient``) and one Newton correction ``a* - J^-1 R(a*, p)`` is applied with ``J``
-held fixed too. Its value is the converged orbit and its derivative in any parameter ``p`` is
-exactly ``-J^-1 dR/dp``, so ``jax.grad``, ``jax.jacfwd`` and ``vmap`` all work and a gradient
-costs one extra linear solve.
+Derivatives use the implicit-function theorem, exactly to every order: the orbit is a
+``custom_jvp`` function of the design whose tangent ``-J^-1 dR/dp`` is itself differentiable
+(:func:`_implicit_orbit`), so ``jax.grad``, ``jax.jacfwd``, ``jax.hessian`` and ``vmap`` all
+work, and a gradient costs one extra linear solve.
 
 Resolution: ``n`` grows with the amplitude (:func:`default_nodes`); a tail test checks that
 the highest retained harmonic is below ``tail_tol`` of the largest one, and a design that
@@ -30,6 +29,7 @@ fails it, or whose Newton residual stays above ``tol``, is flagged ``NOT_CONVERG
 
 from __future__ import annotations
 
+import functools
 import math
 
 import equinox as eqx
@@ -42,11 +42,15 @@ from . import _config
 from ._chain import Chain, as_chain, single_design
 from ._dynamics import _state, angle_rates_and_jacobian, dissipation, magnetic_power, rates, rates_given_angle_rates
 from ._leading_order import linear_response
+from ._linalg import inverse
 from ._metrics import SteadyState, make_steady_state
 
 # (max |epsilon|, half-period nodes m): chosen so that the highest retained harmonic (m - 1)
 # is below 1e-7 of the largest over the benchmark box and the stiff corner, which keeps V and
 # eta within ~1e-12 of a highly resolved solution (tests/test_collocation.py).
+#: longest chain whose Newton systems ``auto_solver`` solves by dense LU
+_DENSE_MAX_LINKS = 2
+
 _NODE_TABLE = ((0.3, 10), (0.45, 12), (0.6, 14), (1.0, 18), (1.6, 26))
 
 
@@ -69,12 +73,15 @@ class Collocation(eqx.Module):
       (quadratic convergence then leaves an error far below ``tol``).
     - ``max_iterations``: Newton iterations at most.
     - ``tail_tol``: largest allowed ratio of the highest retained harmonic to the largest.
+    - ``solver``: how Newton's linear systems are solved, a :class:`DenseSolve` or
+      :class:`FourierSolve`; ``None`` (default) picks by chain length (:func:`auto_solver`).
     """
 
     n: int | None = eqx.field(static=True, default=None)
     tol: float = eqx.field(static=True, default=1e-10)
     max_iterations: int = eqx.field(static=True, default=30)
     tail_tol: float = eqx.field(static=True, default=1e-7)
+    solver: "LinearSolver | None" = eqx.field(static=True, default=None)
 
     def __check_init__(self):
         if self.n is not None and (isinstance(self.n, bool) or not isinstance(
@@ -89,6 +96,12 @@ class Collocation(eqx.Module):
         if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1:
             raise ValueError(f"max_iterations must be a positive integer; got "
                              f"max_iterations={m!r}")
+        if self.solver is not None and not isinstance(self.solver, LinearSolver):
+            raise ValueError(f"solver must be a LinearSolver (DenseSolve(), FourierSolve()) or "
+                             f"None; got solver={self.solver!r}")
+
+    def solver_for(self, links: int) -> "LinearSolver":
+        return auto_solver(links) if self.solver is None else self.solver
 
     def nodes_for(self, epsilon) -> int:
         if self.n is not None:
@@ -133,76 +146,237 @@ def _blocks(sw: Chain, A, psis):
 
 
 def _linearise(sw: Chain, A, D, psis):
-    """Residual (n, d) and its Jacobian (d n, d n) in one pass over the nodes (d = N+1)."""
-    n, d = A.shape
+    """Residual (n, d) and the node Jacobians ``F_j = df/da`` (n, d, d) in one pass over the
+    nodes (d = N+1); the collocation Jacobian is ``omega D (x) I - blockdiag(F_j)``."""
     f, Jf = _blocks(sw, A, psis)  # (n, d), (n, d, d)
-    R = sw.omega * (D @ A) - f
-    blocks = jnp.einsum("jk,jcd->jckd", jnp.eye(n), Jf)
-    full = sw.omega * jnp.einsum("jk,cd->jckd", D, jnp.eye(d)) - blocks
-    return R, full.reshape(d * n, d * n)
+    return sw.omega * (D @ A) - f, Jf
 
 
-def _newton(sw: Chain, A0, D, psis, tol, max_iterations):
+def _dense_jacobian(omega, D, Jf):
+    """The collocation Jacobian (d n, d n) from the node Jacobians ``Jf`` (n, d, d)."""
+    n, d = Jf.shape[0], Jf.shape[1]
+    # J[(j, c), (k, e)] = omega D[j, k] delta_ce - delta_jk Jf[j, c, e], built by broadcasting
+    # against constant masks (elementwise, one fusion; no batched small matrix products)
+    DI = jnp.asarray(D[:, None, :, None] * np.eye(d)[None, :, None, :])
+    blocks = Jf[:, :, None, :] * jnp.asarray(np.eye(n)[:, None, :, None])
+    return (omega * DI - blocks).reshape(d * n, d * n)
+
+
+class LinearSolver(eqx.Module):
+    """How Newton's linear systems ``J x = r`` are solved; ``J = omega D (x) I - blockdiag(F_j)``
+    is the collocation Jacobian at the current nodes. Subclasses: :class:`DenseSolve`,
+    :class:`FourierSolve`."""
+
+    def factor(self, omega, D, Jf):  # pragma: no cover - abstract
+        """Everything ``solve`` needs (a pytree), from ``omega``, ``D`` (numpy) and ``Jf``."""
+        raise NotImplementedError
+
+    def solve(self, state, rhs, transpose: bool = False):  # pragma: no cover - abstract
+        """``J^-1 rhs`` (or ``J^-T rhs``), ``rhs`` of shape (n, N+1)."""
+        raise NotImplementedError
+
+
+def _apply_jacobian(omega, Jf, x):
+    """``J x`` for ``x`` (n, d), matrix-free."""
+    D = differentiation_matrix(x.shape[0])
+    return omega * (D @ x) - jnp.einsum("jcd,jd->jc", Jf, x)
+
+
+class DenseSolve(LinearSolver):
+    """A dense LU of the ``(N+1) n`` square collocation Jacobian: exact, ``O(n^3 (N+1)^3)`` per
+    Newton step; the fastest for short chains."""
+
+    def factor(self, omega, D, Jf):
+        return jax.scipy.linalg.lu_factor(_dense_jacobian(omega, D, Jf))
+
+    def solve(self, state, rhs, transpose=False):
+        x = jax.scipy.linalg.lu_solve(state, rhs.reshape(-1), trans=1 if transpose else 0)
+        return x.reshape(rhs.shape)
+
+
+def _harmonic_basis(n: int):
+    """Node values (n, n) of the odd harmonics ``cos k tau, sin k tau`` (columns, k = 1, 3, ..
+    n-1) on the half-period nodes, and its inverse (numpy, compile-time constants)."""
+    tau = math.pi * np.arange(n) / n
+    k = np.arange(1, n, 2)
+    E = np.concatenate([np.cos(np.outer(tau, k)), np.sin(np.outer(tau, k))], axis=1)
+    return E, np.linalg.inv(E)
+
+
+class FourierSolve(LinearSolver):
+    """A preconditioned iteration with the frozen-coefficient operator
+    ``P = omega D (x) I - I (x) mean_j F_j`` (docs/model.md, "Solving the collocation
+    equations"). ``P`` is block diagonal in the odd harmonics: ``P^-1`` costs ``n/2`` complex
+    ``(N+1)``-square blocks, inverted once per Newton step, ``O(n (N+1)^3)`` instead of the dense
+    LU's ``O(n^3 (N+1)^3)``; the fastest for long chains.
+
+    - ``sweeps``: at most this many Richardson sweeps ``x <- x + P^-1 (r - J x)`` per solve;
+    - ``rtol``: a solve stops when its last correction is below ``rtol`` of ``max |x|``.
+
+    A solve that has not converged in ``sweeps`` leaves Newton's step inexact, which Newton's
+    own test (and so the status) reports.
+    """
+
+    sweeps: int = eqx.field(static=True, default=40)
+    rtol: float = eqx.field(static=True, default=1e-14)
+
+    def __check_init__(self):
+        if isinstance(self.sweeps, bool) or not isinstance(self.sweeps, (int, np.integer)) or \
+                self.sweeps < 1:
+            raise ValueError(f"sweeps must be a positive integer; got sweeps={self.sweeps!r}")
+        if isinstance(self.rtol, bool) or not isinstance(self.rtol, (int, float)) or not (
+                math.isfinite(self.rtol) and self.rtol > 0):
+            raise ValueError(f"rtol must be a positive number; got rtol={self.rtol!r}")
+
+    def factor(self, omega, D, Jf):
+        n, d = Jf.shape[0], Jf.shape[1]
+        k = jnp.asarray(np.arange(1, n, 2), Jf.dtype)
+        Fbar = jnp.mean(Jf, axis=0)
+        # on u = c + i s (cosine and sine coefficients of harmonic k): P u = -(i k omega + Fbar) u
+        M = -(Fbar[None] + 1j * omega * k[:, None, None] * jnp.eye(d)[None])
+        return omega, Jf, jax.vmap(inverse)(M)
+
+    @staticmethod
+    def _precondition(Minv, r):
+        n = r.shape[0]
+        E, Einv = _harmonic_basis(n)
+        coef = Einv @ r  # (n, d): cosine rows, then sine rows
+        x = jnp.einsum("kij,kj->ki", Minv, coef[: n // 2] + 1j * coef[n // 2:])
+        return E @ jnp.concatenate([x.real, x.imag], axis=0)
+
+    def solve(self, state, rhs, transpose=False):
+        omega, Jf, Minv = state
+        prec = lambda r: self._precondition(Minv, r)  # noqa: E731
+        op = lambda x: _apply_jacobian(omega, Jf, x)  # noqa: E731
+        if transpose:  # J^T and P^-T by transposing the linear maps
+            prec_t, op_t = jax.linear_transpose(prec, rhs), jax.linear_transpose(op, rhs)
+            prec, op = (lambda r: prec_t(r)[0]), (lambda x: op_t(x)[0])
+        tiny = jnp.finfo(rhs.dtype).tiny
+
+        def cond(c):
+            return (c[1] > self.rtol) & (c[2] < self.sweeps)
+
+        def body(c):
+            x, _, it = c
+            dx = prec(rhs - op(x))
+            change = jnp.max(jnp.abs(dx)) / jnp.maximum(jnp.max(jnp.abs(x)), tiny)
+            return x + dx, jnp.where(jnp.isfinite(change), change, jnp.inf), it + 1
+
+        init = (prec(rhs), jnp.asarray(jnp.inf, rhs.dtype), jnp.asarray(0))
+        return jax.lax.while_loop(cond, body, init)[0]
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
+def _implicit_orbit(solver: LinearSolver, A_c, Jf, state, sw: Chain):
+    """The converged orbit ``A_c`` as a function of the design ``sw``, differentiable to every
+    order by the implicit-function theorem (``docs/model.md``, "Derivatives").
+
+    The value is ``A_c``. The tangent solves ``J x = -dR/dp . p_dot`` with ``J = dR/dA`` at
+    ``(A, sw)`` given to ``lax.custom_linear_solve`` as a matrix-free, differentiable operator
+    (a ``jvp`` of the residual); ``solver`` with the last Newton step's factors ``state``
+    (``Jf``) only supplies its inverse. Differentiating the tangent again differentiates
+    ``J``, ``dR/dp`` and the orbit inside them (through this same rule), so Hessians and
+    higher derivatives are exact, in forward and reverse mode.
+    """
+    return A_c
+
+
+@_implicit_orbit.defjvp
+def _implicit_orbit_jvp(solver, primals, tangents):
+    A_c, Jf, state, sw = primals
+    sw_dot = tangents[3]
+    A = _implicit_orbit(solver, A_c, Jf, state, sw)  # carries higher-order tangents
+    n = A.shape[0]
+    D = differentiation_matrix(n)
+    tau = jnp.asarray(math.pi * np.arange(n) / n)
+
+    def residual(a, s):
+        return _residual(s, a, D, s.epsilon * jnp.sin(tau))
+
+    # one linearisation of R in (A, sw) serves both dR/dp . p_dot and the operator J
+    _, lin = jax.linearize(residual, A, sw)
+    zero_sw = jax.tree_util.tree_map(jnp.zeros_like, sw_dot)
+    R_dot = lin(jnp.zeros_like(A), sw_dot)
+    A_dot = -jax.lax.custom_linear_solve(
+        lambda x: lin(x, zero_sw), R_dot,
+        solve=lambda _, b: solver.solve(state, b),
+        transpose_solve=lambda _, b: solver.solve(state, b, transpose=True))
+    return A, A_dot
+
+
+def _newton(sw: Chain, A0, D, psis, tol, max_iterations, solver: LinearSolver):
     """Newton on the collocation equations; stops when the step is below ``tol`` relative.
 
-    Returns the orbit, the last relative step, the iteration count and the LU factors of the
-    last Jacobian (reused by the implicit-function step).
+    Returns the orbit, the last relative step, the iteration count, and the last Jacobian's
+    node blocks and solver factors (reused by the implicit-function step).
     """
     tiny = jnp.finfo(jnp.float64).tiny
-    m2 = A0.size
 
-    def cond(state):
-        _, step, it, _ = state
-        return (step > tol) & (it < max_iterations)
+    def cond(c):
+        return (c[1] > tol) & (c[2] < max_iterations)
 
-    def body(state):
-        A, _, it, _ = state
-        R, J = _linearise(sw, A, D, psis)
-        lu = jax.scipy.linalg.lu_factor(J)
-        dA = jax.scipy.linalg.lu_solve(lu, R.reshape(-1)).reshape(A.shape)
+    def body(c):
+        A, _, it, _, _ = c
+        R, Jf = _linearise(sw, A, D, psis)
+        state = solver.factor(sw.omega, D, Jf)
+        dA = solver.solve(state, R)
         step = jnp.max(jnp.abs(dA)) / jnp.maximum(jnp.max(jnp.abs(A)), tiny)
         step = jnp.where(jnp.isfinite(step), step, jnp.inf)
-        return A - dA, step, it + 1, lu
+        return A - dA, step, it + 1, Jf, state
 
-    lu0 = (jnp.eye(m2, dtype=A0.dtype), jnp.arange(m2, dtype=jnp.int32))
-    init = (A0, jnp.asarray(jnp.inf, A0.dtype), jnp.asarray(0), lu0)
+    n, d = A0.shape
+    Jf0 = jnp.zeros((n, d, d), A0.dtype)
+    state0 = jax.eval_shape(lambda j: solver.factor(sw.omega, D, j), Jf0)
+    state0 = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), state0)
+    init = (A0, jnp.asarray(jnp.inf, A0.dtype), jnp.asarray(0), Jf0, state0)
     return jax.lax.while_loop(cond, body, init)
 
 
-def periodic_orbit(model, n: int, *, tol=1e-10, max_iterations=30):
+def auto_solver(links: int) -> LinearSolver:
+    """The default linear solver for a chain of ``links`` links: :class:`DenseSolve` up to
+    ``_DENSE_MAX_LINKS`` links, :class:`FourierSolve` above (``benchmarks/chain.py`` measures
+    the crossover)."""
+    return DenseSolve() if links <= _DENSE_MAX_LINKS else FourierSolve()
+
+
+def periodic_orbit(model, n: int, *, tol=1e-10, max_iterations=30,
+                   solver: LinearSolver | None = None):
     """Node values of the periodic orbit, differentiable by the implicit-function theorem.
 
     **Arguments:** ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one
-    design); ``n``: half-period nodes (even); Newton's ``tol`` and ``max_iterations``.
+    design); ``n``: half-period nodes (even); Newton's ``tol`` and ``max_iterations``;
+    ``solver``: a :class:`LinearSolver` for Newton's systems (default :func:`auto_solver`).
 
     **Returns:** ``(tau, A, residual, iterations, tail)``: half-period nodes ``tau`` (n,),
     angles ``A`` (n, N+1) there (``a(tau + pi) = -a(tau)`` gives the rest), the last relative
     Newton step, Newton iterations and the tail ratio of the highest odd harmonic.
     """
     _config.ensure_x64()
-    return _periodic_orbit(single_design(model, "periodic_orbit"), n, tol=tol,
-                           max_iterations=max_iterations)
+    sw = single_design(model, "periodic_orbit")
+    if solver is not None and not isinstance(solver, LinearSolver):
+        raise ValueError(f"solver must be a LinearSolver (DenseSolve(), FourierSolve()); got "
+                         f"solver={solver!r}")
+    solver = auto_solver(sw.links) if solver is None else solver
+    return _periodic_orbit(sw, n, tol=tol, max_iterations=max_iterations, solver=solver)
 
 
 @eqx.filter_jit
-def _periodic_orbit(sw: Chain, n: int, *, tol=1e-10, max_iterations=30):
+def _periodic_orbit(sw: Chain, n: int, *, tol, max_iterations, solver):
     tau = math.pi * np.arange(n) / n
-    D = jnp.asarray(differentiation_matrix(n))
+    D = differentiation_matrix(n)  # numpy: a compile-time constant
     psis = sw.epsilon * jnp.sin(jnp.asarray(tau))
     _, _, a_hat = linear_response(sw)
     A0 = sw.epsilon * jnp.real(a_hat[None, :] * jnp.exp(1j * jnp.asarray(tau))[:, None])
     sw_c = jax.lax.stop_gradient(sw)
-    A_c, res, it, lu = _newton(sw_c, jax.lax.stop_gradient(A0), D,
-                               jax.lax.stop_gradient(psis), tol, max_iterations)
-    # Implicit-function theorem: one Newton correction with everything but R's parameter
-    # dependence held fixed. Value: the converged orbit; derivative: -J^-1 dR/dp, with J the
-    # last Newton Jacobian (taken one step, of relative size <= tol, before convergence).
-    lu = jax.lax.stop_gradient(lu)
-    R = _residual(sw, A_c, D, psis)
-    A = A_c - jax.scipy.linalg.lu_solve(lu, R.reshape(-1)).reshape(A_c.shape)
-    full = jnp.concatenate([A, -A], axis=0)  # one whole period, 2n nodes
-    coeffs = jnp.abs(jnp.fft.rfft(jax.lax.stop_gradient(full), axis=0))[1:n:2]  # odd harmonics
-    tail = jnp.max(coeffs[-1]) / jnp.maximum(jnp.max(coeffs), jnp.finfo(jnp.float64).tiny)
+    A_c, res, it, Jf, state = _newton(sw_c, jax.lax.stop_gradient(A0), D,
+                                      jax.lax.stop_gradient(psis), tol, max_iterations, solver)
+    # the orbit as a function of the design: derivatives of every order by the implicit-
+    # function theorem, the last Newton step's factors supplying J^-1
+    A = _implicit_orbit(solver, A_c, *jax.lax.stop_gradient((Jf, state)), sw)
+    _, Einv = _harmonic_basis(n)
+    coef = jax.lax.stop_gradient(Einv @ A)  # cosine rows, then sine rows
+    amp = jnp.hypot(coef[: n // 2], coef[n // 2:])  # (n/2, d): harmonics 1, 3, .., n-1
+    tail = jnp.max(amp[-1]) / jnp.maximum(jnp.max(amp), jnp.finfo(jnp.float64).tiny)
     return jnp.asarray(tau), A, res, it, tail
 
 
@@ -228,11 +402,12 @@ def collocation_steady_state(model, config: Collocation | None = None) -> Steady
 @eqx.filter_jit
 def _collocation_jit(sw: Chain, config: Collocation, n: int) -> SteadyState:
     tau, A, res, _, tail = _periodic_orbit(sw, n, tol=config.tol,
-                                           max_iterations=config.max_iterations)
+                                           max_iterations=config.max_iterations,
+                                           solver=config.solver_for(sw.links))
     psis = sw.epsilon * jnp.sin(tau)
     # angle rates from the spectral derivative (equal to f(a, psi) at convergence, but free of
     # the cancellation in f at low frequency, where f is O(omega) out of O(1) torques)
-    Adot = sw.omega * (jnp.asarray(differentiation_matrix(n)) @ A)
+    Adot = sw.omega * (differentiation_matrix(n) @ A)
 
     def node(a, adot, p):
         q = _state(a)

@@ -36,6 +36,7 @@ import jax
 import jax.numpy as jnp
 
 from ._chain import Chain, as_chain
+from ._linalg import solve2
 
 
 def psi(model, t):
@@ -53,8 +54,20 @@ def _perp(a):
     return jnp.stack([-a[..., 1], a[..., 0]], axis=-1)
 
 
+def _cumsum(x):
+    """Cumulative sum along the first (link) axis (the identity for ``N = 1``, which XLA would
+    otherwise lower to a reduce-window)."""
+    return x if x.shape[0] == 1 else jnp.cumsum(x, axis=0)
+
+
+def _sum(x):
+    """Sum along the first (link) axis (an index for ``N = 1``: no reduction op)."""
+    return x[0] if x.shape[0] == 1 else jnp.sum(x, axis=0)
+
+
 def _exclusive_cumsum(x):
-    return jnp.cumsum(x, axis=0) - x
+    """``sum_{i<j} x_i`` along the first axis (zero for ``N = 1``)."""
+    return jnp.zeros_like(x) if x.shape[0] == 1 else jnp.cumsum(x, axis=0) - x
 
 
 class _Bodies:
@@ -63,8 +76,8 @@ class _Bodies:
     def __init__(self, ch: Chain, q, qdot):
         th, phi = q[2], q[3:]
         xd, thd, phid = qdot[:2], qdot[2], qdot[3:]
-        beta = th + jnp.cumsum(phi)  # absolute link angles (N,)
-        betad = thd + jnp.cumsum(phid)
+        beta = th + _cumsum(phi)  # absolute link angles (N,)
+        betad = thd + _cumsum(phid)
         t_hat = jnp.stack([jnp.cos(beta), jnp.sin(beta)], axis=-1)  # (N, 2)
         n_hat = _perp(t_hat)
         seg = ch.l[:, None] * t_hat
@@ -91,7 +104,7 @@ class _Bodies:
 def magnetic_torques(model, q, psi_t):
     """Field torques about z: ``(on each link (N,), on the cargo)`` [N m]."""
     ch = as_chain(model)
-    beta = q[2] + jnp.cumsum(q[3:])
+    beta = q[2] + _cumsum(q[3:])
     return ch.h * ch.B0 * jnp.sin(psi_t - beta), ch.h_head * ch.B0 * jnp.sin(psi_t - q[2])
 
 
@@ -101,10 +114,10 @@ def balance(model, q, qdot, psi_t):
     ch = as_chain(model)
     B = _Bodies(ch, q, qdot)
     M_mag, M_head = magnetic_torques(ch, q, psi_t)
-    force = B.f_c + jnp.sum(B.f, axis=0)
+    force = B.f_c + _sum(B.f)
     link_torque = B.M + M_mag + _cross(B.centre, B.f)  # about joint 0, per link
     cargo_torque = B.M_c + M_head + _cross(B.r_c, B.f_c)
-    total = cargo_torque + jnp.sum(link_torque)
+    total = cargo_torque + _sum(link_torque)
     # torque about joint j (at start[j]) on the cargo and links 1..j
     front_f = B.f_c + _exclusive_cumsum(B.f)
     front = cargo_torque + _exclusive_cumsum(link_torque) - _cross(B.start, front_f)
@@ -124,32 +137,34 @@ def assemble(model, q, psi_t):
     return jax.jacfwd(G)(zero), -G(zero)
 
 
-def _solve2(M, v):
-    """Solve a 2x2 system by Cramer's rule. ``M`` (2,2), ``v`` (2,) or (2,k)."""
-    det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
-    inv = jnp.stack([jnp.stack([M[1, 1], -M[0, 1]]), jnp.stack([-M[1, 0], M[0, 0]])]) / det
-    return inv @ v
+def factor_rates(A):
+    """What :func:`solve_factored` needs from ``A`` (N+3, N+3): the translational rows are
+    eliminated first (``A = [[P, Q], [R, S]]``, ``P`` the 2x2 translational drag block, positive
+    definite, by Cramer's rule), leaving the ``(N+1)``-square Schur complement
+    ``S - R P^-1 Q``; for ``N = 1`` (the paper's swimmer) its inverse by Cramer's rule."""
+    P, Q, R, S = A[:2, :2], A[:2, 2:], A[2:, :2], A[2:, 2:]
+    Pinv = solve2(P, jnp.eye(2, dtype=A.dtype))
+    PinvQ = Pinv @ Q
+    schur = S - R @ PinvQ
+    return Pinv, PinvQ, R, (solve2(schur, jnp.eye(2, dtype=A.dtype)) if schur.shape[0] == 2
+                            else schur)
 
 
-def _solve_square(M, v):
-    """``M^-1 v`` for the Schur complement: Cramer for 2x2 (the paper's swimmer), LU else."""
-    return _solve2(M, v) if M.shape[0] == 2 else jnp.linalg.solve(M, v)
+def solve_factored(factors, b):
+    """Solve ``A qdot = b`` from :func:`factor_rates`'s output; ``b`` (N+3,) or (N+3, k). The
+    Schur system is solved by Cramer's rule for ``N = 1`` and by LU (LAPACK) otherwise."""
+    Pinv, PinvQ, R, schur = factors
+    Pinvb = Pinv @ b[:2]
+    rhs = b[2:] - R @ Pinvb
+    adot = schur @ rhs if schur.shape[0] == 2 else jnp.linalg.solve(schur, rhs)
+    xdot = Pinvb - PinvQ @ adot
+    return jnp.concatenate([xdot, adot])
 
 
 def solve_rates(A, b):
-    """Solve ``A qdot = b`` by block elimination of the translational rows.
-
-    ``A = [[P, Q], [R, S]]`` with ``P`` the 2x2 translational drag block (positive definite):
-    ``(S - R P^-1 Q) adot = b_a - R P^-1 b_x`` and ``xdot = P^-1 (b_x - Q adot)``.
-    Returns ``qdot`` (N+3,).
-    """
-    P, Q, R, S = A[:2, :2], A[:2, 2:], A[2:, :2], A[2:, 2:]
-    bx, ba = b[:2], b[2:]
-    PinvQ = _solve2(P, Q)
-    Pinvb = _solve2(P, bx)
-    adot = _solve_square(S - R @ PinvQ, ba - R @ Pinvb)
-    xdot = Pinvb - PinvQ @ adot
-    return jnp.concatenate([xdot, adot])
+    """Solve ``A qdot = b`` (N+3,) by block elimination of the translational rows
+    (:func:`factor_rates`). Returns ``qdot`` (N+3,)."""
+    return solve_factored(factor_rates(A), b)
 
 
 def rates(model, q, psi_t):
@@ -168,9 +183,10 @@ def angle_rates_and_jacobian(model, a, psi_t):
     ch = as_chain(model)
     q = _state(a)
     A, b = assemble(ch, q, psi_t)
-    qdot = solve_rates(A, b)
+    factors = factor_rates(A)
+    qdot = solve_factored(factors, b)
     G_a = jax.jacfwd(lambda aa: balance(ch, _state(aa), qdot, psi_t))(q[2:])  # (N+3, d)
-    dq = -solve_rates(A, G_a)
+    dq = -solve_factored(factors, G_a)
     return qdot[2:], dq[2:]
 
 
@@ -184,7 +200,7 @@ def rates_given_angle_rates(model, a, adot, psi_t):
     the force rows: ``P xdot = b_x - Q adot``). Used where ``adot`` is available more
     accurately than from the torque rows (the spectral derivative on a periodic orbit)."""
     A, b = assemble(model, _state(a), psi_t)
-    xdot = _solve2(A[:2, :2], b[:2] - A[:2, 2:] @ adot)
+    xdot = solve2(A[:2, :2], b[:2] - A[:2, 2:] @ adot)
     return jnp.concatenate([xdot, adot])
 
 
@@ -196,7 +212,7 @@ def angle_rates(model, a, psi_t):
 def magnetic_power(model, q, qdot, psi_t):
     """Power delivered by the field, ``sum_j M_j beta_j' + M_head theta'``."""
     M_mag, M_head = magnetic_torques(model, q, psi_t)
-    betad = qdot[2] + jnp.cumsum(qdot[3:])
+    betad = qdot[2] + _cumsum(qdot[3:])
     return jnp.sum(M_mag * betad) + M_head * qdot[2]
 
 

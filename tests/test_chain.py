@@ -395,3 +395,80 @@ def test_steady_state_rejects_non_models_and_batches():
         js.steady_state(batch)
     with pytest.raises(ValueError, match="vmap|steady_state_batch"):
         js.leading_order(batch)
+
+
+# ------------------------------------------------------------------ Newton's linear solvers
+SOLVERS = (js.DenseSolve(), js.FourierSolve())
+
+
+@pytest.mark.parametrize("n,eps", [(4, 0.3), (4, 0.8), (16, 0.3)])
+def test_fourier_and_dense_newton_solvers_agree(n, eps):
+    # the same orbit and metrics to round-off, from a non-uniform chain (the preconditioner's
+    # frozen coefficients differ most from the true ones there) and a filament
+    for ch in (random_chain(n, np.random.default_rng(n), epsilon=eps),
+               js.Chain.filament(n, sp=3.0, mn=2.0, delta=10.0, epsilon=eps)):
+        m = js.default_nodes(eps)
+        out = [js.periodic_orbit(ch, m, solver=s) for s in SOLVERS]
+        ss = [js.steady_state(ch, js.Collocation(solver=s)) for s in SOLVERS]
+        for o in out:
+            assert float(o[2]) <= 1e-10 and int(o[3]) < 30
+        scale = float(jnp.max(jnp.abs(out[0][1])))
+        assert float(jnp.max(jnp.abs(out[0][1] - out[1][1]))) <= 1e-12 * scale
+        for name in ("V", "P", "eta"):
+            assert rel(getattr(ss[1], name), getattr(ss[0], name)) <= 1e-10, name
+        assert ss[0].status_name() == ss[1].status_name() == "converged"
+
+
+def test_fourier_solver_gradients_equal_dense_in_both_modes():
+    ch = random_chain(4, np.random.default_rng(7), epsilon=0.4)
+
+    def V(c, solver):
+        return js.steady_state(c, js.Collocation(n=12, solver=solver)).V
+
+    g = [jax.grad(V)(ch, s) for s in SOLVERS]
+    for name in ("k", "h", "l"):
+        a, b = np.asarray(getattr(g[0], name)), np.asarray(getattr(g[1], name))
+        np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-12 * np.abs(a).max(), err_msg=name)
+    # forward mode goes through the same implicit solve's tangent
+    f = [jax.jacfwd(lambda w, s=s: V(ch.replace(omega=w), s))(1.0) for s in SOLVERS]
+    assert rel(f[1], f[0]) <= 1e-9 and rel(f[0], g[0].omega) <= 1e-9
+
+
+def test_fourier_solver_solves_and_transposes_the_collocation_system():
+    from jaxswim._collocation import _dense_jacobian, _linearise, differentiation_matrix
+    ch = random_chain(3, np.random.default_rng(3), epsilon=0.6)
+    m = 14
+    tau, A, *_ = js.periodic_orbit(ch, m)
+    D = differentiation_matrix(m)
+    _, Jf = _linearise(ch, A, D, ch.epsilon * jnp.sin(tau))
+    J = np.asarray(_dense_jacobian(ch.omega, D, Jf))
+    rhs = jnp.asarray(np.random.default_rng(0).normal(size=A.shape))
+    s = js.FourierSolve()
+    state = s.factor(ch.omega, D, Jf)
+    for transpose, M in ((False, J), (True, J.T)):
+        x = np.asarray(s.solve(state, rhs, transpose=transpose)).reshape(-1)
+        r = M @ x - np.asarray(rhs).reshape(-1)
+        assert np.max(np.abs(r)) <= 1e-12 * np.max(np.abs(np.asarray(rhs))) * np.linalg.cond(J)
+        np.testing.assert_allclose(x, np.linalg.solve(M, np.asarray(rhs).reshape(-1)),
+                                   rtol=1e-9, atol=1e-12 * np.abs(x).max())
+
+
+def test_default_solver_by_chain_length_and_bad_solver():
+    from jaxswim._collocation import _DENSE_MAX_LINKS
+    c = js.Collocation()
+    assert isinstance(c.solver_for(1), js.DenseSolve)
+    assert isinstance(c.solver_for(_DENSE_MAX_LINKS), js.DenseSolve)
+    assert isinstance(c.solver_for(_DENSE_MAX_LINKS + 1), js.FourierSolve)
+    assert isinstance(js.Collocation(solver=js.FourierSolve()).solver_for(1), js.FourierSolve)
+    with pytest.raises(ValueError, match="solver"):
+        js.Collocation(solver="dense")
+    with pytest.raises(ValueError, match="solver"):
+        js.periodic_orbit(js.Chain.filament(2, sp=3.0, mn=2.0, delta=10.0, epsilon=0.3), 10,
+                          solver="lu")
+
+
+@pytest.mark.parametrize("kwargs,name", [({"sweeps": 0}, "sweeps"), ({"sweeps": 2.5}, "sweeps"),
+                                         ({"rtol": -1.0}, "rtol"), ({"rtol": math.nan}, "rtol")])
+def test_fourier_solver_rejects_bad_settings(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        js.FourierSolve(**kwargs)
