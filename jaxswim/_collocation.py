@@ -48,9 +48,6 @@ from ._metrics import SteadyState, make_steady_state
 # (max |epsilon|, half-period nodes m): chosen so that the highest retained harmonic (m - 1)
 # is below 1e-7 of the largest over the benchmark box and the stiff corner, which keeps V and
 # eta within ~1e-12 of a highly resolved solution (tests/test_collocation.py).
-#: longest chain whose Newton systems ``auto_solver`` solves by dense LU
-_DENSE_MAX_LINKS = 2
-
 _NODE_TABLE = ((0.3, 10), (0.45, 12), (0.6, 14), (1.0, 18), (1.6, 26))
 
 
@@ -74,7 +71,7 @@ class Collocation(eqx.Module):
     - ``max_iterations``: Newton iterations at most.
     - ``tail_tol``: largest allowed ratio of the highest retained harmonic to the largest.
     - ``solver``: how Newton's linear systems are solved, a :class:`DenseSolve` or
-      :class:`FourierSolve`; ``None`` (default) picks by chain length (:func:`auto_solver`).
+      :class:`FourierSolve`; ``None`` (default): :func:`auto_solver` (dense LU).
     """
 
     n: int | None = eqx.field(static=True, default=None)
@@ -333,10 +330,12 @@ def _newton(sw: Chain, A0, D, psis, tol, max_iterations, solver: LinearSolver):
 
 
 def auto_solver(links: int) -> LinearSolver:
-    """The default linear solver for a chain of ``links`` links: :class:`DenseSolve` up to
-    ``_DENSE_MAX_LINKS`` links, :class:`FourierSolve` above (``benchmarks/chain.py`` measures
-    the crossover)."""
-    return DenseSolve() if links <= _DENSE_MAX_LINKS else FourierSolve()
+    """The default linear solver for a chain of ``links`` links: :class:`DenseSolve` for every
+    length. ``benchmarks/chain.py`` times both solvers on the same designs; on 2 CPU cores,
+    N = 2 .. 64, :class:`FourierSolve` ran at 0.90x .. 1.06x the dense LU's rate (the node
+    Jacobians, not the LU, dominate there), so it stays an option."""
+    del links
+    return DenseSolve()
 
 
 def periodic_orbit(model, n: int, *, tol=1e-10, max_iterations=30,

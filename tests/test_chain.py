@@ -453,12 +453,10 @@ def test_fourier_solver_solves_and_transposes_the_collocation_system():
                                    rtol=1e-9, atol=1e-12 * np.abs(x).max())
 
 
-def test_default_solver_by_chain_length_and_bad_solver():
-    from jaxswim._collocation import _DENSE_MAX_LINKS
+def test_default_solver_and_bad_solver():
     c = js.Collocation()
-    assert isinstance(c.solver_for(1), js.DenseSolve)
-    assert isinstance(c.solver_for(_DENSE_MAX_LINKS), js.DenseSolve)
-    assert isinstance(c.solver_for(_DENSE_MAX_LINKS + 1), js.FourierSolve)
+    for links in (1, 16, 64):
+        assert isinstance(c.solver_for(links), js.DenseSolve)
     assert isinstance(js.Collocation(solver=js.FourierSolve()).solver_for(1), js.FourierSolve)
     with pytest.raises(ValueError, match="solver"):
         js.Collocation(solver="dense")
