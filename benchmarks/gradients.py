@@ -460,18 +460,12 @@ def tables(data):
 
 
 def write_doc(data, plots):
-    text = DOC.read_text() if DOC.exists() else f"# Gradients\n\n{BEGIN}\n{END}\n"
+    from _doc import replace_section
+
     body = tables(data)
     if plots:
         body += "\n\n" + "\n".join(f"![{p.stem}](results/{p.name})" for p in plots)
-    if BEGIN in text and END in text:
-        head, rest = text.split(BEGIN, 1)
-        _, tail = rest.split(END, 1)
-        text = f"{head}{BEGIN}\n{body}\n{END}{tail}"
-    else:
-        text += f"\n{BEGIN}\n{body}\n{END}\n"
-    DOC.write_text(text)
-    print(f"updated {DOC}")
+    replace_section(DOC, BEGIN, END, body, default="# Gradients\n")
 
 
 if __name__ == "__main__":

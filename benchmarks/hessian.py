@@ -170,15 +170,9 @@ def write_doc(out):
     m = out["machine"]
     lines += ["", f"Machine: {m['cpu_count']} CPU cores, jax {m['jax']} on {m['backend']}, "
               f"load average at start {m['loadavg']}; total run {out['total_seconds']:.0f} s."]
-    body = "\n".join(lines)
-    text = DOC.read_text()
-    if BEGIN in text and END in text:
-        head, rest = text.split(BEGIN, 1)
-        text = f"{head}{BEGIN}\n{body}\n{END}{rest.split(END, 1)[1]}"
-    else:
-        text += f"\n{BEGIN}\n{body}\n{END}\n"
-    DOC.write_text(text)
-    print(f"updated {DOC}")
+    from _doc import replace_section
+
+    replace_section(DOC, BEGIN, END, "\n".join(lines), default="# Gradients\n")
 
 
 if __name__ == "__main__":

@@ -124,6 +124,10 @@ def _build_parser():
                     help="bounds of a parameter, e.g. --bounds delta=0.5:5 (repeatable)")
     op.add_argument("--starts", type=int, default=8, help="number of random starts (default 8)")
     op.add_argument("--seed", type=int, default=0, help="seed of the starts (default 0)")
+    op.add_argument("--tolerance", action="store_true",
+                    help="also report the exact Hessian of log f at the optimum and each "
+                    "parameter's tolerance (the relative change that costs 1%%); JSON keys "
+                    "hessian, tolerance, principal")
     op.add_argument("--json", action="store_true", help="print JSON")
     rp = sub.add_parser("reproduce", help="reproduce a result of the paper")
     rp.add_argument("what", choices=("table1",),
@@ -405,7 +409,7 @@ def _optimize(args):
     res = js.optimize(args.objective, family, model=args.model, epsilon=args.epsilon,
                       gamma=args.gamma, fix=fix, bounds=bounds, n_starts=args.starts,
                       seed=args.seed, progress=sys.stderr.isatty() and not args.json,
-                      constants=constants)
+                      constants=constants, tolerance=args.tolerance)
     out = res.to_dict()
     for k in family.design + ("value", "V", "X", "P", "eta"):
         if not math.isfinite(out[k]):
@@ -426,6 +430,10 @@ def _optimize(args):
     print(f"converged: {'yes' if out['converged'] else 'NO'} (|d log {out['objective']}/d log p|"
           f" = {out['grad_norm']:.1e} after {out['iterations']} iterations, "
           f"{out['evaluations']} evaluations)")
+    if res.tolerance is not None:
+        print("tolerance (relative change of one parameter that costs 1% of the objective):")
+        for k, t in res.tolerance.items():
+            print(f"  {k:<6}" + ("none within the quadratic model" if t is None else f"{t:+.3g}"))
     if res.note:
         print(f"note: {res.note}")
     return 0

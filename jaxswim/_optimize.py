@@ -91,6 +91,15 @@ class OptimizeResult:
     - ``starts``: per-start arrays ``omega_start, alpha_start, delta_start, omega, alpha,
       delta, value, grad_norm, iterations, evaluations, converged`` for inspection.
     - ``case, model, objective, epsilon, gamma, sign, bounds, fixed``: the problem solved.
+    - ``hessian``: the exact Hessian of ``log|f|`` in the free log-parameters at the optimum
+      (rows and columns in the order of the free parameters).
+    - ``tolerance``: ``{name: t}``, the relative change ``p -> p (1 + t)`` of one free
+      parameter that alone costs 1% of the objective (from ``hessian`` and the gradient;
+      downwards, ``t < 0``, for a parameter at its upper bound; ``None`` if the quadratic
+      model never loses 1%).
+    - ``principal``: the principal directions of ``hessian`` (unit vectors in the free
+      log-parameters, ``direction``), tightest first, with the step in log (``log_step``)
+      that costs 1%.
     """
 
     case: str | None
@@ -119,6 +128,9 @@ class OptimizeResult:
     starts: dict
     family: Family = None
     constants: dict = dataclasses.field(default_factory=dict)
+    hessian: list | None = None
+    tolerance: dict | None = None
+    principal: list | None = None
 
     def __getattr__(self, name):
         # the optimal design's parameters by name: res.omega, res.sp, ...
@@ -141,6 +153,8 @@ class OptimizeResult:
         for k, v in self.constants.items():
             if k not in out:
                 out[k] = v
+        if self.hessian is not None:
+            out.update(hessian=self.hessian, tolerance=self.tolerance, principal=self.principal)
         return out
 
 
@@ -343,6 +357,13 @@ def _build(objective, family, model, n, use_log, memory_size):
     def init(x0, free, t0):
         return jax.vmap(lambda x: start(x, free, t0))(x0)
 
+    @jax.jit
+    def log_hessian(x, args):
+        """Hessian of ``log|f|`` in the log-parameters ``x`` (all of them; exact, through the
+        implicit-function rule of every order for the full model)."""
+        return jax.hessian(lambda y: jnp.log(jnp.abs(h_fn(y, args)[1][0])))(x)
+
+    run.log_hessian = log_hessian
     return init, run, vg
 
 
@@ -396,7 +417,7 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
              fix=None, bounds=None, start=None, n_starts=8, seed=0, learning_rate=None,
              max_iterations=300, gtol=1e-8, memory_size=10, log_objective=None,
              progress: bool | Callable | None = None, links=None,
-             constants=None) -> OptimizeResult:
+             constants=None, tolerance: bool = False) -> OptimizeResult:
     """Maximise a performance measure over the design of a model family.
 
     The paper's swimmer (``case`` ``'i'``, ``'ii'``, ``'iii'``) has the design
@@ -440,6 +461,10 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
       callables, which may change sign).
     - ``progress``: True for a progress line on stderr, or a callable
       ``(iteration, n_converged, n_starts, best_value)``.
+    - ``tolerance``: also compute the exact Hessian of ``log|f|`` in the free log-parameters
+      at the optimum and the design tolerances from it (``hessian``, ``tolerance``,
+      ``principal`` of the result). Off by default: the Hessian's compilation costs about
+      20 s (full model) to 90 s (leading order, a fourth-order expansion) on 2 CPU cores.
 
     **Returns:** an :class:`OptimizeResult`. The best (largest objective) converged start is
     returned; if none converged, the best start with ``converged=False``. When the optimum
@@ -492,6 +517,8 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
         if v is not None and not isinstance(v, dict):
             raise ValueError(f"{k} must be a dict; got {k}={v!r}")
     fixed, lo, hi, user = _resolve_bounds(dict(fix or {}), dict(bounds or {}), family)
+    if not isinstance(tolerance, bool):
+        raise ValueError(f"tolerance must be True or False; got tolerance={tolerance!r}")
     use_log = (not callable(objective)) if log_objective is None else bool(log_objective)
     free = np.array([p not in fixed for p in PARAMS])
     x0 = _starts(start, n_starts, seed, lo, hi, fixed, family)
@@ -576,6 +603,8 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
                      "on the boundary and the supremum lies beyond it")
         else:
             note += "a constrained optimum, limited by the bounds given"
+    hessian, tol, principal = (_tolerances(run, x, args, free, rel, at_hi, PARAMS)
+                               if tolerance else (None, None, None))
     p0 = np.where(free, np.exp(np.clip(x0, llo, lhi)), pfix)
     ps = np.where(free, np.exp(xs), pfix)
     starts = {f"{k}_start": p0[:, j] for j, k in enumerate(PARAMS)}
@@ -593,7 +622,54 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
         sign=sign, bounds={k: (float(lo[j]), float(hi[j])) for j, k in enumerate(PARAMS)
                            if k not in fixed},
         fixed=fixed, starts=starts, family=family,
-        constants={k: v for k, v in consts.items() if k not in ("gamma", "epsilon")})
+        constants={k: v for k, v in consts.items() if k not in ("gamma", "epsilon")},
+        hessian=hessian, tolerance=tol, principal=principal)
+
+
+#: the objective's relative loss that defines a design tolerance
+TOLERANCE_LOSS = 0.01
+
+
+def _loss_distance(g, h, loss=TOLERANCE_LOSS):
+    """Smallest ``d > 0`` with ``g d + h d^2 / 2 = log(1 - loss)`` (the quadratic model of
+    ``log|f|`` along one direction), or ``None`` if the model never loses that much."""
+    target = math.log1p(-loss)
+    roots = np.roots([0.5 * h, g, -target]) if h != 0 else (
+        np.array([target / g]) if g != 0 else np.array([]))
+    roots = [float(r.real) for r in np.atleast_1d(roots) if abs(r.imag) < 1e-12 and r.real > 0]
+    return min(roots) if roots else None
+
+
+def _tolerances(run, x, args, free, rel, at_hi, PARAMS):
+    """Design tolerances at the optimum ``x`` (log-parameters) from the exact Hessian of
+    ``log|f|`` there (``docs/model.md``, "Design tolerance").
+
+    **Returns:** ``(hessian, tolerance, principal)``: the Hessian in the free log-parameters
+    (a list of rows, in the order of the free parameters); for each free parameter the relative
+    change ``p -> p (1 + t)`` that alone costs :data:`TOLERANCE_LOSS` of the objective (upwards,
+    downwards for a parameter at its upper bound; ``None`` if the quadratic model never loses
+    that much); and the principal directions (unit vectors in the free log-parameters, the
+    tightest first) with the step in log that costs the same.
+    """
+    fi = np.flatnonzero(free)
+    H = np.asarray(run.log_hessian(jnp.asarray(x), args))[np.ix_(fi, fi)]
+    if not np.all(np.isfinite(H)):
+        return None, None, None
+    H = 0.5 * (H + H.T)
+    tolerance = {}
+    for a, j in enumerate(fi):
+        s = -1.0 if at_hi[j] else 1.0
+        d = _loss_distance(s * float(rel[j]), float(H[a, a]))
+        tolerance[PARAMS[j]] = None if d is None else float(np.expm1(s * d))
+    lam, vec = np.linalg.eigh(H)
+    principal = []
+    for k in np.argsort(lam):  # most negative curvature (tightest) first
+        d = _loss_distance(0.0, float(lam[k]))
+        if d is not None:
+            v = vec[:, k] * np.sign(vec[np.argmax(np.abs(vec[:, k])), k])
+            principal.append({"log_step": d, "curvature": float(lam[k]),
+                              "direction": {PARAMS[j]: float(v[a]) for a, j in enumerate(fi)}})
+    return H.tolist(), tolerance, principal
 
 
 def _solve(run, carry, lo, hi, free, args, gtol, t0, max_iterations, max_evals, report):

@@ -248,3 +248,45 @@ def test_cli_bad_input_exits_2_with_one_line(capsys, argv):
 def test_cli_reproduce_bad_out(capsys, tmp_path):
     rc, out, err = run(capsys, "reproduce", "table1", "--out", tmp_path / "missing")
     assert rc == 2 and "--out" in err
+
+
+def test_design_tolerance_from_the_exact_hessian_matches_direct_evaluation():
+    # case (i) speed optimum, full model: each tolerance is the relative change that alone
+    # costs 1% of V; a direct evaluation there loses 1% within 10% (the quadratic model's
+    # error), and the Hessian of log V is symmetric and negative definite at the maximum
+    eps = 0.3
+    r = js.optimize("V", "i", model="full", epsilon=eps, n_starts=2, seed=0, tolerance=True)
+    assert r.converged
+    H = np.asarray(r.hessian)
+    assert H.shape == (3, 3)
+    np.testing.assert_allclose(H, H.T, rtol=1e-8, atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(H) < 0)
+    assert set(r.tolerance) == {"omega", "alpha", "delta"}
+    for k, t in r.tolerance.items():
+        assert t is not None and 0 < t < 1
+        d = dict(r.design)
+        d[k] *= 1 + t
+        V = float(js.nondimensional_metrics("i", d["omega"], d["alpha"], d["delta"], 3.0,
+                                            eps)[0])
+        loss = 1 - V / r.value
+        print(k, t, loss)
+        assert 0.009 <= loss <= 0.011, (k, t, loss)
+    steps = [p["log_step"] for p in r.principal]
+    assert len(steps) == 3 and steps == sorted(steps)
+    d = r.to_dict()
+    assert d["hessian"] == r.hessian and d["tolerance"] == r.tolerance
+    assert "hessian" not in js.optimize("V", "i", n_starts=1, seed=0).to_dict()
+
+
+def test_tolerance_flag_must_be_a_bool():
+    with pytest.raises(ValueError, match="tolerance"):
+        js.optimize("V", "i", n_starts=1, tolerance="yes")
+
+
+def test_cli_optimize_tolerance_json(capsys):
+    rc = main(["optimize", "--case", "i", "--model", "full", "--epsilon", "0.3", "--starts", "2",
+               "--tolerance", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["hessian"]) == 3 and set(out["tolerance"]) == {"omega", "alpha", "delta"}
+    assert all(0 < t < 1 for t in out["tolerance"].values())
