@@ -332,7 +332,7 @@ def _newton(sw: Chain, A0, D, psis, tol, max_iterations, solver: LinearSolver):
 def auto_solver(links: int) -> LinearSolver:
     """The default linear solver for a chain of ``links`` links: :class:`DenseSolve` for every
     length. ``benchmarks/chain.py`` times both solvers on the same designs; on 2 CPU cores,
-    N = 2 .. 64, :class:`FourierSolve` ran at 0.90x .. 1.06x the dense LU's rate (the node
+    N = 2 .. 64, two runs, :class:`FourierSolve` ran at 0.82x .. 1.13x the dense LU's rate (the node
     Jacobians, not the LU, dominate there), so it stays an option."""
     del links
     return DenseSolve()
