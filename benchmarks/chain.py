@@ -80,6 +80,8 @@ import jaxlib  # noqa: E402
 import scipy  # noqa: E402
 from scipy.integrate import solve_ivp  # noqa: E402
 
+from _common import source_info  # noqa: E402  (benchmarks/_common.py)
+
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results" / "chain.json"
 PLOT = HERE / "results" / "chain_rates.png"
@@ -379,21 +381,6 @@ def fit_exponent(ns, rates) -> float | None:
     return float(np.polyfit(np.log(ns), np.log(1 / rates), 1)[0])
 
 
-def source_info() -> dict:
-    pkg = Path(jaxswim.__file__).resolve().parent
-
-    def git(*a):
-        try:
-            return subprocess.run(["git", *a], cwd=pkg, capture_output=True, text=True,
-                                  check=True).stdout.strip()
-        except (OSError, subprocess.CalledProcessError):
-            return None
-
-    status = git("status", "--porcelain", "--", str(pkg))
-    return dict(git_commit=git("rev-parse", "HEAD"),
-                package_modified=None if status is None else bool(status))
-
-
 def machine_info() -> dict:
     return dict(cpu_count=os.cpu_count(), processor=platform.processor() or platform.machine(),
                 platform=platform.platform(), python=platform.python_version(),
@@ -427,7 +414,7 @@ def run(s: dict) -> dict:
     d_all = make_designs(max(s["batch"].values()))
     r = dict(settings=dict(s, epsilon=EPSILON, nodes=NODES, periods=PERIODS, rtol=RTOL,
                            atol=ATOL, seed=SEED, box=BOX, peer_limit_s=PEER_LIMIT_S),
-             machine=machine_info(), source=source_info(), per_N={})
+             machine=machine_info(), source=source_info(Path(jaxswim.__file__).parent), per_N={})
     dfx_rows, sci_rows = {}, {}
     for N in s["ns"]:
         row = dict(loadavg=[round(x, 2) for x in os.getloadavg()])
@@ -558,7 +545,6 @@ def markdown(r: dict) -> str:
                          f"{fmt(sv['fourier']['designs_per_s'])} "
                          f"({fmt(sv['fourier_over_dense'], '.2f')}x; "
                          f"{fmt(sv['V_max_rel_diff'], '.1e')}; {sv['default']}) |")
-    for N, row in r["per_N"].items():
         if "batch_api" in row:
             b = row["batch_api"]
             lines.append(f"| `steady_state_batch(Filament({N}))`, {b['designs']} designs: "

@@ -460,7 +460,7 @@ def tables(data):
 
 
 def write_doc(data, plots):
-    from _doc import replace_section
+    from _common import replace_section
 
     body = tables(data)
     if plots:

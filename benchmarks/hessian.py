@@ -170,7 +170,7 @@ def write_doc(out):
     m = out["machine"]
     lines += ["", f"Machine: {m['cpu_count']} CPU cores, jax {m['jax']} on {m['backend']}, "
               f"load average at start {m['loadavg']}; total run {out['total_seconds']:.0f} s."]
-    from _doc import replace_section
+    from _common import replace_section
 
     replace_section(DOC, BEGIN, END, "\n".join(lines), default="# Gradients\n")
 

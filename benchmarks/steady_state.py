@@ -30,7 +30,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import math
 import os
@@ -50,6 +49,8 @@ import jax.numpy as jnp
 import jaxlib
 import scipy
 from scipy.integrate import solve_ivp
+
+from _common import source_info  # benchmarks/_common.py
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results" / "steady_state.json"
@@ -537,27 +538,6 @@ def write_readme(table: str) -> None:
     README.write_text(text)
 
 
-def source_info() -> dict:
-    """Which jaxswim was measured: git commit, whether the package differs from it, and a
-    hash of its sources (the package may be edited between commits)."""
-    pkg = Path(jaxswim.__file__).resolve().parent
-
-    def git(*a):
-        try:
-            return subprocess.run(["git", *a], cwd=pkg, capture_output=True, text=True,
-                                  check=True).stdout.strip()
-        except (OSError, subprocess.CalledProcessError):
-            return None
-
-    digest = hashlib.sha256()
-    for f in sorted(pkg.glob("*.py")):
-        digest.update(f.name.encode() + f.read_bytes())
-    status = git("status", "--porcelain", "--", str(pkg))
-    return dict(git_commit=git("rev-parse", "HEAD"),
-                package_modified=None if status is None else bool(status),
-                package_sha256=digest.hexdigest()[:16])
-
-
 def machine_info() -> dict:
     return dict(cpu_count=os.cpu_count(), processor=platform.processor() or platform.machine(),
                 platform=platform.platform(), python=platform.python_version(),
@@ -581,7 +561,7 @@ def _jsonable(x):
 def run(settings: dict) -> dict:
     n, chunk, reps = settings["n"], settings["chunk"], settings["repeats"]
     d = make_designs(n)
-    r = dict(settings=settings, machine=machine_info(), source=source_info())
+    r = dict(settings=settings, machine=machine_info(), source=source_info(Path(jaxswim.__file__).parent))
 
     log("compile time (fresh subprocess) ...")
     r["compile"] = bench_compile(n, chunk, reps)

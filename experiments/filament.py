@@ -119,25 +119,14 @@ def stroke_orbit(links, sp, mn, delta, epsilon, frames=FRAMES):
     zero mean),
     ``V`` and the collocation residual and tail."""
     import jax
-    import jax.numpy as jnp
 
     import jaxswim as js
-    from jaxswim._collocation import differentiation_matrix
-    from jaxswim._dynamics import rates_given_angle_rates
 
     ch = js.Chain.filament(links, sp, mn, delta, epsilon=epsilon)
     n = max(js.default_nodes(epsilon), 16)
     n = int(math.ceil(n / (frames / 2)) * (frames / 2))  # snapshots fall on nodes
 
-    @jax.jit
-    def nodes(ch):
-        tau, A, res, _, tail = js.periodic_orbit(ch, n)
-        Adot = ch.omega * (jnp.asarray(differentiation_matrix(n)) @ A)
-        psis = ch.epsilon * jnp.sin(tau)
-        qd = jax.vmap(lambda a, ad, p: rates_given_angle_rates(ch, a, ad, p))(A, Adot, psis)
-        return tau, A, res, tail, qd
-
-    tau, A, res, tail, qd = map(np.asarray, nodes(ch))
+    tau, A, res, tail, qd = map(np.asarray, jax.jit(js.orbit_rates, static_argnums=1)(ch, n))
     if not res <= 1e-8:
         raise RuntimeError(f"periodic orbit did not converge (residual {float(res):.1e})")
     t = np.r_[tau, tau + math.pi]

@@ -27,24 +27,13 @@ def orbit(sw, n_frames=8, n=None):
     """Positions over one period of ``sw`` (a nondimensional :class:`jaxswim.Swimmer`):
     dict with ``t`` (phase omega t in [0, 2 pi)), ``x, y, theta, phi`` at ``2n`` nodes."""
     import jax
-    import jax.numpy as jnp
 
     import jaxswim as js
-    from jaxswim._collocation import differentiation_matrix
-    from jaxswim._dynamics import rates_given_angle_rates
 
     if n is None:
         n = max(js.default_nodes(abs(float(sw.epsilon))), 16)
     n = int(math.ceil(n / (n_frames / 2)) * (n_frames / 2)) if n_frames % 2 == 0 else n
-    @jax.jit
-    def nodes(sw):
-        tau, A, res, _, _ = js.periodic_orbit(sw, n)
-        Adot = sw.omega * (jnp.asarray(differentiation_matrix(n)) @ A)
-        psis = sw.epsilon * jnp.sin(tau)
-        qd = jax.vmap(lambda a, ad, p: rates_given_angle_rates(sw, a, ad, p))(A, Adot, psis)
-        return tau, A, res, qd
-
-    tau, A, res, qd = nodes(sw)
+    tau, A, res, _, qd = jax.jit(js.orbit_rates, static_argnums=1)(sw, n)
     if not float(res) <= 1e-8:
         raise RuntimeError(f"periodic orbit did not converge (residual {float(res):.1e})")
     qd = np.asarray(qd)

@@ -13,6 +13,7 @@ from ._collocation import Collocation as Collocation
 from ._collocation import collocation_steady_state as steady_state  # noqa: F401
 from ._collocation import default_nodes as default_nodes
 from ._collocation import periodic_orbit as periodic_orbit
+from ._collocation import orbit_rates as orbit_rates
 from ._collocation import DenseSolve as DenseSolve
 from ._collocation import FourierSolve as FourierSolve
 from ._collocation import LinearSolver as LinearSolver

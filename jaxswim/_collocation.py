@@ -332,8 +332,8 @@ def _newton(sw: Chain, A0, D, psis, tol, max_iterations, solver: LinearSolver):
 def auto_solver(links: int) -> LinearSolver:
     """The default linear solver for a chain of ``links`` links: :class:`DenseSolve` for every
     length. ``benchmarks/chain.py`` times both solvers on the same designs; on 2 CPU cores,
-    N = 2 .. 64, two runs, :class:`FourierSolve` ran at 0.82x .. 1.13x the dense LU's rate (the node
-    Jacobians, not the LU, dominate there), so it stays an option."""
+    N = 2 .. 64, two runs, :class:`FourierSolve` ran at 0.82x .. 1.13x the dense LU's rate
+    (the node Jacobians, not the LU, dominate there), so it stays an option."""
     del links
     return DenseSolve()
 
@@ -379,6 +379,26 @@ def _periodic_orbit(sw: Chain, n: int, *, tol, max_iterations, solver):
     return jnp.asarray(tau), A, res, it, tail
 
 
+def _orbit_rates(sw: Chain, tau, A):
+    """``qdot`` (n, N+3) at the orbit's nodes, the angle rates from the spectral derivative
+    (equal to ``f(a, psi)`` at convergence, but free of the cancellation in ``f`` at low
+    frequency, where ``f`` is O(omega) out of O(1) torques)."""
+    Adot = sw.omega * (differentiation_matrix(A.shape[0]) @ A)
+    psis = sw.epsilon * jnp.sin(tau)
+    return jax.vmap(lambda a, ad, p: rates_given_angle_rates(sw, a, ad, p))(A, Adot, psis)
+
+
+def orbit_rates(model, n: int):
+    """The periodic orbit with the full rates at its nodes, for drawing strokes and paths.
+
+    **Returns:** ``(tau, A, residual, tail, qdot)``: :func:`periodic_orbit`'s nodes, angles,
+    last Newton step and tail ratio, and ``qdot`` (n, N+3) at the nodes (half period; the
+    other half follows from the reflection symmetry). Pure; jit it for speed.
+    """
+    tau, A, res, _, tail = periodic_orbit(model, n)
+    return tau, A, res, tail, _orbit_rates(as_chain(model), tau, A)
+
+
 def collocation_steady_state(model, config: Collocation | None = None) -> SteadyState:
     """Periodic steady state of one design by Fourier collocation; see the module docstring.
 
@@ -404,17 +424,14 @@ def _collocation_jit(sw: Chain, config: Collocation, n: int) -> SteadyState:
                                            max_iterations=config.max_iterations,
                                            solver=config.solver_for(sw.links))
     psis = sw.epsilon * jnp.sin(tau)
-    # angle rates from the spectral derivative (equal to f(a, psi) at convergence, but free of
-    # the cancellation in f at low frequency, where f is O(omega) out of O(1) torques)
-    Adot = sw.omega * (differentiation_matrix(n) @ A)
+    qd = _orbit_rates(sw, tau, A)
 
-    def node(a, adot, p):
+    def node(a, qd, p):
         q = _state(a)
-        qd = rates_given_angle_rates(sw, a, adot, p)
         return jnp.stack([qd[0], magnetic_power(sw, q, qd, p), dissipation(sw, q, qd)])
 
     # x' and the powers are even under a -> -a, psi -> -psi: the half period gives the mean
-    means = jnp.mean(jax.vmap(node)(A, Adot, psis), axis=0)
+    means = jnp.mean(jax.vmap(node)(A, qd, psis), axis=0)
     ok = (res <= config.tol) & (tail <= config.tail_tol) & jnp.all(jnp.isfinite(means))
     return make_steady_state(sw, V=means[0], P=means[1], P_dissipation=means[2],
                              residual=res, converged=ok, method=f"collocation(n={n})")

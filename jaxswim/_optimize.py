@@ -463,8 +463,9 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
       ``(iteration, n_converged, n_starts, best_value)``.
     - ``tolerance``: also compute the exact Hessian of ``log|f|`` in the free log-parameters
       at the optimum and the design tolerances from it (``hessian``, ``tolerance``,
-      ``principal`` of the result). Off by default: the Hessian's compilation costs about
-      20 s (full model) to 90 s (leading order, a fourth-order expansion) on 2 CPU cores.
+      ``principal`` of the result). Off by default: the Hessian's compilation is slow; on 2
+      CPU cores a 4-start case (i) speed optimisation with it took 40 s in all (full model,
+      eps 0.4) and 114 s (leading order, where it is a fourth-order expansion).
 
     **Returns:** an :class:`OptimizeResult`. The best (largest objective) converged start is
     returned; if none converged, the best start with ``converged=False``. When the optimum

@@ -102,7 +102,7 @@ def _preset(key, title, source, case, measured_V_um_s, notes=(), **inputs):
                   notes=tuple(notes), claims=_CLAIMS.get(key, ()))
 
 
-#: Table II of the paper (inputs as restated in table2_inputs.md), SI units.
+#: Table II of the paper: each swimmer's inputs, SI units (sources in each row).
 PRESETS = {p.key: p for p in (
     _preset("walker", "Walker et al. (rigid helix + cargo)",
             "Walker et al., ref. [21] of Gutman & Or (2016); Table II row 1",

@@ -470,3 +470,10 @@ def test_default_solver_and_bad_solver():
 def test_fourier_solver_rejects_bad_settings(kwargs, name):
     with pytest.raises(ValueError, match=name):
         js.FourierSolve(**kwargs)
+
+
+def test_orbit_rates_mean_speed_is_the_steady_state_speed():
+    ch = js.Chain.filament(4, sp=3.0, mn=2.0, delta=10.0, epsilon=0.3)
+    tau, A, res, tail, qd = jax.jit(js.orbit_rates, static_argnums=1)(ch, 10)
+    assert qd.shape == (10, 7) and float(res) <= 1e-10 and float(tail) <= 1e-7
+    assert rel(jnp.mean(qd[:, 0]), js.steady_state(ch, COL).V) <= 1e-12
