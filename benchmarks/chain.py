@@ -160,7 +160,7 @@ def bench_engine(N: int, d: dict, repeats: int) -> dict:
     config = jaxswim.Collocation(n=NODES)
 
     def one(sp, mn, delta):
-        ss = jaxswim.steady_state(chain(N, sp, mn, delta), config)
+        ss = jaxswim.steady_state(chain(N, sp, mn, delta), config, throw=False)
         return ss.V, ss.status
 
     args = args_of(d)
@@ -186,7 +186,7 @@ def bench_solvers(N: int, d: dict, repeats: int) -> dict:
         config = jaxswim.Collocation(n=NODES, solver=solver)
 
         def one(sp, mn, delta, config=config):
-            ss = jaxswim.steady_state(chain(N, sp, mn, delta), config)
+            ss = jaxswim.steady_state(chain(N, sp, mn, delta), config, throw=False)
             return ss.V, ss.status
 
         fns[name], _ = aot(jax.vmap(one), *args_of(d))

@@ -89,7 +89,7 @@ def old_rule_hessian(key, x):
             return jnp.stack([qd[0], magnetic_power(sw, q, qd, ps), dissipation(sw, q, qd)])
         m = jnp.mean(jax.vmap(node)(A, Adot, psis), axis=0)
         ss = make_steady_state(sw, V=m[0], P=m[1], P_dissipation=m[2], residual=0.0,
-                               converged=True, method="old")
+                               status=jnp.asarray(0, jnp.int32), method="old")
         return jnp.stack([ss.V, ss.X, ss.P, ss.eta])
 
     return np.asarray(jax.jit(jax.jacfwd(jax.jacrev(f)))(jnp.asarray(x)))

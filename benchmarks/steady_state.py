@@ -306,7 +306,7 @@ def shooting_check(d: dict, ref: dict, m: int) -> dict | None:
         sw = jaxswim.Swimmer.nondimensional(CASE, d["omega"][i], d["alpha"][i],
                                             d["delta"][i], GAMMA, EPSILON)
         t0 = time.perf_counter()
-        ss = jaxswim.shooting_steady_state(sw)
+        ss = jaxswim.shooting_steady_state(sw, throw=False)
         jax.block_until_ready(ss.V)
         secs.append(time.perf_counter() - t0)
         dV.append(abs(float(ss.V) / ref["V"][i] - 1))
@@ -376,7 +376,7 @@ def bench_flops(d: dict, chunk: int, rate: float) -> dict:
 
     def one(omega, alpha, delta):
         sw = jaxswim.Swimmer.nondimensional(CASE, omega, alpha, delta, GAMMA, EPSILON)
-        ss = jaxswim.steady_state(sw, config)
+        ss = jaxswim.steady_state(sw, config, throw=False)
         return ss.V, ss.X, ss.P, ss.eta, ss.status
 
     x = jnp.ones(chunk)

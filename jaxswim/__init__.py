@@ -32,6 +32,7 @@ from ._leading_order import leading_order as leading_order
 from ._metrics import CONVERGED as CONVERGED
 from ._metrics import INVALID as INVALID
 from ._metrics import NOT_CONVERGED as NOT_CONVERGED
+from ._metrics import RESULTS as RESULTS
 from ._metrics import STATUS_NAMES as STATUS_NAMES
 from ._metrics import SteadyState as SteadyState
 from ._model import CASES as CASES

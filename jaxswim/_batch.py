@@ -15,7 +15,7 @@ import numpy as np
 from . import _config
 from ._collocation import Collocation, collocation_steady_state, default_nodes
 from ._leading_order import leading_order
-from ._metrics import CONVERGED, INVALID, NOT_CONVERGED, STATUS_NAMES
+from ._metrics import CONVERGED, INVALID, NOT_CONVERGED, RESULTS, STATUS_NAMES
 from ._design import Family, PaperCase
 from ._model import Swimmer
 
@@ -36,14 +36,14 @@ def nondimensional_metrics(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, co
     if config is None and not isinstance(epsilon, jax.core.Tracer):
         config = Collocation(n=default_nodes(np.max(np.abs(np.asarray(epsilon)))))
     sw = Swimmer.nondimensional(case, omega, alpha, delta, gamma, epsilon)
-    ss = collocation_steady_state(sw, config)
+    ss = collocation_steady_state(sw, config, throw=False)
     return ss.V, ss.X, ss.P, ss.eta, ss.status
 
 
 def design_metrics(family: Family, p: dict, config: Collocation):
     """``(V, X, P, eta, status)`` of the steady state of design ``p`` (a dict of the family's
     parameters, traced allowed) of ``family``: pure and differentiable."""
-    ss = collocation_steady_state(family.chain(p), config)
+    ss = collocation_steady_state(family.chain(p), config, throw=False)
     return ss.V, ss.X, ss.P, ss.eta, ss.status
 
 
@@ -140,24 +140,36 @@ def evaluate_chunk(family, safe, config, size, devices=None) -> dict:
 
 
 def finish_status(out: dict, reason: np.ndarray) -> None:
-    """Apply per-design status rules in place: invalid -> INVALID and NaN values; a non-finite
-    value without a failure status -> NOT_CONVERGED; every failure gets a reason."""
+    """Apply per-design status rules in place: invalid -> ``RESULTS.invalid_input`` and NaN
+    values (``reason`` names the parameter); a non-finite value without a failure status ->
+    ``RESULTS.nonfinite``; every other failure gets its :class:`RESULTS` message."""
     invalid = reason != ""
     status = out["status"]
     for k in METRICS:
         out[k][invalid] = np.nan
     nonfinite = ~invalid & ~np.all(np.isfinite(np.stack([out[k] for k in METRICS])), axis=0)
-    status[nonfinite] = NOT_CONVERGED
+    status[nonfinite & (status == CONVERGED)] = RESULTS.nonfinite
     status[invalid] = INVALID
-    for i in np.flatnonzero(status == NOT_CONVERGED):
-        reason[i] = "collocation did not converge (Newton step or harmonic tail too large)"
+    for i in np.flatnonzero(~invalid & (status != CONVERGED)):
+        reason[i] = RESULTS.message(status[i])
     out["reason"] = reason
+
+
+def raise_failures(out: dict, what: str) -> None:
+    """``throw=True`` for batches: a ``RuntimeError`` naming how many designs failed and the
+    first failure's index and reason (the results are computed, and written, first)."""
+    bad = np.flatnonzero(out["status"] != CONVERGED)
+    if bad.size:
+        i = int(bad[0])
+        raise RuntimeError(f"{what}: {bad.size} of {out['status'].size} designs failed; the "
+                           f"first, design {i}: {RESULTS.name(out['status'][i])}: "
+                           f"{out['reason'][i]} (pass throw=False to get per-design status)")
 
 
 def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsilon=0.4, *,
                        config=None, chunk: int = 2048,
                        progress: bool | Callable | None = None, devices=None,
-                       **params) -> dict:
+                       throw: bool = False, **params) -> dict:
     """Steady-state metrics of many nondimensional designs.
 
     **Arguments:**
@@ -172,10 +184,15 @@ def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsi
     - ``chunk``: designs per vmapped call (the last is padded); memory is bounded by it.
     - ``progress``: ``True`` for a progress line on stderr, or a callable ``(done, total)``.
     - ``devices``: the devices to spread each chunk over (default: all local devices).
+    - ``throw``: ``False`` (the default for batches, which exist to survey designs that may
+      fail): return every design's status; ``True``: raise a ``RuntimeError`` naming the
+      number of failures and the first one's reason, after all designs are computed.
 
     **Returns:** a dict of numpy arrays ``V, X, P, eta`` (float64, NaN only where ``status``
-    is ``INVALID``), ``status`` (int: 0 converged, 1 not converged, 2 invalid) and
-    ``reason`` (object array of strings, '' when valid). Invalid designs never raise.
+    is ``INVALID``), ``status`` (int :class:`~jaxswim.RESULTS` codes: 0 converged,
+    1 Newton not converged, 2 invalid, 3 under-resolved, 4 non-finite) and ``reason`` (object
+    array of strings: the parameter and value for invalid designs, the
+    :class:`~jaxswim.RESULTS` message for other failures, '' when converged).
     """
     _config.ensure_x64()
     family = as_family(case)
@@ -192,6 +209,8 @@ def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsi
     params.setdefault("epsilon", epsilon)
     if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise ValueError(f"chunk must be a positive integer; got chunk={chunk!r}")
+    if not isinstance(throw, bool):
+        raise ValueError(f"throw must be True or False; got throw={throw!r}")
     if config is not None and not isinstance(config, Collocation):
         raise ValueError(f"config must be a Collocation; got config={config!r}")
     chunk = int(chunk)
@@ -210,6 +229,8 @@ def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsi
             out[k][start:stop] = v
         report(stop)
     finish_status(out, reason)
+    if throw:
+        raise_failures(out, "steady_state_batch")
     return out
 
 
@@ -236,4 +257,4 @@ def _progress_reporter(progress, total):
 
 
 __all__ = ["steady_state_batch", "nondimensional_metrics", "STATUS_NAMES", "CONVERGED",
-           "NOT_CONVERGED", "INVALID"]
+           "NOT_CONVERGED", "INVALID", "RESULTS"]

@@ -56,6 +56,8 @@ def _build_parser():
                      help="collocation (fast, default) or diffrax shooting (reference)")
     sim.add_argument("--grad", action="store_true",
                      help="also d(V, X, P, eta)/d(omega, alpha, delta)")
+    sim.add_argument("--throw", action="store_true", help="exit with code 1 and the reason when the result failed (default: report its "
+                    "status and reason, exit 0)")
     sim.add_argument("--grad-method", default="implicit",
                      choices=("implicit", "reverse", "forward", "fd"),
                      help="implicit function theorem through the collocation (default), "
@@ -76,6 +78,8 @@ def _build_parser():
                      help="leading-order (epsilon^2 coefficients) or full (values at epsilon); "
                      "default full when --epsilon is given, else leading-order")
     fil.add_argument("--grad", action="store_true", help="also d(V, X, P, eta)/d(sp, mn, delta)")
+    fil.add_argument("--throw", action="store_true", help="exit with code 1 and the reason when the result failed (default: report its "
+                    "status and reason, exit 0)")
     fil.add_argument("--json", action="store_true", help="print JSON")
     sw = sub.add_parser("sweep", help="evaluate a grid of designs, write CSV")
     sw.add_argument("--case", default=None, help="i, ii or iii (default i)")
@@ -101,6 +105,8 @@ def _build_parser():
                     help="jax.distributed coordinator (multi-process sweeps)")
     sw.add_argument("--num-processes", type=int, default=1)
     sw.add_argument("--process-id", type=int, default=0)
+    sw.add_argument("--throw", action="store_true",
+                    help="exit with code 1 (after writing --out) when any design failed")
     sw.add_argument("--json", action="store_true", help="print a JSON summary")
     op = sub.add_parser("optimize", help="maximise V, X or eta over (omega, alpha, delta), or "
                         "over (sp, mn, delta) of the N-link filament with --links N")
@@ -128,6 +134,11 @@ def _build_parser():
                     help="also report the exact Hessian of log f at the optimum and each "
                     "parameter's tolerance (the relative change that costs 1%%); JSON keys "
                     "hessian, tolerance, principal")
+    op.add_argument("--method", choices=("lbfgs", "newton"), default="lbfgs",
+                    help="lbfgs (default) or newton (projected Newton on the exact Hessian)")
+    op.add_argument("--throw", action="store_true",
+                    help="exit with code 1 and the reason when the optimiser did not converge "
+                    "(default: report status and reason, exit 0)")
     op.add_argument("--json", action="store_true", help="print JSON")
     rp = sub.add_parser("reproduce", help="reproduce a result of the paper")
     rp.add_argument("what", choices=("table1",),
@@ -176,15 +187,13 @@ def _simulate(args):
     case = js._model.canonical_case(args.case)
     sw = js.Swimmer.nondimensional(case, args.omega, args.alpha, args.delta, args.gamma,
                                    args.epsilon)
-    ss = js.steady_state(sw) if args.engine == "collocation" else js.shooting_steady_state(sw)
+    ss = (js.steady_state(sw, throw=False) if args.engine == "collocation"
+          else js.shooting_steady_state(sw, throw=False))
     out = {"case": case, "omega": args.omega, "alpha": args.alpha, "delta": args.delta,
            "gamma": args.gamma, "epsilon": args.epsilon, "V": float(ss.V), "X": float(ss.X),
-           "P": float(ss.P), "eta": float(ss.eta), "status": ss.status_name()}
-    if out["status"] == "converged":
-        _check_finite(out)
-    else:
-        print(f"jaxswim: warning: the steady state did not converge (residual "
-              f"{float(ss.residual):.1e}); the values are not trustworthy", file=sys.stderr)
+           "P": float(ss.P), "eta": float(ss.eta), "status": ss.status_name(),
+           "reason": ss.reason()}
+    _report_status(out, args.throw, f"residual {float(ss.residual):.1e}")
     if args.grad:
         grad = js.metric_gradients(case, args.omega, args.alpha, args.delta, args.gamma,
                                    args.epsilon, method=args.grad_method)
@@ -266,6 +275,8 @@ def _sweep(args):
                                    num_processes=args.num_processes,
                                    process_id=args.process_id)
         pidx, pcount = jax.process_index(), jax.process_count()
+    from ._metrics import STATUS_NAMES
+
     summary = sweep.run_sweep(fam, designs, args.out, chunk=args.chunk, resume=args.resume,
                               progress=sys.stderr.isatty() and not args.json,
                               process_index=pidx, process_count=pcount)
@@ -280,10 +291,15 @@ def _sweep(args):
     else:
         print(f"{summary['designs']} designs ({summary['computed']} computed, "
               f"{summary['reused']} reused) in {summary['seconds']:.2f} s: "
-              + ", ".join(f"{summary[k]} {k}" for k in ("converged", "not_converged", "invalid"))
+              + ", ".join(f"{summary[k]} {k}" for k in STATUS_NAMES.values()
+                          if k in ("converged", "invalid") or summary.get(k))
               + f"; wrote {args.out}")
         for reason, count in summary["reasons"].items():
             print(f"  {count} x {reason}")
+    if args.throw and summary["failed"]:
+        first = next(iter(summary["reasons"]), "see the status column")
+        raise RuntimeError(f"{summary['failed']} of {summary['designs']} designs failed "
+                           f"(written to {args.out}); e.g. {first}")
     return 0
 
 
@@ -294,7 +310,7 @@ def _filament(args):
     from ._batch import design_leading_order, design_metrics
     from ._collocation import Collocation, default_nodes
     from ._design import Filament
-    from ._metrics import STATUS_NAMES
+    from ._metrics import RESULTS
 
     fam = Filament(args.links)
     model = args.model or ("full" if args.epsilon is not None else "leading-order")
@@ -323,12 +339,9 @@ def _filament(args):
     if math.isinf(out["delta"]):
         out["delta"] = "inf"
     out.update({k: float(v) for k, v in zip(("V", "X", "P", "eta"), vals)})
-    out["status"] = STATUS_NAMES[int(status)]
-    if out["status"] == "converged":
-        _check_finite(out)
-    else:
-        print("jaxswim: warning: the steady state did not converge; the values are not "
-              "trustworthy", file=sys.stderr)
+    out["status"] = RESULTS.name(status)
+    out["reason"] = RESULTS.message(status)
+    _report_status(out, args.throw)
     if args.grad:
         names = fam.design
 
@@ -409,8 +422,12 @@ def _optimize(args):
     res = js.optimize(args.objective, family, model=args.model, epsilon=args.epsilon,
                       gamma=args.gamma, fix=fix, bounds=bounds, n_starts=args.starts,
                       seed=args.seed, progress=sys.stderr.isatty() and not args.json,
-                      constants=constants, tolerance=args.tolerance)
+                      constants=constants, tolerance=args.tolerance, method=args.method,
+                      throw=False)
     out = res.to_dict()
+    if args.throw and not res.converged:
+        raise RuntimeError(f"optimize did not converge: {res.status}: {res.reason} "
+                           f"(|grad| {res.grad_norm:.1e} after {res.iterations} iterations)")
     for k in family.design + ("value", "V", "X", "P", "eta"):
         if not math.isfinite(out[k]):
             raise RuntimeError(f"optimizer produced non-finite {k}")
@@ -428,8 +445,10 @@ def _optimize(args):
     for k in ("V", "X", "P", "eta"):
         print(f"  {k:<6}{_fmt(out[k])}")
     print(f"converged: {'yes' if out['converged'] else 'NO'} (|d log {out['objective']}/d log p|"
-          f" = {out['grad_norm']:.1e} after {out['iterations']} iterations, "
+          f" = {out['grad_norm']:.1e} after {out['iterations']} {res.method} iterations, "
           f"{out['evaluations']} evaluations)")
+    if not res.converged:
+        print(f"status: {res.status}: {res.reason}")
     if res.tolerance is not None:
         print("tolerance (relative change of one parameter that costs 1% of the objective):")
         for k, t in res.tolerance.items():
@@ -495,6 +514,19 @@ def _reproduce(args):
           "magnitudes with the printed, rounded values)")
     print(f"wrote {path}")
     return 0
+
+
+def _report_status(out, throw, detail=""):
+    """A converged result must be finite; a failed one warns on stderr with its reason, or,
+    with ``--throw``, exits 1 (``RuntimeError``)."""
+    if out["status"] == "converged":
+        _check_finite(out)
+        return
+    extra = f" ({detail})" if detail else ""
+    if throw:
+        raise RuntimeError(f"the steady state failed: {out['status']}: {out['reason']}{extra}")
+    print(f"jaxswim: warning: the steady state failed ({out['status']}: {out['reason']}"
+          f"{extra}); the values are not trustworthy", file=sys.stderr)
 
 
 def _check_finite(out):

@@ -24,7 +24,8 @@ work, and a gradient costs one extra linear solve.
 
 Resolution: ``n`` grows with the amplitude (:func:`default_nodes`); a tail test checks that
 the highest retained harmonic is below ``tail_tol`` of the largest one, and a design that
-fails it, or whose Newton residual stays above ``tol``, is flagged ``NOT_CONVERGED``.
+fails it is flagged ``RESULTS.tail_under_resolved``; one whose Newton residual stays above
+``tol``, ``RESULTS.newton_not_converged``; a NaN or inf, ``RESULTS.nonfinite``.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ from ._chain import Chain, as_chain, single_design
 from ._dynamics import _state, angle_rates_and_jacobian, dissipation, magnetic_power, rates, rates_given_angle_rates
 from ._leading_order import linear_response
 from ._linalg import inverse
-from ._metrics import SteadyState, make_steady_state
+from ._metrics import SteadyState, make_steady_state, raise_if_failed, status_code
 
 # (max |epsilon|, half-period nodes m): chosen so that the highest retained harmonic (m - 1)
 # is below 1e-7 of the largest over the benchmark box and the stiff corner, which keeps V and
@@ -399,15 +400,20 @@ def orbit_rates(model, n: int):
     return tau, A, res, tail, _orbit_rates(as_chain(model), tau, A)
 
 
-def collocation_steady_state(model, config: Collocation | None = None) -> SteadyState:
+def collocation_steady_state(model, config: Collocation | None = None, *,
+                             throw: bool = True) -> SteadyState:
     """Periodic steady state of one design by Fourier collocation; see the module docstring.
 
     **Arguments:** ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one
     design: a batched model raises ``ValueError``; vmap this function or use
-    ``steady_state_batch``); ``config``: a :class:`Collocation`.
+    ``steady_state_batch``); ``config``: a :class:`Collocation`; ``throw``: raise on
+    failure (the default, as in diffrax and optimistix: a runtime error carrying the
+    :class:`~jaxswim.RESULTS` message, also under ``jit``/``vmap``, where any failed member
+    raises), or, with ``throw=False``, return the failure in ``status``.
 
-    **Returns:** a :class:`SteadyState` (``residual`` is the last relative Newton step). Pure and
-    differentiable; ``jax.vmap`` it over a batched model for many designs at once.
+    **Returns:** a :class:`SteadyState` (``residual`` is the last relative Newton step;
+    ``status`` a :class:`~jaxswim.RESULTS` code). Pure and differentiable; ``jax.vmap`` it
+    over a batched model for many designs at once.
     """
     _config.ensure_x64()
     if config is not None and not isinstance(config, Collocation):
@@ -415,11 +421,13 @@ def collocation_steady_state(model, config: Collocation | None = None) -> Steady
     config = Collocation() if config is None else config
     sw = single_design(model, "steady_state")
     n = config.nodes_for(sw.epsilon)
-    return _collocation_jit(sw, config, n)
+    if not isinstance(throw, bool):
+        raise ValueError(f"throw must be True or False; got throw={throw!r}")
+    return _collocation_jit(sw, config, n, throw)
 
 
 @eqx.filter_jit
-def _collocation_jit(sw: Chain, config: Collocation, n: int) -> SteadyState:
+def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool) -> SteadyState:
     tau, A, res, _, tail = _periodic_orbit(sw, n, tol=config.tol,
                                            max_iterations=config.max_iterations,
                                            solver=config.solver_for(sw.links))
@@ -432,6 +440,10 @@ def _collocation_jit(sw: Chain, config: Collocation, n: int) -> SteadyState:
 
     # x' and the powers are even under a -> -a, psi -> -psi: the half period gives the mean
     means = jnp.mean(jax.vmap(node)(A, qd, psis), axis=0)
-    ok = (res <= config.tol) & (tail <= config.tail_tol) & jnp.all(jnp.isfinite(means))
-    return make_steady_state(sw, V=means[0], P=means[1], P_dissipation=means[2],
-                             residual=res, converged=ok, method=f"collocation(n={n})")
+    status = status_code(nonfinite=~(jnp.all(jnp.isfinite(means)) & jnp.isfinite(res)
+                                     & jnp.isfinite(tail)),
+                         not_converged=~(res <= config.tol),
+                         under_resolved=~(tail <= config.tail_tol))
+    ss = make_steady_state(sw, V=means[0], P=means[1], P_dissipation=means[2],
+                           residual=res, status=status, method=f"collocation(n={n})")
+    return raise_if_failed(ss, throw)

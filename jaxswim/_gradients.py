@@ -217,7 +217,7 @@ def _kernel(kind, params, solver, n_nodes, max_steps):
 
     def collocation(case_id, p):
         # what nondimensional_metrics does, with the case traced
-        ss = collocation_steady_state(_swimmer(case_id, p), config)
+        ss = collocation_steady_state(_swimmer(case_id, p), config, throw=False)
         return jnp.stack([ss.V, ss.X, ss.P, ss.eta]), ss.status == CONVERGED
 
     if kind == "implicit":

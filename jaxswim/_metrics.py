@@ -9,11 +9,107 @@ import jax
 import jax.numpy as jnp
 
 
-#: Per-design status codes (``SteadyState.status``).
-CONVERGED = 0
-NOT_CONVERGED = 1
-INVALID = 2
-STATUS_NAMES = {CONVERGED: "converged", NOT_CONVERGED: "not_converged", INVALID: "invalid"}
+class RESULTS:
+    """Why a result failed: integer status codes with a name and a message each, in the
+    spirit of ``optimistix.RESULTS`` / ``diffrax.RESULTS``.
+
+    Codes are plain ``int32`` values so that they ``vmap``, live in numpy arrays and are
+    written to sweep files by name (:meth:`name`); :meth:`message` says what went wrong and
+    what to try. ``successful`` (0) is the only success.
+
+    - ``successful`` (0, ``"converged"``);
+    - ``newton_not_converged`` (1, ``"not_converged"``): Newton's last relative step stayed
+      above ``tol`` within ``max_iterations`` (collocation), or the periodicity residual above
+      ``tol`` (shooting);
+    - ``invalid_input`` (2, ``"invalid"``): a parameter is out of its domain (batches and sweeps
+      give the parameter and its value in ``reason``);
+    - ``tail_under_resolved`` (3, ``"under_resolved"``): Newton converged but the highest
+      retained harmonic exceeds ``tail_tol`` of the largest: more nodes are needed;
+    - ``nonfinite`` (4, ``"nonfinite"``): a NaN or infinity appeared;
+    - ``max_iterations`` (5, ``"max_iterations"``): the optimiser stopped at its iteration or
+      evaluation limit before its stopping rule held;
+    - ``integrator_failed`` (6, ``"integrator_failed"``): a diffrax solve failed (step limit,
+      step size collapse);
+    - ``line_search_failed`` (7, ``"line_search_failed"``): the optimiser's line search found
+      no further decrease (the objective is flat to rounding) before its stopping rule held.
+    """
+
+    successful = 0
+    newton_not_converged = 1
+    invalid_input = 2
+    tail_under_resolved = 3
+    nonfinite = 4
+    max_iterations = 5
+    integrator_failed = 6
+    line_search_failed = 7
+
+    _names = ("converged", "not_converged", "invalid", "under_resolved", "nonfinite",
+              "max_iterations", "integrator_failed", "line_search_failed")
+    _messages = (
+        "",
+        "Newton's method did not converge (the last relative step stayed above tol within "
+        "max_iterations)",
+        "the input is invalid",
+        "the harmonic tail is under-resolved (the highest retained harmonic exceeds tail_tol "
+        "of the largest; use more nodes, Collocation(n=...))",
+        "a non-finite value (NaN or inf) appeared",
+        "the optimiser hit its iteration limit before its stopping rule held",
+        "the time integrator failed (diffrax: step limit or step-size collapse)",
+        "the line search could not improve the objective any further (flat to rounding) "
+        "before the stopping rule held",
+    )
+
+    @classmethod
+    def codes(cls) -> range:
+        return range(len(cls._names))
+
+    @classmethod
+    def name(cls, code) -> str:
+        """The short name of a status code (the sweep files' ``status`` column)."""
+        return cls._names[int(code)]
+
+    @classmethod
+    def message(cls, code) -> str:
+        """What a status code means ('' for success)."""
+        return cls._messages[int(code)]
+
+    @classmethod
+    def from_name(cls, name: str) -> int:
+        try:
+            return cls._names.index(name)
+        except ValueError:
+            raise ValueError(f"status must be one of {', '.join(cls._names)}; got "
+                             f"status={name!r}") from None
+
+
+#: Per-design status codes (``SteadyState.status``), kept as module constants.
+CONVERGED = RESULTS.successful
+NOT_CONVERGED = RESULTS.newton_not_converged
+INVALID = RESULTS.invalid_input
+STATUS_NAMES = {c: RESULTS.name(c) for c in RESULTS.codes()}
+
+
+def status_code(*, nonfinite, not_converged, under_resolved=False, integrator_failed=False):
+    """The :class:`RESULTS` code of one result from its failure tests (traced booleans), the
+    most basic failure first: non-finite, integrator, Newton, then resolution."""
+    return jnp.where(nonfinite, RESULTS.nonfinite,
+                     jnp.where(integrator_failed, RESULTS.integrator_failed,
+                               jnp.where(not_converged, RESULTS.newton_not_converged,
+                                         jnp.where(under_resolved,
+                                                   RESULTS.tail_under_resolved,
+                                                   RESULTS.successful)))).astype(jnp.int32)
+
+
+def raise_if_failed(ss: "SteadyState", throw: bool) -> "SteadyState":
+    """With ``throw``, a runtime error (``eqx.EquinoxRuntimeError`` under ``eqx.filter_jit``)
+    carrying the :class:`RESULTS` message when the status is not ``successful`` (any member
+    of a vmapped batch); otherwise ``ss`` unchanged."""
+    if not throw:
+        return ss
+    msgs = [f"steady state ({ss.method}) failed: {RESULTS.message(c) or 'ok'}; "
+            "pass throw=False to get the status instead" for c in RESULTS.codes()]
+    V = eqx.branched_error_if(ss.V, ss.status != RESULTS.successful, ss.status, msgs)
+    return eqx.tree_at(lambda s: s.V, ss, V)
 
 
 class SteadyState(eqx.Module):
@@ -27,7 +123,8 @@ class SteadyState(eqx.Module):
       ``C = 6 pi mu r + 2 pi mu L / gamma`` the drag of the rigid straight swimmer along x
       (dimensionless).
     - ``residual``: how far from periodic / from solving the collocation equations (max abs).
-    - ``status``: ``CONVERGED`` (0), ``NOT_CONVERGED`` (1) or ``INVALID`` (2), int array.
+    - ``status``: a :class:`RESULTS` code (int32; 0 is success): ``status_name()`` and
+      ``reason()`` say which failure.
     - ``method``: name of the engine (static).
     """
 
@@ -51,8 +148,17 @@ class SteadyState(eqx.Module):
 
         s = np.asarray(self.status)
         if s.ndim == 0:
-            return STATUS_NAMES[int(s)]
-        return [STATUS_NAMES[int(v)] for v in s.ravel()]
+            return RESULTS.name(s)
+        return [RESULTS.name(v) for v in s.ravel()]
+
+    def reason(self):
+        """The :class:`RESULTS` message ('' when converged), or a list of them for a batch."""
+        import numpy as np
+
+        s = np.asarray(self.status)
+        if s.ndim == 0:
+            return RESULTS.message(s)
+        return [RESULTS.message(v) for v in s.ravel()]
 
 
 def straight_drag(ch):
@@ -61,11 +167,11 @@ def straight_drag(ch):
     return 6 * math.pi * ch.mu * ch.r + 2 * math.pi * ch.mu * jnp.sum(ch.l, axis=-1) / ch.gamma
 
 
-def make_steady_state(sw, *, V, P, P_dissipation, residual, converged, method):
-    """A :class:`SteadyState` from the means of a chain ``sw`` (V, P, dissipation)."""
+def make_steady_state(sw, *, V, P, P_dissipation, residual, status, method):
+    """A :class:`SteadyState` from the means of a chain ``sw`` (V, P, dissipation) and its
+    :class:`RESULTS` code ``status``."""
     T = 2 * math.pi / sw.omega
     drag = straight_drag(sw)
-    status = jnp.where(converged, CONVERGED, NOT_CONVERGED).astype(jnp.int32)
     # epsilon = 0 gives V = P = 0: eta is then 0 (its limit), never 0/0
     ratio = jnp.where(P > 0, V**2 / jnp.where(P > 0, P, 1.0), 0.0)
     return SteadyState(V=V, X=V * T, P=P, P_dissipation=P_dissipation, eta=ratio,

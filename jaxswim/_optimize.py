@@ -50,11 +50,13 @@ from ._batch import as_family, design_leading_order
 from ._collocation import Collocation, collocation_steady_state, default_nodes
 from ._design import Family, Filament, PaperCase
 from ._leading_order import leading_order
+from ._metrics import RESULTS
 from ._model import CASES
 
 PARAMS = PaperCase.design
 OBJECTIVES = ("V", "X", "eta")
 MODELS = ("leading-order", "full")
+METHODS = ("lbfgs", "newton")
 #: Default bounds (natural units): wide enough that an optimum at one of them means the
 #: objective has no interior maximum in that direction (see ``OptimizeResult.supremum``).
 DEFAULT_BOUNDS = PaperCase.bounds
@@ -79,6 +81,10 @@ class OptimizeResult:
       (value-and-gradient) evaluations of that start, line search included.
     - ``converged``: ``grad_norm < gtol`` (and, for the full model, the steady state
       converged).
+    - ``status``, ``reason``: the :class:`~jaxswim.RESULTS` name and message of the returned
+      start (``"converged"`` and ''; else e.g. ``"max_iterations"``, ``"line_search_failed"``,
+      or the steady state's own failure).
+    - ``method``: ``"lbfgs"`` or ``"newton"``.
     - ``at_bound``: names of free parameters that end within 1e-9 (in log) of a bound.
     - ``supremum``: True when a *default* bound (one the caller did not set) is active: the
       objective still increases at the edge of the wide default box, so it has no interior
@@ -89,7 +95,7 @@ class OptimizeResult:
     - ``bound_gain``: ``{name: d log|f| / d log p}`` outwards at each active bound (> 0).
     - ``note``: a sentence explaining a bound-limited optimum ('' otherwise).
     - ``starts``: per-start arrays ``omega_start, alpha_start, delta_start, omega, alpha,
-      delta, value, grad_norm, iterations, evaluations, converged`` for inspection.
+      delta, value, grad_norm, iterations, evaluations, converged, status`` for inspection.
     - ``case, model, objective, epsilon, gamma, sign, bounds, fixed``: the problem solved.
     - ``hessian``: the exact Hessian of ``log|f|`` in the free log-parameters at the optimum
       (rows and columns in the order of the free parameters).
@@ -131,6 +137,9 @@ class OptimizeResult:
     hessian: list | None = None
     tolerance: dict | None = None
     principal: list | None = None
+    status: str = "converged"
+    reason: str = ""
+    method: str = "lbfgs"
 
     def __getattr__(self, name):
         # the optimal design's parameters by name: res.omega, res.sp, ...
@@ -147,6 +156,7 @@ class OptimizeResult:
         out.update(objective=self.objective, model=self.model, **self.design)
         out.update({k: getattr(self, k) for k in ("value", "V", "X", "P", "eta", "grad_norm",
                                                  "iterations", "converged", "at_bound")})
+        out.update(status=self.status, reason=self.reason, method=self.method)
         out.update(evaluations=self.evaluations, supremum=self.supremum,
                    ascent_direction=self.ascent_direction, bound_gain=self.bound_gain,
                    note=self.note, epsilon=self.epsilon, gamma=self.gamma)
@@ -230,7 +240,7 @@ def _metrics_fn(family, model, n):
             V, X, P, eta = lo.V, lo.X, lo.P, lo.eta
             status = jnp.asarray(0, jnp.int32)
         else:
-            ss = collocation_steady_state(ch, config)
+            ss = collocation_steady_state(ch, config, throw=False)
             V, X, P, eta, status = ss.V, ss.X, ss.P, ss.eta, ss.status
         return dict(V=V, X=X, P=P, eta=eta, status=status, **q)
     return metrics
@@ -245,7 +255,7 @@ def _objective_fn(objective):
 
 
 @functools.lru_cache(maxsize=64)
-def _build(objective, family, model, n, use_log, memory_size):
+def _build(objective, family, model, n, use_log, memory_size, method="lbfgs"):
     """``(init, run, value_and_grad)`` for one kind of problem; ``run`` is jitted.
 
     ``run`` advances every start (vmapped) by a ``lax.while_loop`` in which each pass
@@ -279,7 +289,7 @@ def _build(objective, family, model, n, use_log, memory_size):
         # fixed, or at a bound with the loss gradient g pointing outwards
         return (~free) | ((x <= lo + 1e-12) & (g > 0)) | ((x >= hi - 1e-12) & (g < 0))
 
-    def direction(x, g, st, act, reset):
+    def lbfgs_direction(x, g, st, act, reset):
         """Projected L-BFGS descent direction for the loss gradient ``g``."""
         pg = jnp.where(act, 0.0, g)
         st = jax.tree_util.tree_map(lambda a, b: jnp.where(reset, a, b), opt.init(x), st)
@@ -290,17 +300,59 @@ def _build(objective, family, model, n, use_log, memory_size):
         u0, st0 = opt.update(pg, opt.init(x), x)
         d = jnp.where(bad, jnp.where(act, 0.0, -u0), d)
         st = jax.tree_util.tree_map(lambda a, b: jnp.where(bad, a, b), st0, st_new)
+        return d, st
+
+    def newton_direction(g, H, act, steepest):
+        """Projected Newton direction ``-|H_ff|^-1 g_f`` on the free, non-held components:
+        the exact loss Hessian with its eigenvalues replaced by their magnitudes (floored at
+        1e-10 of the largest), which is the Newton step where ``H_ff`` is positive definite
+        and a descent direction everywhere; steepest descent when asked (a stalled line
+        search) or where the Hessian is not finite."""
+        pg = jnp.where(act, 0.0, g)
+        both = (~act)[:, None] & (~act)[None, :]
+        M = jnp.where(both, H, 0.0) + jnp.diag(jnp.where(act, 1.0, 0.0))
+        ok = jnp.all(jnp.isfinite(M))
+        lam, V = jnp.linalg.eigh(jnp.where(ok, 0.5 * (M + M.T), jnp.eye(M.shape[0])))
+        mag = jnp.abs(lam)
+        mag = jnp.maximum(mag, 1e-10 * jnp.maximum(jnp.max(mag), tiny))
+        d = -(V @ ((V.T @ pg) / mag))
+        d = jnp.where(act, 0.0, d)
+        use_sd = steepest | ~ok | ~jnp.all(jnp.isfinite(d)) | ~(jnp.vdot(d, pg) < 0)
+        return jnp.where(use_sd, -pg, d)
+
+    def direction(x, g, H, st, act, reset, steepest=False):
+        """The descent direction of ``method`` (capped at a factor e^3 per parameter)."""
+        if method == "newton":
+            d = newton_direction(g, H, act, steepest)
+        else:
+            d, st = lbfgs_direction(x, g, st, act, reset | steepest)
         # at most a factor e^3 per step in any parameter
         d = d * jnp.minimum(1.0, 3.0 / jnp.maximum(jnp.max(jnp.abs(d)), 1e-300))
         return d, st
+
+    if method == "newton":
+        def grad_aux(x, args):
+            (h, aux), dh = vg(x, args)
+            return dh, (h, aux, dh)
+
+        def evaluate(x, args):
+            """``(h, (f, metrics)), dh, Hh``: value, gradient and exact Hessian of ``h``."""
+            Hh, (h, aux, dh) = jax.jacfwd(grad_aux, has_aux=True)(x, args)
+            return (h, aux), dh, Hh
+    else:
+        def evaluate(x, args):
+            (h, aux), dh = vg(x, args)
+            return (h, aux), dh, jnp.zeros((x.shape[0], x.shape[0]))
 
     def start(x0, free, t0):
         nan = jnp.asarray(jnp.nan)
         return dict(x=x0, loss=jnp.asarray(jnp.inf), f=nan, g=jnp.zeros_like(x0),
                     d=jnp.zeros_like(x0), t=jnp.asarray(t0, jnp.float64), opt=opt.init(x0),
+                    H=jnp.zeros((x0.shape[0], x0.shape[0])),
                     act=~free, it=jnp.asarray(0), evals=jnp.asarray(0),
                     gnorm=jnp.asarray(jnp.inf), scale=jnp.asarray(1.0),
                     fails=jnp.asarray(0), done=jnp.asarray(False), first=jnp.asarray(True),
+                    ss_status=jnp.asarray(0, jnp.int32),
                     metrics=dict(V=nan, X=nan, P=nan, eta=nan))
 
     def loop(c, lo, hi, free, args, gtol, t0, stop, max_evals):
@@ -311,12 +363,12 @@ def _build(objective, family, model, n, use_log, memory_size):
             x, g, act, first = c["x"], c["g"], c["act"], c["first"]
             # the first pass evaluates the start itself
             xt = jnp.clip(jnp.where(act | first, x, x + c["t"] * c["d"]), lo, hi)
-            (ht, (ft, mt)), dh = vg(xt, args)
+            (ht, (ft, mt)), dh, Hh = evaluate(xt, args)
             # loss = -h / scale; scale = |f(start)| for a linear objective, else 1
             scale = c["scale"]
             if not use_log:
                 scale = jnp.where(first, jnp.where(jnp.abs(ft) > 0, jnp.abs(ft), 1.0), scale)
-            lt, gt = -ht / scale, -dh / scale
+            lt, gt, Ht = -ht / scale, -dh / scale, -Hh / scale
             s = xt - x
             slope0 = jnp.vdot(jnp.where(act, 0.0, g), s)
             armijo = lt <= c["loss"] + c1 * slope0
@@ -327,20 +379,22 @@ def _build(objective, family, model, n, use_log, memory_size):
             act_t = held(xt, gt, lo, hi, free)
             rel = dh if use_log else dh / jnp.maximum(jnp.abs(ft), 1e-300)
             gnorm_t = jnp.linalg.norm(jnp.where(act_t, 0.0, rel))
-            d_t, st_t = direction(xt, gt, c["opt"], act_t, first | jnp.any(act_t != act))
+            d_t, st_t = direction(xt, gt, Ht, c["opt"], act_t, first | jnp.any(act_t != act))
             t_short = c["t"] * jnp.where(c["t"] * jnp.max(jnp.abs(c["d"])) > 1e-3, 0.25, 0.5)
             # backtracked to nothing: restart the memory along steepest descent; twice: stuck
             give_up = ~accept & (t_short * jnp.max(jnp.abs(c["d"])) < 1e-14)
-            d_r, st_r = direction(x, g, c["opt"], act, True)
+            d_r, st_r = direction(x, g, c["H"], c["opt"], act, True, steepest=True)
             pick = lambda a, r, b: jnp.where(accept, a, jnp.where(give_up, r, b))  # noqa
             keep = lambda a, b: jnp.where(accept, a, b)  # noqa
             new = dict(
                 x=keep(xt, x), loss=keep(lt, c["loss"]), f=keep(ft, c["f"]), g=keep(gt, g),
+                H=keep(Ht, c["H"]),
                 d=pick(d_t, d_r, c["d"]), t=jnp.where(accept | give_up, t0, t_short),
                 opt=jax.tree_util.tree_map(pick, st_t, st_r, c["opt"]),
                 act=keep(act_t, act), it=c["it"] + (accept & ~first), evals=c["evals"] + 1,
                 gnorm=keep(gnorm_t, c["gnorm"]), scale=scale,
                 fails=jnp.where(accept, 0, c["fails"] + give_up), first=jnp.asarray(False),
+                ss_status=keep(jnp.asarray(mt["status"], jnp.int32), c["ss_status"]),
                 metrics={k: keep(jnp.asarray(mt[k], jnp.float64), c["metrics"][k])
                          for k in ("V", "X", "P", "eta")})
             new["done"] = ((accept & (gnorm_t < gtol)) | (new["fails"] >= 2)
@@ -417,7 +471,8 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
              fix=None, bounds=None, start=None, n_starts=8, seed=0, learning_rate=None,
              max_iterations=300, gtol=1e-8, memory_size=10, log_objective=None,
              progress: bool | Callable | None = None, links=None,
-             constants=None, tolerance: bool = False) -> OptimizeResult:
+             constants=None, tolerance: bool = False, method: str = "lbfgs",
+             throw: bool = True) -> OptimizeResult:
     """Maximise a performance measure over the design of a model family.
 
     The paper's swimmer (``case`` ``'i'``, ``'ii'``, ``'iii'``) has the design
@@ -467,8 +522,14 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
       CPU cores a 4-start case (i) speed optimisation with it took 40 s in all (full model,
       eps 0.4) and 114 s (leading order, where it is a fourth-order expansion).
 
+    - ``method``: ``'lbfgs'`` (default) or ``'newton'``: a projected Newton method on the
+      exact Hessian of the loss (see below).
+    - ``throw``: ``True`` (default, as in optimistix): raise ``RuntimeError`` (with the
+      result at ``err.result``) when the returned start did not converge, the message saying
+      why; ``False``: return it with ``converged=False`` and its ``status``/``reason``.
+
     **Returns:** an :class:`OptimizeResult`. The best (largest objective) converged start is
-    returned; if none converged, the best start with ``converged=False``. When the optimum
+    returned; if none converged, the best start with ``converged=False`` (``throw=False``). When the optimum
     lies on a bound, ``at_bound``, ``bound_gain``, ``ascent_direction``, ``supremum`` and
     ``note`` say where the objective would keep increasing (e.g. case i's ``eta`` has no
     interior maximum: it rises as ``omega, alpha -> 0`` at a fixed ratio).
@@ -518,8 +579,11 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
         if v is not None and not isinstance(v, dict):
             raise ValueError(f"{k} must be a dict; got {k}={v!r}")
     fixed, lo, hi, user = _resolve_bounds(dict(fix or {}), dict(bounds or {}), family)
-    if not isinstance(tolerance, bool):
-        raise ValueError(f"tolerance must be True or False; got tolerance={tolerance!r}")
+    for k, v in (("tolerance", tolerance), ("throw", throw)):
+        if not isinstance(v, bool):
+            raise ValueError(f"{k} must be True or False; got {k}={v!r}")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}; got method={method!r}")
     use_log = (not callable(objective)) if log_objective is None else bool(log_objective)
     free = np.array([p not in fixed for p in PARAMS])
     x0 = _starts(start, n_starts, seed, lo, hi, fixed, family)
@@ -542,7 +606,7 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
     # one compilation for the built-in objectives and for the paper's three cases
     key = objective if callable(objective) else "built-in"
     fam_key = PaperCase("i") if isinstance(family, PaperCase) else family
-    init, run, vg = _build(key, fam_key, model, n, use_log, int(memory_size))
+    init, run, vg = _build(key, fam_key, model, n, use_log, int(memory_size), method)
     pfix = np.array([fixed.get(k, 1.0) for k in PARAMS])
     index = OBJECTIVES.index(objective) if not callable(objective) else 0
     case_id = CASES.index(case) if case is not None else 0
@@ -558,6 +622,7 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
     fs = np.asarray(carry["f"], dtype=float)
     gn = np.asarray(carry["gnorm"], dtype=float)
     conv = np.asarray(carry["done"]) & (gn < gtol) & np.isfinite(np.asarray(carry["loss"]))
+    codes = _start_status(carry, conv)
     cand = np.where(conv)[0] if conv.any() else np.where(np.isfinite(fs))[0]
     if cand.size == 0:
         raise RuntimeError(f"every start failed (non-finite objective); objective={name!r}")
@@ -611,8 +676,9 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
     starts = {f"{k}_start": p0[:, j] for j, k in enumerate(PARAMS)}
     starts.update({k: ps[:, j] for j, k in enumerate(PARAMS)})
     starts.update(value=fs, grad_norm=gn, iterations=np.asarray(carry["it"]),
-                  evaluations=np.asarray(carry["evals"]), converged=conv)
-    return OptimizeResult(
+                  evaluations=np.asarray(carry["evals"]), converged=conv,
+                  status=np.array([RESULTS.name(c) for c in codes], dtype=object))
+    result = OptimizeResult(
         case=case, objective=name, model=model,
         design={k: float(p[j]) for j, k in enumerate(PARAMS)},
         value=float(f), V=float(m["V"]), X=float(m["X"]),
@@ -624,7 +690,29 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
                            if k not in fixed},
         fixed=fixed, starts=starts, family=family,
         constants={k: v for k, v in consts.items() if k not in ("gamma", "epsilon")},
-        hessian=hessian, tolerance=tol, principal=principal)
+        hessian=hessian, tolerance=tol, principal=principal,
+        status=RESULTS.name(codes[best]), reason=RESULTS.message(codes[best]), method=method)
+    if throw and not result.converged:
+        err = RuntimeError(
+            f"optimize did not converge: {result.reason} (status {result.status}; best start: "
+            f"|grad| = {result.grad_norm:.2e} > gtol = {gtol:g} after {result.iterations} "
+            f"iterations); pass throw=False to get the result (also at err.result)")
+        err.result = result
+        raise err
+    return result
+
+
+def _start_status(carry, conv):
+    """The :class:`RESULTS` code of each start: converged; else the steady state's own
+    failure where it failed; else non-finite, a stalled line search, or the iteration limit."""
+    ss = np.asarray(carry["ss_status"])
+    finite = np.isfinite(np.asarray(carry["loss"]))
+    stalled = np.asarray(carry["fails"]) >= 2
+    return np.where(conv, RESULTS.successful,
+                    np.where(ss != 0, ss,
+                             np.where(~finite, RESULTS.nonfinite,
+                                      np.where(stalled, RESULTS.line_search_failed,
+                                               RESULTS.max_iterations)))).astype(int)
 
 
 #: the objective's relative loss that defines a design tolerance
@@ -751,7 +839,7 @@ def eta_supremum(case="i", gamma=3.0, floors=(1e-6, 1e-7)):
     ``omega, alpha -> 0`` at a fixed ratio): the bound-limited optimum with the lower bounds
     of omega and alpha at each floor, extrapolated linearly in the floor (the deficit is
     linear in it). Returns ``(estimate, [OptimizeResult per floor])``."""
-    res = [optimize("eta", case, gamma=gamma,
+    res = [optimize("eta", case, gamma=gamma, throw=False,
                     bounds={"omega": (fl, 1e3), "alpha": (fl, 1e4)}) for fl in floors]
     (s1, f1), (s2, f2) = [(fl, r.eta) for fl, r in zip(floors[-2:], res[-2:])]
     return f2 + (f2 - f1) * s2 / (s1 - s2), res
@@ -779,20 +867,20 @@ def table1(gamma=3.0, progress=None):
     for case in ("i", "ii", "iii"):
         if progress:
             progress(f"case ({case}): V")
-        rv = optimize("V", case, gamma=gamma)
+        rv = optimize("V", case, gamma=gamma, throw=False)
         for q in ("delta", "alpha", "omega"):
             add(case, "V", q, getattr(rv, q))
         add(case, "V", "value", rv.V, "" if rv.converged else "NOT CONVERGED")
         if progress:
             progress(f"case ({case}): X at alpha_v")
-        rx = optimize("X", case, gamma=gamma, fix={"alpha": rv.alpha})
+        rx = optimize("X", case, gamma=gamma, fix={"alpha": rv.alpha}, throw=False)
         for q in ("delta", "omega"):
             add(case, "X", q, getattr(rx, q))
         add(case, "X", "value", rx.X, f"at alpha = alpha_v = {rv.alpha:.6g}"
             + ("" if rx.converged else "; NOT CONVERGED"))
         if progress:
             progress(f"case ({case}): eta")
-        re_ = optimize("eta", case, gamma=gamma)
+        re_ = optimize("eta", case, gamma=gamma, throw=False)
         sup_note = ("no interior maximum: eta increases as omega, alpha -> 0 at a fixed "
                     "ratio; this is the best point within the default bounds "
                     f"(at the bound of {', '.join(re_.at_bound)})") if re_.supremum else ""

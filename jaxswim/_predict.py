@@ -30,9 +30,12 @@ def steady_state_si(sw: PhysicalSwimmer, alpha=None) -> SIResult:
     collocation does not converge)."""
     from ._collocation import collocation_steady_state
 
-    ss = collocation_steady_state(sw.model(alpha))
+    from ._metrics import RESULTS
+
+    ss = collocation_steady_state(sw.model(alpha), throw=False)
     if int(np.asarray(ss.status)) != 0:
-        raise RuntimeError(f"steady state of swimmer {sw.name or '(unnamed)'} did not converge")
+        raise RuntimeError(f"steady state of swimmer {sw.name or '(unnamed)'} failed: "
+                           f"{RESULTS.message(ss.status)}")
     return SIResult(*(sw.to_si(getattr(ss, q), q) for q in ("V", "X", "P")))
 
 

@@ -22,7 +22,7 @@ from . import _config
 from ._chain import single_design
 from ._dynamics import angle_rates, psi, vector_field
 from ._leading_order import linear_response
-from ._metrics import SteadyState, make_steady_state
+from ._metrics import SteadyState, make_steady_state, raise_if_failed, status_code
 
 
 class Trajectory(eqx.Module):
@@ -113,15 +113,18 @@ def _period_map(sw, a0, solver, controller, max_steps):
 
 
 def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
-                          max_steps=200_000, newton_iterations=6, tol=1e-11) -> SteadyState:
+                          max_steps=200_000, newton_iterations=6, tol=1e-11,
+                          throw: bool = True) -> SteadyState:
     """Periodic steady state by Newton shooting on the period map (time-domain reference).
 
     Starts from the leading-order orbit at ``t = 0``; each of ``newton_iterations`` Newton
     steps integrates one period and its (N+1)-square sensitivity (forward mode through diffrax).
     Afterwards one period is integrated from the periodic state with the full model (eq. 6,
-    with the work and dissipation integrals) to give the means. ``status`` is ``CONVERGED``
-    when the periodicity residual ``max|a(T) - a(0)|``, relative to ``max|a(0)|``, is below
-    ``tol`` and every solve succeeded. Defaults: Kvaerno5 at rtol 1e-12, atol 1e-14.
+    with the work and dissipation integrals) to give the means. ``status`` is
+    ``RESULTS.successful`` when the periodicity residual ``max|a(T) - a(0)|``, relative to
+    ``max|a(0)|``, is below ``tol`` and every solve succeeded; otherwise
+    ``newton_not_converged``, ``integrator_failed`` or ``nonfinite``. ``throw``: raise on
+    failure (default) or return the status, as for :func:`~jaxswim.steady_state`. Defaults: Kvaerno5 at rtol 1e-12, atol 1e-14.
     A reference for tests and benchmarks, not the fast engine.
     """
     _config.ensure_x64()
@@ -129,11 +132,13 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
     solver = default_solver() if solver is None else solver
     controller = (default_controller(1e-12, 1e-14) if stepsize_controller is None
                   else stepsize_controller)
-    return _shoot(sw, solver, controller, max_steps, newton_iterations, tol)
+    if not isinstance(throw, bool):
+        raise ValueError(f"throw must be True or False; got throw={throw!r}")
+    return _shoot(sw, solver, controller, max_steps, newton_iterations, tol, throw)
 
 
 @eqx.filter_jit
-def _shoot(sw, solver, controller, max_steps, newton_iterations, tol):
+def _shoot(sw, solver, controller, max_steps, newton_iterations, tol, throw):
     a0 = sw.epsilon * jnp.real(linear_response(sw)[2])
 
     def residual(a):
@@ -155,7 +160,10 @@ def _shoot(sw, solver, controller, max_steps, newton_iterations, tol):
         stepsize_controller=controller, max_steps=max_steps, throw=False,
     )
     y = sol.ys[-1]
-    ok = ((res < tol) & (result == diffrax.RESULTS.successful)
-          & (sol.result == diffrax.RESULTS.successful))
-    return make_steady_state(sw, V=y[0] / T, P=y[nq] / T, P_dissipation=y[nq + 1] / T,
-                             residual=res, converged=ok, method="shooting")
+    status = status_code(nonfinite=~(jnp.all(jnp.isfinite(y)) & jnp.isfinite(res)),
+                         integrator_failed=((result != diffrax.RESULTS.successful)
+                                            | (sol.result != diffrax.RESULTS.successful)),
+                         not_converged=~(res < tol))
+    ss = make_steady_state(sw, V=y[0] / T, P=y[nq] / T, P_dissipation=y[nq + 1] / T,
+                           residual=res, status=status, method="shooting")
+    return raise_if_failed(ss, throw)

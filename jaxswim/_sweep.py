@@ -27,7 +27,7 @@ import numpy as np
 
 from . import _config
 from ._batch import (METRICS, _progress_reporter, as_family, config_for, evaluate_chunk,
-                     finish_status, sanitize)
+                     finish_status, raise_failures, sanitize)
 from ._design import Family, PaperCase
 from ._metrics import STATUS_NAMES
 
@@ -183,14 +183,18 @@ def _open_parts(parts, manifest, resume):
 
 def run_sweep(case, designs: dict, out: str, *, chunk: int | None = None,
               resume: bool = False, progress=None, process_index: int = 0,
-              process_count: int = 1, wait_timeout: float = 3600.0, config=None) -> dict:
+              process_count: int = 1, wait_timeout: float = 3600.0, config=None,
+              throw: bool = False) -> dict:
     """Evaluate ``designs`` (dict of equal-length arrays, one per parameter of the family
     ``case``: a paper case name or a :class:`Family`) and write ``out``.
 
     **Returns:** the summary ``{"designs","computed","reused","failed","devices",
-    "processes","seconds","designs_per_s", …}`` with per-status counts and the failure
-    reasons. Invalid designs are rows with status ``invalid``; only a failure of the sweep
-    itself raises.
+    "processes","seconds","designs_per_s", …}`` with a count for every
+    :class:`~jaxswim.RESULTS` name (``converged``, ``not_converged``, ``invalid``,
+    ``under_resolved``, ``nonfinite``, ...) and ``reasons`` (message -> count). Invalid
+    designs are rows with status ``invalid``. With ``throw=False`` (the default) only a
+    failure of the sweep itself raises; with ``throw=True`` any failed design raises a
+    ``RuntimeError`` too, after the file is written.
     """
     import jax
 
@@ -268,12 +272,14 @@ def run_sweep(case, designs: dict, out: str, *, chunk: int | None = None,
             os.remove(os.path.join(parts, name))
         os.rmdir(parts)
         counts = {name: int(np.sum(res["status"] == code)) for code, name in STATUS_NAMES.items()}
-        summary["failed"] = counts["not_converged"] + counts["invalid"]
+        summary["failed"] = n - counts["converged"]
         summary.update(counts)
         reasons = {}
         for r in res["reason"][res["reason"] != ""]:
             reasons[r] = reasons.get(r, 0) + 1
         summary["reasons"] = reasons
+        if throw:
+            raise_failures(res, f"sweep (written to {out})")
     seconds = time.perf_counter() - t0
     summary["seconds"] = seconds
     summary["designs_per_s"] = (computed / seconds) if seconds > 0 else None
@@ -306,7 +312,7 @@ def _finished_already(out, family, original, t0, process_count):
     counts = {name: int(np.sum(t["status"] == name)) for name in STATUS_NAMES.values()}
     seconds = time.perf_counter() - t0
     return dict(designs=int(n), computed=0, reused=int(n),
-                failed=counts["not_converged"] + counts["invalid"], devices=None,
+                failed=int(n) - counts["converged"], devices=None,
                 processes=process_count, **counts, reasons={}, seconds=seconds,
                 designs_per_s=None)
 

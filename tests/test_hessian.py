@@ -73,3 +73,21 @@ def test_second_derivative_of_the_issue_example():
     h2 = float(jax.jit(jax.grad(jax.grad(f)))(0.5))
     fd = (float(g(0.5 + 1e-4)) - float(g(0.5 - 1e-4))) / 2e-4
     assert abs(h2 / fd - 1) <= 1e-6
+
+
+STIFF = (5e-5, 1.9e-3, 2.15)  # Table I's efficiency optimum: periods of 1.3e5 t_m
+
+
+@pytest.mark.parametrize("case", js.CASES)
+def test_hessian_at_the_stiff_corner(case):
+    """The stiff corner (omega = 5e-5, alpha = 1.9e-3: periods 1e5 times the relaxation
+    time), where the orbit's dependence on omega and alpha is nearly singular."""
+    f = metrics(case, 0.3)
+    x = np.array(STIFF)
+    jac = jax.jit(jax.jacrev(f))
+    H = np.asarray(jax.jit(jax.jacfwd(jax.jacrev(f)))(jnp.asarray(x)))
+    H_fd = central(jac, x)
+    for k, name in enumerate(("V", "X", "P", "eta")):
+        print(name, "\n", H[k], "\n", H_fd[k])
+        np.testing.assert_allclose(H[k], H_fd[k], rtol=1e-6, atol=1e-6 * np.abs(H[k]).max(),
+                                   err_msg=name)

@@ -31,7 +31,7 @@ def v_opt():
 
 @pytest.fixture(scope="module")
 def eta_opt():
-    return js.optimize("eta", "i")
+    return js.optimize("eta", "i", throw=False)
 
 
 # ------------------------------------------------------------------------------ Table I (i)
@@ -221,6 +221,7 @@ def test_cli_default_json(capsys, v_opt):
     assert (res["case"], res["objective"], res["model"]) == ("i", "V", "leading-order")
     assert res["omega"] == pytest.approx(v_opt.omega, rel=1e-9)
     assert res["converged"] is True and res["at_bound"] == []
+    assert (res["status"], res["reason"], res["method"]) == ("converged", "", "lbfgs")
 
 
 def test_cli_fix_bounds_and_readable(capsys):
@@ -290,3 +291,68 @@ def test_cli_optimize_tolerance_json(capsys):
     out = json.loads(capsys.readouterr().out)
     assert len(out["hessian"]) == 3 and set(out["tolerance"]) == {"omega", "alpha", "delta"}
     assert all(0 < t < 1 for t in out["tolerance"].values())
+
+
+# -------------------------------------------------------------- failure reasons and throw
+def test_iteration_limit_is_reported_or_raised():
+    with pytest.raises(RuntimeError, match="iteration limit") as info:
+        js.optimize("V", "i", max_iterations=2)
+    r = info.value.result  # nothing computed is lost
+    assert not r.converged and r.status == "max_iterations" and r.iterations == 2
+    r2 = js.optimize("V", "i", max_iterations=2, throw=False)
+    assert r2.status == "max_iterations" and "iteration limit" in r2.reason
+    assert r2.to_dict()["status"] == "max_iterations" and r2.grad_norm > 1e-8
+    assert set(r2.starts["status"]) == {"max_iterations"}
+    assert r2.omega == r.omega
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    (dict(method="bfgs"), "method"), (dict(throw=1), "throw"), (dict(method=None), "method")])
+def test_bad_method_or_throw(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        js.optimize("V", "i", **kwargs)
+
+
+# ----------------------------------------------------------------------- Newton's method
+def test_newton_agrees_with_lbfgs_and_converges_faster():
+    """The projected Newton method on the exact Hessian reaches the same full-model optimum
+    as L-BFGS from the same starts, in fewer iterations."""
+    kw = dict(model="full", epsilon=0.3, n_starts=2, seed=1)
+    lb = js.optimize("V", "i", **kw)
+    nt = js.optimize("V", "i", method="newton", **kw)
+    assert nt.converged and nt.method == "newton" and nt.status == "converged"
+    for k in ("omega", "alpha", "delta"):
+        assert getattr(nt, k) == pytest.approx(getattr(lb, k), rel=1e-6), k
+    assert nt.V == pytest.approx(lb.V, rel=1e-12)
+    assert np.all(nt.starts["iterations"] < lb.starts["iterations"])
+    assert nt.grad_norm < 1e-8
+
+
+def test_cli_newton_and_throw(capsys):
+    # (the same problem and number of starts as above: the compiled loop is reused)
+    argv = ["optimize", "--model", "full", "--epsilon", "0.3", "--starts", "2", "--seed", "1",
+            "--method", "newton", "--json"]
+    rc, out, err = run(capsys, *argv)
+    assert rc == 0, err
+    res = json.loads(out)
+    assert (res["method"], res["status"], res["reason"]) == ("newton", "converged", "")
+    assert res["grad_norm"] < 1e-8
+    rc, out, err = run(capsys, "optimize", "--method", "bfgs")
+    assert rc == 2 and "--method" in err
+
+
+def test_newton_respects_bounds_and_fixed_values():
+    r = js.optimize("V", "i", model="full", epsilon=0.3, n_starts=2, seed=1, method="newton",
+                    bounds={"delta": (0.5, 1.2)}, fix={"alpha": 8.0})
+    assert r.converged and r.at_bound == ["delta"] and r.delta == pytest.approx(1.2, rel=1e-12)
+    assert r.alpha == 8.0 and r.bound_gain["delta"] > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["i", "ii", "iii"])
+def test_newton_table1_speed_optima(case):
+    lb = js.optimize("V", case)
+    nt = js.optimize("V", case, method="newton")
+    for k in ("omega", "alpha", "delta"):
+        assert getattr(nt, k) == pytest.approx(getattr(lb, k), rel=1e-6), k
+    assert nt.grad_norm < 1e-10 and nt.iterations < lb.iterations

@@ -4,6 +4,7 @@ invariants, and the small-amplitude limit."""
 import math
 
 import diffrax
+import jax
 import numpy as np
 import pytest
 
@@ -126,15 +127,32 @@ def test_spectral_convergence_in_nodes():
     sw = js.Swimmer.nondimensional("i", 0.05, 1.0, 5.0, 3.0, 1.0)
     ref = js.steady_state(sw, js.Collocation(n=48))
     ns = np.array([10, 14, 18])  # node counts the default table compiles anyway
-    errs = np.array([rel(js.steady_state(sw, js.Collocation(n=int(n))).V, ref.V) for n in ns])
+    # (the coarsest is under-resolved by the tail test: throw=False to measure it anyway)
+    errs = np.array([rel(js.steady_state(sw, js.Collocation(n=int(n)), throw=False).V, ref.V)
+                     for n in ns])
     rate = np.polyfit(ns, np.log(errs), 1)[0]
     assert rate < -1.0 and np.all(np.diff(errs) < 0), errs
 
 
 def test_under_resolved_or_unconverged_is_flagged():
     sw = js.Swimmer.nondimensional("i", 0.05, 1.0, 5.0, 3.0, 1.5)
-    assert js.steady_state(sw, js.Collocation(n=10)).status_name() == "not_converged"
-    assert js.steady_state(sw, js.Collocation(max_iterations=1)).status_name() == "not_converged"
+    under = js.steady_state(sw, js.Collocation(n=10), throw=False)
+    assert under.status_name() == "under_resolved" == js.RESULTS.name(3)
+    assert int(under.status) == js.RESULTS.tail_under_resolved
+    assert "harmonic tail" in under.reason() and float(under.residual) <= 1e-10
+    newton = js.steady_state(sw, js.Collocation(max_iterations=1), throw=False)
+    assert newton.status_name() == "not_converged"
+    assert int(newton.status) == js.RESULTS.newton_not_converged
+    assert "Newton" in newton.reason() and float(newton.residual) > 1e-10
+    # the default throws, with the reason, also under jit and vmap
+    with pytest.raises(Exception, match="harmonic tail is under-resolved"):
+        js.steady_state(sw, js.Collocation(n=10))
+    with pytest.raises(Exception, match="Newton's method did not converge"):
+        jax.jit(lambda s: js.steady_state(s, js.Collocation(max_iterations=1)).V)(sw)
+    ok = js.Swimmer.nondimensional("i", 0.5, 10.0, 2.0, 3.0, 0.4)
+    assert js.steady_state(ok).reason() == "" and js.steady_state(ok).status_name() == "converged"
+    with pytest.raises(ValueError, match="throw"):
+        js.steady_state(ok, throw=1)
     with pytest.raises(ValueError, match="n"):
         js.steady_state(sw, js.Collocation(n=7))
 

@@ -192,13 +192,14 @@ def test_property_leading_order(case, omega, alpha, delta, gamma):
        gamma=st.floats(1.0, 8.0), epsilon=st.floats(-1.5, 1.5))
 def test_property_full_model(case, omega, alpha, delta, gamma, epsilon):
     ss = js.steady_state(js.Swimmer.nondimensional(case, omega, alpha, delta, gamma, epsilon),
-                         js.Collocation(n=26))
+                         js.Collocation(n=26), throw=False)
     vals = [float(v) for v in (ss.V, ss.X, ss.P, ss.eta)]
     if ss.status_name() == "converged":
         assert all(math.isfinite(v) for v in vals)
         assert abs(float(ss.P) - float(ss.P_dissipation)) <= 1e-8 * abs(float(ss.P)) + 1e-300
-    else:  # allowed, but flagged: never an unflagged NaN
-        assert ss.status_name() == "not_converged"
+    else:  # allowed, but flagged with a reason: never an unflagged NaN
+        assert ss.status_name() in ("not_converged", "under_resolved", "nonfinite")
+        assert ss.reason() != ""
 
 
 def test_parquet_output_matches_csv(tmp_path, reference):

@@ -1,0 +1,102 @@
+"""Failure reasons (``js.RESULTS``) and ``throw``: every layer reports the precise reason of a
+failure, and ``throw=True`` raises it, with one meaning everywhere."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import jaxswim as js
+from jaxswim import _batch
+from jaxswim import _sweep as sweep
+from jaxswim._cli import main
+from jaxswim._metrics import status_code
+
+R = js.RESULTS
+
+
+def test_results_table():
+    codes = list(R.codes())
+    names = [R.name(c) for c in codes]
+    assert len(set(names)) == len(names) and codes == list(range(len(codes)))
+    assert (R.successful, R.newton_not_converged, R.invalid_input) == (
+        js.CONVERGED, js.NOT_CONVERGED, js.INVALID)
+    assert R.message(R.successful) == "" and all(R.message(c) for c in codes[1:])
+    assert all(R.from_name(n) == c for n, c in zip(names, codes))
+    assert js.STATUS_NAMES == dict(zip(codes, names))
+    with pytest.raises(ValueError, match="status"):
+        R.from_name("exploded")
+
+
+def test_status_precedence():
+    t, f = True, False
+    assert int(status_code(nonfinite=t, not_converged=t, under_resolved=t)) == R.nonfinite
+    assert int(status_code(nonfinite=f, not_converged=t, under_resolved=t,
+                           integrator_failed=t)) == R.integrator_failed
+    assert int(status_code(nonfinite=f, not_converged=t, under_resolved=t)) == \
+        R.newton_not_converged
+    assert int(status_code(nonfinite=f, not_converged=f, under_resolved=t)) == \
+        R.tail_under_resolved
+    assert int(status_code(nonfinite=f, not_converged=f)) == R.successful
+
+
+def test_batch_reports_each_reason_and_throws_on_request():
+    # 10 nodes resolve epsilon 0.1 but not 1.5; alpha = -1 is invalid
+    kw = dict(omega=[0.05, 0.05, 0.05], alpha=[1.0, 1.0, -1.0], delta=5.0,
+              epsilon=[0.1, 1.5, 0.1], config=js.Collocation(n=10))
+    res = js.steady_state_batch("i", **kw)
+    assert list(res["status"]) == [R.successful, R.tail_under_resolved, R.invalid_input]
+    assert res["reason"][0] == "" and "harmonic tail" in res["reason"][1]
+    assert "alpha" in res["reason"][2]
+    assert np.isfinite(res["V"][1]) and np.isnan(res["V"][2])
+    with pytest.raises(RuntimeError, match=r"2 of 3 designs failed; the first, design 1: "
+                       r"under_resolved"):
+        js.steady_state_batch("i", **kw, throw=True)
+    with pytest.raises(ValueError, match="throw"):
+        js.steady_state_batch("i", **kw, throw="yes")
+
+
+def test_nonfinite_value_is_flagged_not_passed_as_converged():
+    out = {k: np.array([1.0, np.nan]) for k in ("V", "X", "P", "eta")}
+    out["status"] = np.array([0, 0], dtype=np.int32)
+    _batch.finish_status(out, np.array(["", ""], dtype=object))
+    assert list(out["status"]) == [R.successful, R.nonfinite]
+    assert out["reason"][1] == R.message(R.nonfinite)
+
+
+def test_sweep_counts_every_reason(tmp_path):
+    designs = dict(omega=np.full(3, 0.05), alpha=np.array([1.0, 1.0, -1.0]),
+                   delta=np.full(3, 5.0), gamma=np.full(3, 3.0),
+                   epsilon=np.array([0.1, 1.5, 0.1]))
+    out = str(tmp_path / "r.csv")
+    s = sweep.run_sweep("i", designs, out, chunk=2, config=js.Collocation(n=10))
+    assert (s["converged"], s["under_resolved"], s["invalid"], s["failed"]) == (1, 1, 1, 2)
+    assert sum(s["reasons"].values()) == 2
+    assert any("harmonic tail" in r for r in s["reasons"])
+    rows = [line.split(",")[-1] for line in open(out).read().splitlines()[1:]]
+    assert rows == ["converged", "under_resolved", "invalid"]
+    with pytest.raises(RuntimeError, match="written to"):
+        sweep.run_sweep("i", designs, str(tmp_path / "t.csv"), chunk=2,
+                        config=js.Collocation(n=10), throw=True)
+    assert open(tmp_path / "t.csv").read() == open(out).read()  # written before raising
+
+
+def test_shooting_reports_an_integrator_failure():
+    sw = js.Swimmer.nondimensional("i", 0.5, 10.0, 2.0, 3.0, 0.4)
+    ss = js.shooting_steady_state(sw, max_steps=4, newton_iterations=1, throw=False)
+    assert ss.status_name() == "integrator_failed" and "integrator" in ss.reason()
+    with pytest.raises(Exception, match="time integrator failed"):
+        js.shooting_steady_state(sw, max_steps=4, newton_iterations=1)
+
+
+def test_cli_sweep_throw_exits_1_after_writing(tmp_path, capsys):
+    out = str(tmp_path / "c.csv")
+    argv = ["sweep", "--case", "i", "--epsilon", "0.3", "--omega", "0.5", "--alpha=-1:10:2",
+            "--delta", "2", "--out", out]
+    assert main(argv) == 0
+    o, _ = capsys.readouterr()
+    assert "1 converged, 1 invalid" in o and "alpha" in o
+    assert main([*argv, "--throw"]) == 1
+    _, e = capsys.readouterr()
+    assert "1 of 2 designs failed" in e and len(e.strip().splitlines()) == 1
+    assert len(open(out).read().splitlines()) == 3
