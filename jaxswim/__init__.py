@@ -17,6 +17,7 @@ from ._collocation import orbit_rates as orbit_rates
 from ._collocation import DenseSolve as DenseSolve
 from ._collocation import FourierSolve as FourierSolve
 from ._collocation import LinearSolver as LinearSolver
+from ._config import enable_compilation_cache as enable_compilation_cache
 from ._config import ensure_x64 as ensure_x64
 from ._dynamics import angle_rates as angle_rates
 from ._dynamics import assemble as assemble

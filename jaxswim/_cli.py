@@ -32,6 +32,9 @@ class _UsageError(Exception):
 def _build_parser():
     p = _Parser(prog="jaxswim", description="Cargo-towing magnetic microswimmer simulator "
                 "(Gutman & Or 2016): leading order, full steady state, sweeps.")
+    p.add_argument("--no-cache", action="store_true",
+                   help="do not use the persistent compilation cache (default: "
+                   "$JAXSWIM_CACHE_DIR, else ~/.cache/jaxswim/jax)")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def design(sp, need_eps):
@@ -538,6 +541,10 @@ def _check_finite(out):
 def main(argv=None) -> int:
     try:
         args = _build_parser().parse_args(argv)
+        if not args.no_cache:
+            from ._config import enable_compilation_cache
+
+            enable_compilation_cache()
         return {"leading-order": _leading, "simulate": _simulate, "sweep": _sweep,
                 "filament": _filament,
                 "optimize": _optimize, "reproduce": _reproduce,
