@@ -57,6 +57,10 @@ def _build_parser():
     design(sim, need_eps=True)
     sim.add_argument("--engine", choices=("collocation", "shooting"), default="collocation",
                      help="collocation (fast, default) or diffrax shooting (reference)")
+    sim.add_argument("--max-steps", type=int, default=None,
+                     help="--engine shooting: step budget of each diffrax solve (default "
+                     "200000; at most 8 solves); a spent budget ends with status "
+                     "integrator_failed")
     sim.add_argument("--grad", action="store_true",
                      help="also d(V, X, P, eta)/d(omega, alpha, delta)")
     sim.add_argument("--throw", action="store_true", help="exit with code 1 and the reason when the result failed (default: report its "
@@ -190,8 +194,15 @@ def _simulate(args):
     case = js._model.canonical_case(args.case)
     sw = js.Swimmer.nondimensional(case, args.omega, args.alpha, args.delta, args.gamma,
                                    args.epsilon)
+    if args.max_steps is not None:
+        if args.engine != "shooting":
+            raise ValueError(f"--max-steps applies only to --engine shooting; got "
+                             f"--max-steps={args.max_steps}")
+        if args.max_steps < 1:
+            raise ValueError(f"--max-steps must be >= 1; got --max-steps={args.max_steps}")
+    budget = {} if args.max_steps is None else {"max_steps": args.max_steps}
     ss = (js.steady_state(sw, throw=False) if args.engine == "collocation"
-          else js.shooting_steady_state(sw, throw=False))
+          else js.shooting_steady_state(sw, throw=False, **budget))
     out = {"case": case, "omega": args.omega, "alpha": args.alpha, "delta": args.delta,
            "gamma": args.gamma, "epsilon": args.epsilon, "V": float(ss.V), "X": float(ss.X),
            "P": float(ss.P), "eta": float(ss.eta), "status": ss.status_name(),
@@ -207,7 +218,7 @@ def _simulate(args):
             raise RuntimeError(f"non-finite gradient {', '.join(bad)} (method "
                                f"{args.grad_method})")
     if args.json:
-        print(json.dumps(out))
+        print(_dumps(out))
         return 0
     lo = js.leading_order(sw)  # only the readable table shows it
     e2 = args.epsilon**2
@@ -359,7 +370,7 @@ def _filament(args):
         if bad:
             raise RuntimeError(f"non-finite gradient {', '.join(bad)}")
     if args.json:
-        print(json.dumps(out))
+        print(_dumps(out))
         return 0
     what = (f"values at epsilon={eps:g}" if model == "full" else "coefficients of epsilon^2")
     print(f"{fam.links}-link filament: Sp={p['sp']:g} Mn={p['mn']:g} delta={p['delta']:g} "
@@ -530,6 +541,12 @@ def _report_status(out, throw, detail=""):
         raise RuntimeError(f"the steady state failed: {out['status']}: {out['reason']}{extra}")
     print(f"jaxswim: warning: the steady state failed ({out['status']}: {out['reason']}"
           f"{extra}); the values are not trustworthy", file=sys.stderr)
+
+
+def _dumps(out):
+    """Strict JSON: the non-finite values of a failed result (its status says why) as null."""
+    return json.dumps({k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                       for k, v in out.items()}, allow_nan=False)
 
 
 def _check_finite(out):

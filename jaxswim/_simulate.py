@@ -17,6 +17,7 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import _config
 from ._chain import single_design
@@ -117,8 +118,12 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
                           throw: bool = True) -> SteadyState:
     """Periodic steady state by Newton shooting on the period map (time-domain reference).
 
-    Starts from the leading-order orbit at ``t = 0``; each of ``newton_iterations`` Newton
-    steps integrates one period and its (N+1)-square sensitivity (forward mode through diffrax).
+    Starts from the leading-order orbit at ``t = 0``; each of at most ``newton_iterations``
+    Newton steps integrates one period and its (N+1)-square sensitivity (one forward-mode
+    solve through diffrax); they stop at the first iterate whose periodicity residual is
+    below ``tol``, or at the first failed solve. **Budget:** every solve takes at most
+    ``max_steps`` steps, so a call integrates at most ``(newton_iterations + 2) * max_steps``
+    steps; a solve that spends its budget ends the call with ``integrator_failed``.
     Afterwards one period is integrated from the periodic state with the full model (eq. 6,
     with the work and dissipation integrals) to give the means. ``status`` is
     ``RESULTS.successful`` when the periodicity residual ``max|a(T) - a(0)|``, relative to
@@ -129,6 +134,9 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
     """
     _config.ensure_x64()
     sw = single_design(model, "shooting_steady_state")
+    for k, v in (("max_steps", max_steps), ("newton_iterations", newton_iterations)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise ValueError(f"{k} must be a positive integer; got {k}={v!r}")
     solver = default_solver() if solver is None else solver
     controller = (default_controller(1e-12, 1e-14) if stepsize_controller is None
                   else stepsize_controller)
@@ -142,27 +150,52 @@ def _shoot(sw, solver, controller, max_steps, newton_iterations, tol, throw):
     a0 = sw.epsilon * jnp.real(linear_response(sw)[2])
 
     def residual(a):
-        aT, _ = _period_map(sw, a, solver, controller, max_steps)
-        return aT - a
+        aT, result = _period_map(sw, a, solver, controller, max_steps)
+        return aT - a, (aT - a, result)
 
-    def newton(_, a):
-        F, Jm = residual(a), jax.jacfwd(residual)(a)
-        return a - jnp.linalg.solve(Jm, F)
+    def scale(a):
+        return jnp.maximum(jnp.max(jnp.abs(a)), 1e-300)
 
-    a = jax.lax.fori_loop(0, newton_iterations, newton, a0)
-    aT, result = _period_map(sw, a, solver, controller, max_steps)
-    res = jnp.max(jnp.abs(aT - a)) / jnp.maximum(jnp.max(jnp.abs(a)), 1e-300)
+    def cond(c):
+        it, _, rel, bad_solve, nonfinite = c
+        return (it < newton_iterations) & ~(rel < tol) & ~bad_solve & ~nonfinite
+
+    def newton(c):
+        # one period and its sensitivity in one forward-mode solve; stop at the first
+        # periodic iterate, or at the first failed solve (its budget spent: no more solves)
+        it, a, _, _, _ = c
+        Jm, (F, result) = jax.jacfwd(residual, has_aux=True)(a)
+        rel = jnp.max(jnp.abs(F)) / scale(a)
+        bad_solve = result != diffrax.RESULTS.successful
+        nonfinite = ~bad_solve & ~(jnp.all(jnp.isfinite(Jm)) & jnp.isfinite(rel))
+        stop = bad_solve | nonfinite | (rel < tol)
+        step = jnp.where(stop, 0.0, jnp.linalg.solve(Jm, F))
+        return it + 1, a - step, rel, bad_solve, nonfinite
+
+    false = jnp.asarray(False)
+    _, a, _, bad_solve, nonfinite = jax.lax.while_loop(
+        cond, newton, (jnp.asarray(0), a0, jnp.asarray(jnp.inf), false, false))
     T = 2 * math.pi / sw.omega
-    y0 = jnp.concatenate([jnp.zeros(2), a, jnp.zeros(2)])
     nq = a.shape[0] + 2
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(vector_field), solver, 0.0, T, T * 1e-3, y0, args=sw,
-        stepsize_controller=controller, max_steps=max_steps, throw=False,
-    )
-    y = sol.ys[-1]
-    status = status_code(nonfinite=~(jnp.all(jnp.isfinite(y)) & jnp.isfinite(res)),
-                         integrator_failed=((result != diffrax.RESULTS.successful)
-                                            | (sol.result != diffrax.RESULTS.successful)),
+
+    def finish(a):
+        aT, result = _period_map(sw, a, solver, controller, max_steps)
+        res = jnp.max(jnp.abs(aT - a)) / scale(a)
+        y0 = jnp.concatenate([jnp.zeros(2), a, jnp.zeros(2)])
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(vector_field), solver, 0.0, T, T * 1e-3, y0, args=sw,
+            stepsize_controller=controller, max_steps=max_steps, throw=False,
+        )
+        ok = (result == diffrax.RESULTS.successful) & (sol.result == diffrax.RESULTS.successful)
+        return res, sol.ys[-1], ok
+
+    def skipped(a):  # a failed Newton solve: no further integration
+        return jnp.asarray(jnp.nan), jnp.full(nq + 2, jnp.nan), false
+
+    res, y, ok = jax.lax.cond(bad_solve | nonfinite, skipped, finish, a)
+    status = status_code(nonfinite=nonfinite | (ok & ~(jnp.all(jnp.isfinite(y))
+                                                       & jnp.isfinite(res))),
+                         integrator_failed=bad_solve | ~ok,
                          not_converged=~(res < tol))
     ss = make_steady_state(sw, V=y[0] / T, P=y[nq] / T, P_dissipation=y[nq + 1] / T,
                            residual=res, status=status, method="shooting")

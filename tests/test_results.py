@@ -100,3 +100,22 @@ def test_cli_sweep_throw_exits_1_after_writing(tmp_path, capsys):
     _, e = capsys.readouterr()
     assert "1 of 2 designs failed" in e and len(e.strip().splitlines()) == 1
     assert len(open(out).read().splitlines()) == 3
+
+
+def test_cli_shooting_budget(capsys):
+    argv = ["simulate", "--engine", "shooting", "--max-steps", "4", "--json"]
+    assert main(argv) == 0  # reported, with its reason
+    o, e = capsys.readouterr()
+    import json
+
+    out = json.loads(o)
+    assert out["status"] == "integrator_failed" and "integrator" in out["reason"]
+    assert out["V"] is None  # no value, and strict JSON (null, not NaN)
+    assert "warning" in e
+    assert main([*argv, "--throw"]) == 1
+    assert "integrator_failed" in capsys.readouterr().err
+    assert main(["simulate", "--max-steps", "4"]) == 2
+    assert "--engine shooting" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="max_steps"):
+        js.shooting_steady_state(js.Swimmer.nondimensional("i", 0.5, 10, 2, 3, 0.4),
+                                 max_steps=0)
