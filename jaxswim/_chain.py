@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _config  # noqa: F401  (switches on float64)
-from ._model import _is_concrete, _show, check_value
+from ._model import _is_concrete, _real, _show, check_epsilon, check_value
 
 
 def _f64(x):
@@ -75,18 +75,19 @@ class Chain(eqx.Module):
     and raises ``ValueError`` naming the parameter.
     """
 
-    r: jax.Array = eqx.field(converter=_f64)
-    l: jax.Array = eqx.field(converter=_f64)
-    k: jax.Array = eqx.field(converter=_f64)
-    h: jax.Array = eqx.field(converter=_f64)
-    h_head: jax.Array = eqx.field(converter=_f64)
-    gamma: jax.Array = eqx.field(converter=_f64)
-    mu: jax.Array = eqx.field(converter=_f64)
-    B0: jax.Array = eqx.field(converter=_f64)
-    omega: jax.Array = eqx.field(converter=_f64)
-    epsilon: jax.Array = eqx.field(converter=_f64)
+    r: jax.Array = eqx.field(converter=_real("r"))
+    l: jax.Array = eqx.field(converter=_real("l"))
+    k: jax.Array = eqx.field(converter=_real("k"))
+    h: jax.Array = eqx.field(converter=_real("h"))
+    h_head: jax.Array = eqx.field(converter=_real("h_head"))
+    gamma: jax.Array = eqx.field(converter=_real("gamma"))
+    mu: jax.Array = eqx.field(converter=_real("mu"))
+    B0: jax.Array = eqx.field(converter=_real("B0"))
+    omega: jax.Array = eqx.field(converter=_real("omega"))
+    epsilon: jax.Array = eqx.field(converter=_real("epsilon"))
 
     def __check_init__(self):
+        _config.ensure_x64()
         if self.l.ndim < 1:
             raise ValueError(f"l must be an array of link lengths, shape (N,); got "
                              f"l={_show(self.l)}")
@@ -105,6 +106,7 @@ class Chain(eqx.Module):
         check_value("k", self.k, nonnegative=True)
         for name in ("h", "h_head", "epsilon"):
             check_value(name, getattr(self, name))
+        check_epsilon(self.epsilon)
         if _is_concrete(self.r) and _is_concrete(self.h_head):
             r, hh = np.asarray(self.r), np.asarray(self.h_head)
             if np.any((r == 0) & (hh != 0)):

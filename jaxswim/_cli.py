@@ -273,7 +273,18 @@ def _sweep(args):
     from jaxswim import _sweep as sweep
 
     fam = _sweep_family(args)
-    ranges = {n: sweep.parse_range(n, getattr(args, n), need_n=args.sample is None)
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0; got --seed={args.seed}")
+    if args.n is not None and args.sample is None:
+        raise ValueError(f"--n applies only with --sample random|sobol; got --n={args.n}")
+    if args.num_processes < 1:
+        raise ValueError(f"--num-processes must be >= 1; got --num-processes={args.num_processes}")
+    if not 0 <= args.process_id < args.num_processes:
+        raise ValueError(f"--process-id must lie in [0, --num-processes); got --process-id="
+                         f"{args.process_id} with --num-processes={args.num_processes}")
+    sweep.check_out(args.out, args.resume)
+    ranges = {n: sweep.parse_range(n, getattr(args, n), need_n=args.sample is None,
+                                   sample=args.sample is not None)
               for n in fam.params}
     for n, (lo, hi, _, _) in ranges.items():
         if not (math.isfinite(lo) and math.isfinite(hi)) and n not in fam.design:
@@ -492,7 +503,8 @@ def _swimmer(args):
     if (args.name is None) == (args.file is None):
         raise ValueError("swimmer needs exactly one of NAME, --file or --list; got "
                          + ("both" if args.name else "neither"))
-    p = _presets.load_swimmer_file(args.file) if args.file else _presets.preset(args.name)
+    p = (_presets.load_swimmer_file(args.file) if args.file is not None
+         else _presets.preset(args.name))
     pred = _predict.predict(p, args.model)
     if args.json:
         print(json.dumps(pred.as_json()))

@@ -8,17 +8,38 @@ Every function is pure jax.numpy: it jits, vmaps and differentiates.
 
 from __future__ import annotations
 
+import functools
+import inspect
 import math
 
 import jax.numpy as jnp
 
-from . import _config  # noqa: F401
+from . import _config
+from ._model import _is_concrete, _real_array
+
+
+def _oracle(fn):
+    """Public closed form: float64 only, and every concrete argument a real number or array
+    (``ValueError`` naming it otherwise; traced arguments pass, they are checked where they
+    were made)."""
+    sig = inspect.signature(fn)
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        _config.ensure_x64()
+        bound = sig.bind(*args, **kwargs)
+        for name, value in bound.arguments.items():
+            if _is_concrete(value):
+                _real_array(name, value)
+        return fn(*args, **kwargs)
+    return wrapper
 
 
 def _q4(d, g):
     return d**4 + 6 * g * d**3 + 18 * g * d**2 + 42 * g * d + 36 * g**2
 
 
+@_oracle
 def linear_coefficients(alpha, delta, gamma=3.0):
     """Eq. (8): ``(A, B)`` of the linearised angle dynamics ``a' = A a + B sin(omega t)``.
 
@@ -46,6 +67,7 @@ def _speed_coefficients(alpha, delta, gamma):
     return b1, a4, a2, a0
 
 
+@_oracle
 def speed(omega, alpha, delta, gamma=3.0):
     """Eq. (12): mean speed ``V / epsilon**2`` [r / t_m]."""
     b1, a4, a2, a0 = _speed_coefficients(alpha, delta, gamma)
@@ -53,6 +75,7 @@ def speed(omega, alpha, delta, gamma=3.0):
     return b1 * w2 / (a4 * w2**2 + a2 * w2 + a0)
 
 
+@_oracle
 def displacement(omega, alpha, delta, gamma=3.0):
     """Eq. (12): displacement per cycle ``X / epsilon**2 = 2 pi V / omega`` [r]."""
     b1, a4, a2, a0 = _speed_coefficients(alpha, delta, gamma)
@@ -60,6 +83,7 @@ def displacement(omega, alpha, delta, gamma=3.0):
     return 2 * math.pi * b1 * omega / (a4 * w2**2 + a2 * w2 + a0)
 
 
+@_oracle
 def power(omega, alpha, delta, gamma=3.0):
     """Eq. (15): mean power ``P / epsilon**2`` [mu r^3 / t_m^2]."""
     a, d, g = alpha, delta, gamma
@@ -89,6 +113,7 @@ def _efficiency_coefficients(alpha, delta, gamma):
     return n2, d6, d4, d2, d0
 
 
+@_oracle
 def efficiency(omega, alpha, delta, gamma=3.0):
     """Eqs. (16)-(17): Lighthill efficiency ``eta / epsilon**2 = V^2 / P`` [1 / (mu r)]."""
     n2, d6, d4, d2, d0 = _efficiency_coefficients(alpha, delta, gamma)
@@ -96,11 +121,13 @@ def efficiency(omega, alpha, delta, gamma=3.0):
     return n2 * w2 / (d6 * w2**3 + d4 * w2**2 + d2 * w2 + d0)
 
 
+@_oracle
 def omega_v(alpha, delta, gamma=3.0):
     """Eq. (18): the frequency that maximises ``V`` at fixed ``alpha, delta``."""
     return jnp.sqrt((2 * delta + 3 * gamma) * alpha * gamma / (3 * (7 * delta + 24 * gamma) * delta**3))
 
 
+@_oracle
 def omega_x(alpha, delta, gamma=3.0):
     """Eq. (19): the frequency that maximises ``X`` at fixed ``alpha, delta``.
 
@@ -111,6 +138,7 @@ def omega_x(alpha, delta, gamma=3.0):
     return jnp.sqrt(2 * a0 / (a2 + jnp.sqrt(a2**2 + 12 * a0 * a4)))
 
 
+@_oracle
 def omega_eta(alpha, delta, gamma=3.0):
     """Eq. (20): the positive root of ``2 d6 w^6 + d4 w^4 - d0 = 0`` (maximises ``eta``).
 
@@ -126,6 +154,7 @@ def omega_eta(alpha, delta, gamma=3.0):
     return jnp.sqrt(u)
 
 
+@_oracle
 def speed_at_omega_v(alpha, delta, gamma=3.0):
     """Eq. (21): ``V(omega_v, alpha, delta) / epsilon**2``."""
     a, d, g = alpha, delta, gamma
@@ -133,12 +162,14 @@ def speed_at_omega_v(alpha, delta, gamma=3.0):
             / ((d + 3 * g) * ((_q4(d, g) * a + 672 * g * d + 576 * g**2) ** 2)))
 
 
+@_oracle
 def alpha_v(delta, gamma=3.0):
     """Eq. (22), corrected (``docs/model.md``, "Corrections to the paper", item 9): the
     stiffness that maximises ``V(omega_v)``."""
     return 96 * gamma * (7 * delta + 6 * gamma) / _q4(delta, gamma)
 
 
+@_oracle
 def speed_at_alpha_v(delta, gamma=3.0):
     """Eq. (23) as printed (checked in ``docs/model.md``, "Corrections to the paper", item
     10): ``V(omega_v, alpha_v, delta)/epsilon^2``."""

@@ -44,6 +44,7 @@ from ._chain import Chain, as_chain, single_design
 from ._dynamics import _state, angle_rates_and_jacobian, dissipation, magnetic_power, rates, rates_given_angle_rates
 from ._leading_order import linear_response
 from ._linalg import inverse
+from ._model import EPSILON_MAX, EPSILON_RULE
 from ._metrics import SteadyState, make_steady_state, raise_if_failed, status_code
 
 # (max |epsilon|, half-period nodes m): chosen so that the highest retained harmonic (m - 1)
@@ -53,8 +54,11 @@ _NODE_TABLE = ((0.3, 10), (0.45, 12), (0.6, 14), (1.0, 18), (1.6, 26))
 
 
 def default_nodes(epsilon_max: float) -> int:
-    """Half-period collocation nodes ``m`` that resolve amplitudes up to ``epsilon_max``."""
+    """Half-period collocation nodes ``m`` that resolve amplitudes up to ``epsilon_max``
+    (at most 172, at the largest amplitude accepted, ``|epsilon| = 10`` rad)."""
     eps = abs(float(epsilon_max))
+    if not eps <= EPSILON_MAX:
+        raise ValueError(f"epsilon must be {EPSILON_RULE}; got epsilon={epsilon_max!r}")
     for bound, m in _NODE_TABLE:
         if eps <= bound:
             return m

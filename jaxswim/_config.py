@@ -10,6 +10,17 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 
+def x64_only(fn):
+    """Decorator: the function refuses to run (``RuntimeError``) when float64 is off."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        ensure_x64()
+        return fn(*args, **kwargs)
+    return wrapper
+
+
 def ensure_x64() -> None:
     """Raise ``RuntimeError`` if JAX's 64-bit mode has been switched off."""
     if not jax.config.jax_enable_x64:

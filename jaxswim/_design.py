@@ -24,7 +24,8 @@ import math
 import numpy as np
 
 from ._chain import Chain, check_links, filament_chain
-from ._model import CASES, RANGES, canonical_case, preset_swimmer
+from ._model import (CASES, EPSILON_MAX, EPSILON_RULE, RANGES, canonical_case,
+                     preset_swimmer)
 
 #: A rule is (kind, lo, hi): kind "pos" (> 0), "nonneg" (>= 0), "real" (finite),
 #: "pos_or_inf" (> 0, inf allowed); lo, hi the float64-safe range (None: unbounded).
@@ -105,8 +106,13 @@ class Family:
             if hi is not None:
                 out |= finite & (v > hi)
             for i in np.flatnonzero(~bad & out):
-                reason[i] = (f"{name} must lie in [{lo:g}, {hi:g}] (beyond it float64 results "
-                             f"under- or overflow); got {name}={float(v[i])!r}")
+                if name == "epsilon":
+                    rule = f"be {EPSILON_RULE}"
+                else:
+                    span = (f"lie in [{lo:g}, {hi:g}]" if lo is not None and hi is not None
+                            else f"be at most {hi:g}" if lo is None else f"be at least {lo:g}")
+                    rule = f"{span} (beyond it float64 results under- or overflow)"
+                reason[i] = f"{name} must {rule}; got {name}={float(v[i])!r}"
         self._extra_rules(arrays, reason, n)
         return reason
 
@@ -147,7 +153,7 @@ class PaperCase(Family):
     reference = {"omega": 0.5, "alpha": 10.0, "delta": 2.0}
     rules = {"omega": ("pos",) + RANGES["omega"], "alpha": ("nonneg", None, RANGES["alpha"][1]),
              "delta": ("pos",) + RANGES["delta"], "gamma": ("pos",) + RANGES["gamma"],
-             "epsilon": ("real", None, None)}
+             "epsilon": ("real", -EPSILON_MAX, EPSILON_MAX)}
 
     def __post_init__(self):
         object.__setattr__(self, "case", canonical_case(self.case))
@@ -185,7 +191,7 @@ class Filament(Family):
     rules = {"sp": ("pos", 1e-3, 1e3), "mn": ("real", -1e6, 1e6),
              "delta": ("pos_or_inf", 1e-6, 1e6), "mh": ("real", -1e6, 1e6),
              "kappa0": ("nonneg", None, 1e6), "gamma": ("pos",) + RANGES["gamma"],
-             "epsilon": ("real", None, None)}
+             "epsilon": ("real", -EPSILON_MAX, EPSILON_MAX)}
 
     def __post_init__(self):
         object.__setattr__(self, "links", check_links(self.links))

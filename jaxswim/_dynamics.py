@@ -35,10 +35,12 @@ import math
 import jax
 import jax.numpy as jnp
 
+from . import _config
 from ._chain import Chain, as_chain
 from ._linalg import solve2
 
 
+@_config.x64_only
 def psi(model, t):
     """Field direction ``psi(t) = epsilon sin(omega t)`` [rad]."""
     return model.epsilon * jnp.sin(model.omega * t)
@@ -101,6 +103,7 @@ class _Bodies:
         self.th, self.thd = th, thd
 
 
+@_config.x64_only
 def magnetic_torques(model, q, psi_t):
     """Field torques about z: ``(on each link (N,), on the cargo)`` [N m]."""
     ch = as_chain(model)
@@ -108,6 +111,7 @@ def magnetic_torques(model, q, psi_t):
     return ch.h * ch.B0 * jnp.sin(psi_t - beta), ch.h_head * ch.B0 * jnp.sin(psi_t - q[2])
 
 
+@_config.x64_only
 def balance(model, q, qdot, psi_t):
     """Residual ``G = A(q) qdot - b`` of the ``N + 3`` balance equations (see the module
     docstring). Affine in ``qdot``; zero on solutions. Shape ``(N + 3,)``."""
@@ -128,6 +132,7 @@ def balance(model, q, qdot, psi_t):
     return scale * jnp.concatenate([-force, -total[None], joints])
 
 
+@_config.x64_only
 def assemble(model, q, psi_t):
     """``A(q)`` (N+3, N+3) and ``b`` (N+3,), from the force balance by autodiff."""
     ch = as_chain(model)
@@ -167,12 +172,14 @@ def solve_rates(A, b):
     return solve_factored(factor_rates(A), b)
 
 
+@_config.x64_only
 def rates(model, q, psi_t):
     """``qdot`` (N+3,) at state ``q`` (N+3,) and field direction ``psi_t``."""
     A, b = assemble(model, q, psi_t)
     return solve_rates(A, b)
 
 
+@_config.x64_only
 def angle_rates_and_jacobian(model, a, psi_t):
     """``f(a, psi)`` (N+1,) of the angle dynamics and ``df/da`` (N+1, N+1).
 
@@ -195,6 +202,7 @@ def _state(a):
     return jnp.concatenate([jnp.zeros(2, dtype=a.dtype), a])
 
 
+@_config.x64_only
 def rates_given_angle_rates(model, a, adot, psi_t):
     """Full ``qdot`` (N+3,) when the angle rates ``adot`` (N+1,) are known (translation from
     the force rows: ``P xdot = b_x - Q adot``). Used where ``adot`` is available more
@@ -204,11 +212,13 @@ def rates_given_angle_rates(model, a, adot, psi_t):
     return jnp.concatenate([xdot, adot])
 
 
+@_config.x64_only
 def angle_rates(model, a, psi_t):
     """``(theta, phi_1..phi_N)'`` (N+1,) of the closed angle dynamics at angles ``a``."""
     return rates(model, _state(a), psi_t)[2:]
 
 
+@_config.x64_only
 def magnetic_power(model, q, qdot, psi_t):
     """Power delivered by the field, ``sum_j M_j beta_j' + M_head theta'``."""
     M_mag, M_head = magnetic_torques(model, q, psi_t)
@@ -216,6 +226,7 @@ def magnetic_power(model, q, qdot, psi_t):
     return jnp.sum(M_mag * betad) + M_head * qdot[2]
 
 
+@_config.x64_only
 def dissipation(model, q, qdot):
     """Rate of viscous dissipation, ``-sum over bodies (f . v + M w)`` (>= 0)."""
     B = _Bodies(as_chain(model), q, qdot)
@@ -223,12 +234,14 @@ def dissipation(model, q, qdot):
              + B.M_c * B.thd)
 
 
+@_config.x64_only
 def elastic_power(model, q, qdot):
     """Rate of change of the springs' energy, ``sum_j k_j phi_j phi_j'``."""
     ch = as_chain(model)
     return jnp.sum(ch.k * q[3:] * qdot[3:])
 
 
+@_config.x64_only
 def vector_field(t, y, model):
     """diffrax vector field of the augmented state ``y = (q, W, E)`` (N+5,).
 
@@ -245,6 +258,7 @@ def vector_field(t, y, model):
     ])
 
 
+@_config.x64_only
 def bodies(model, q):
     """Positions for drawing: ``(cargo centre (2,), link start points (N+1, 2))`` at ``q``,
     in the lab frame (joint 0 at ``q[:2]``)."""

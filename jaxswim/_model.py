@@ -61,7 +61,7 @@ def check_value(name: str, value, *, positive: bool = False, nonnegative: bool =
     """
     if not _is_concrete(value):
         return
-    arr = np.asarray(value, dtype=float)
+    arr = _real_array(name, value)
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite; got {name}={_show(value)}")
     if positive and not np.all(arr > 0):
@@ -76,6 +76,22 @@ RANGES = {"omega": (1e-12, 1e12), "alpha": (0.0, 1e12), "delta": (1e-6, 1e6),
           "gamma": (1e-3, 1e3)}
 
 
+#: Largest field amplitude |epsilon| [rad] the steady-state engine accepts: the collocation's
+#: node count grows with it (172 half-period nodes at 10 rad; ``default_nodes``).
+EPSILON_MAX = 10.0
+EPSILON_RULE = (f"within [-{EPSILON_MAX:g}, {EPSILON_MAX:g}] rad (the collocation's node count "
+                "grows with |epsilon|)")
+
+
+def check_epsilon(value) -> None:
+    """Raise ``ValueError`` if a concrete amplitude is beyond :data:`EPSILON_MAX`."""
+    if not _is_concrete(value):
+        return
+    arr = np.asarray(value, dtype=float)
+    if np.any(np.abs(arr) > EPSILON_MAX):
+        raise ValueError(f"epsilon must be {EPSILON_RULE}; got epsilon={_show(value)}")
+
+
 def check_range(name: str, value) -> None:
     """Raise ``ValueError`` if a concrete nondimensional parameter is outside ``RANGES``."""
     if not _is_concrete(value):
@@ -85,6 +101,32 @@ def check_range(name: str, value) -> None:
     if np.any(arr < lo) or np.any(arr > hi):
         raise ValueError(f"{name} must lie in [{lo:g}, {hi:g}] (beyond it float64 results "
                          f"under- or overflow); got {name}={_show(value)}")
+
+
+def _real_array(name, value) -> np.ndarray:
+    """``value`` as a float array, or ``ValueError`` naming ``name`` for complex numbers,
+    strings, dicts and other non-numbers (never a silent truncation)."""
+    if isinstance(value, (str, bytes, dict, set)) or value is None:
+        raise ValueError(f"{name} must be a real number or array; got {name}={value!r}")
+    try:
+        arr = np.asarray(value)
+    except Exception:
+        raise ValueError(f"{name} must be a real number or array; got {name}={value!r}") from None
+    if arr.dtype.kind not in "biuf":
+        raise ValueError(f"{name} must be a real number or array; got {name}={value!r}")
+    return arr.astype(float)
+
+
+def _real(name):
+    """An ``eqx.field`` converter to float64 that refuses non-real input, naming ``name``."""
+    def convert(x):
+        _config.ensure_x64()
+        if _is_concrete(x):
+            _real_array(name, x)
+        elif jnp.iscomplexobj(x):
+            raise ValueError(f"{name} must be real; got a traced {x.dtype} value")
+        return jnp.asarray(x, dtype=jnp.float64)
+    return convert
 
 
 def _show(value):
@@ -119,24 +161,26 @@ class Swimmer(eqx.Module):
     At least one of the two moments must be non-zero.
     """
 
-    r: jax.Array = eqx.field(converter=_f64)
-    l: jax.Array = eqx.field(converter=_f64)
-    gamma: jax.Array = eqx.field(converter=_f64)
-    mu: jax.Array = eqx.field(converter=_f64)
-    k: jax.Array = eqx.field(converter=_f64)
-    h_tail: jax.Array = eqx.field(converter=_f64)
-    h_head: jax.Array = eqx.field(converter=_f64)
-    B0: jax.Array = eqx.field(converter=_f64)
-    omega: jax.Array = eqx.field(converter=_f64)
-    epsilon: jax.Array = eqx.field(converter=_f64)
+    r: jax.Array = eqx.field(converter=_real("r"))
+    l: jax.Array = eqx.field(converter=_real("l"))
+    gamma: jax.Array = eqx.field(converter=_real("gamma"))
+    mu: jax.Array = eqx.field(converter=_real("mu"))
+    k: jax.Array = eqx.field(converter=_real("k"))
+    h_tail: jax.Array = eqx.field(converter=_real("h_tail"))
+    h_head: jax.Array = eqx.field(converter=_real("h_head"))
+    B0: jax.Array = eqx.field(converter=_real("B0"))
+    omega: jax.Array = eqx.field(converter=_real("omega"))
+    epsilon: jax.Array = eqx.field(converter=_real("epsilon"))
 
     def __check_init__(self):
+        _config.ensure_x64()
         for name in ("r", "l", "gamma", "mu", "B0", "omega"):
             check_value(name, getattr(self, name), positive=True)
         check_value("k", self.k, nonnegative=True)
         check_value("h_tail", self.h_tail)
         check_value("h_head", self.h_head)
         check_value("epsilon", self.epsilon)
+        check_epsilon(self.epsilon)
         if _is_concrete(self.h_tail) and _is_concrete(self.h_head):
             if np.any((np.asarray(self.h_tail) == 0) & (np.asarray(self.h_head) == 0)):
                 raise ValueError(

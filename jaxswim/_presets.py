@@ -161,6 +161,8 @@ def load_swimmer_file(path) -> Preset:
     optional ``name`` and ``measured_V`` [m/s], ``measured_X`` [m]. Values may sit at the top
     level or in a ``[swimmer]`` table. Raises ``ValueError`` naming a bad key or value."""
     path = os.fspath(path)
+    if not str(path).strip():
+        raise ValueError(f"--file needs a file name; got an empty one (--file {path!r})")
     try:
         with open(path, "rb") as fh:
             raw = fh.read()

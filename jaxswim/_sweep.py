@@ -44,8 +44,9 @@ def columns(family: Family) -> tuple:
 COLUMNS = columns(PaperCase("i"))
 
 
-def parse_range(name: str, text: str, *, need_n: bool = True):
-    """``LO:HI:N[:log]`` -> ``(lo, hi, n, log)``; a bare number is a one-point range."""
+def parse_range(name: str, text: str, *, need_n: bool = True, sample: bool = False):
+    """``LO:HI:N[:log]`` -> ``(lo, hi, n, log)``; a bare number is a one-point range. With
+    ``sample`` (``--sample``), ranges are ``LO:HI[:log]``: a point count ``N`` is refused."""
     parts = str(text).split(":")
     if len(parts) == 1:
         try:
@@ -55,6 +56,9 @@ def parse_range(name: str, text: str, *, need_n: bool = True):
         return v, v, 1, False
     log = len(parts) in (3, 4) and parts[-1] == "log"
     body = parts[:-1] if log else parts
+    if sample and len(body) != 2:
+        raise ValueError(f"--{name}: with --sample give LO:HI or LO:HI:log (the number of "
+                         f"designs is --n); got --{name}={text!r}")
     if len(body) not in ((3,) if need_n else (2, 3)):
         raise ValueError(f"--{name} must be LO:HI:N or LO:HI:N:log; got --{name}={text!r}")
     try:
@@ -162,11 +166,38 @@ def _chunk_path(parts, i):
     return os.path.join(parts, f"chunk_{i:08d}.npz")
 
 
+def check_out(out: str, resume: bool = False) -> None:
+    """Refuse an output path that cannot be written, before anything is computed: a
+    ``ValueError`` naming ``--out``. Its folder must exist (it is not created)."""
+    if not (out.endswith(".csv") or out.endswith(".parquet")):
+        raise ValueError(f"--out must end in .csv or .parquet; got --out={out!r}")
+    folder = os.path.dirname(os.path.abspath(out))
+    if os.path.isdir(out):
+        raise ValueError(f"--out is a folder, not a file; got --out={out!r}")
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise ValueError(f"--out's folder {folder!r} is a file, not a folder; got --out={out!r}")
+    if not os.path.isdir(folder):
+        raise ValueError(f"--out's folder {folder!r} does not exist (create it first); got "
+                         f"--out={out!r}")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ValueError(f"--out's folder {folder!r} is not writable; got --out={out!r}")
+    for path in (out, out + ".parts"):
+        if os.path.exists(path) and not os.access(path, os.W_OK):
+            raise ValueError(f"--out cannot be written ({path!r} is read-only); got "
+                             f"--out={out!r}")
+
+
 def _open_parts(parts, manifest, resume):
     path = os.path.join(parts, MANIFEST)
     if os.path.exists(path):
-        with open(path) as f:
-            old = json.load(f)
+        try:
+            with open(path) as f:
+                old = json.load(f)
+            if not isinstance(old, dict):
+                raise ValueError("not a JSON object")
+        except (OSError, ValueError) as e:
+            raise ValueError(f"{path} is not a jaxswim sweep manifest ({e}); remove {parts} to "
+                             "start again") from None
         if not resume:
             raise ValueError(f"{parts} holds an unfinished sweep: rerun with --resume to "
                              "finish it, or remove the folder to start again")
@@ -176,8 +207,11 @@ def _open_parts(parts, manifest, resume):
                              f"parameters ({old.get('model')}, {old.get('designs')} "
                              "designs); use the same parameters or another --out")
         return old
-    os.makedirs(parts, exist_ok=True)
-    _atomic_write(path, lambda f: f.write(json.dumps(manifest).encode()))
+    try:
+        os.makedirs(parts, exist_ok=True)
+        _atomic_write(path, lambda f: f.write(json.dumps(manifest).encode()))
+    except OSError as e:
+        raise ValueError(f"--out cannot be written: {parts}: {e.strerror}") from None
     return manifest
 
 
@@ -201,8 +235,7 @@ def run_sweep(case, designs: dict, out: str, *, chunk: int | None = None,
     _config.ensure_x64()
     t0 = time.perf_counter()
     family = as_family(case)
-    if not (out.endswith(".csv") or out.endswith(".parquet")):
-        raise ValueError(f"--out must end in .csv or .parquet; got --out={out!r}")
+    check_out(out, resume)
     if out.endswith(".parquet"):
         try:
             import pyarrow  # noqa: F401
