@@ -14,6 +14,7 @@ from ._collocation import collocation_steady_state as steady_state  # noqa: F401
 from ._collocation import default_nodes as default_nodes
 from ._collocation import periodic_orbit as periodic_orbit
 from ._collocation import orbit_rates as orbit_rates
+from ._collocation import orbit_floquet as orbit_floquet
 from ._collocation import DenseSolve as DenseSolve
 from ._collocation import FourierSolve as FourierSolve
 from ._collocation import LinearSolver as LinearSolver
@@ -43,6 +44,7 @@ from ._model import Swimmer as Swimmer
 from ._simulate import Trajectory as Trajectory
 from ._simulate import shooting_steady_state as shooting_steady_state
 from ._simulate import simulate as simulate
+from ._simulate import attracting_steady_state as attracting_steady_state
 
 __version__ = "0.1.0"
 from ._optimize import OptimizeResult as OptimizeResult

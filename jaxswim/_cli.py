@@ -201,12 +201,27 @@ def _simulate(args):
         if args.max_steps < 1:
             raise ValueError(f"--max-steps must be >= 1; got --max-steps={args.max_steps}")
     budget = {} if args.max_steps is None else {"max_steps": args.max_steps}
-    ss = (js.steady_state(sw, throw=False) if args.engine == "collocation"
-          else js.shooting_steady_state(sw, throw=False, **budget))
+    first = (js.steady_state(sw, throw=False, stability=True) if args.engine == "collocation"
+             else js.shooting_steady_state(sw, throw=False, **budget))
+    ss, symmetric = first, None
+    if first.status_name() == "unstable":
+        # the orbit found is not the one the swimmer settles on: report the attractor
+        ss = js.attracting_steady_state(sw, throw=False) if args.engine == "collocation" else (
+            js.shooting_steady_state(sw, start="rest", transient_periods=30, throw=False,
+                                     **budget))
+        symmetric = {k: float(getattr(first, k)) for k in ("V", "X", "P", "eta")}
+        symmetric.update(stable=False, floquet_radius=_radius(first))
+        print(f"jaxswim: warning: the periodic orbit found first ({first.method}) is unstable "
+              f"(Floquet |mu| = {symmetric['floquet_radius']:.4g}); reporting the attractor "
+              "reached from rest", file=sys.stderr)
     out = {"case": case, "omega": args.omega, "alpha": args.alpha, "delta": args.delta,
            "gamma": args.gamma, "epsilon": args.epsilon, "V": float(ss.V), "X": float(ss.X),
            "P": float(ss.P), "eta": float(ss.eta), "status": ss.status_name(),
-           "reason": ss.reason()}
+           "reason": ss.reason(), "engine": ss.method,
+           "stable": None if ss.stable is None else bool(ss.stable),
+           "floquet_radius": _radius(ss)}
+    if symmetric is not None:
+        out["unstable_orbit"] = symmetric
     _report_status(out, args.throw, f"residual {float(ss.residual):.1e}")
     if args.grad:
         grad = js.metric_gradients(case, args.omega, args.alpha, args.delta, args.gamma,
@@ -225,6 +240,9 @@ def _simulate(args):
     print(f"steady state, case ({case}): omega={args.omega:g} alpha={args.alpha:g} "
           f"delta={args.delta:g} gamma={args.gamma:g} epsilon={args.epsilon:g}")
     print(f"engine {ss.method}, status {out['status']} (residual {float(ss.residual):.1e})")
+    if out["stable"] is not None:
+        print(f"orbit {'stable' if out['stable'] else 'UNSTABLE'} (largest Floquet multiplier "
+              f"|mu| = {out['floquet_radius']:.4g})")
     print(f"  {'':<4}{'full model':>14}{'leading order':>15}{'ratio':>10}")
     for k, lv in (("V", lo.V), ("X", lo.X), ("P", lo.P), ("eta", lo.eta)):
         lv = float(lv) * e2
@@ -553,6 +571,14 @@ def _report_status(out, throw, detail=""):
         raise RuntimeError(f"the steady state failed: {out['status']}: {out['reason']}{extra}")
     print(f"jaxswim: warning: the steady state failed ({out['status']}: {out['reason']}"
           f"{extra}); the values are not trustworthy", file=sys.stderr)
+
+
+def _radius(ss):
+    """Largest Floquet multiplier modulus of a steady state (None if not computed)."""
+    if ss.floquet is None:
+        return None
+    r = float(np.max(np.abs(np.asarray(ss.floquet))))
+    return r if math.isfinite(r) else None
 
 
 def _dumps(out):

@@ -384,6 +384,47 @@ def _periodic_orbit(sw: Chain, n: int, *, tol, max_iterations, solver):
     return jnp.asarray(tau), A, res, it, tail
 
 
+#: Magnus steps over the half period for the Floquet multipliers of a collocation orbit
+FLOQUET_STEPS = 256
+
+
+def orbit_floquet(sw: Chain, A, steps: int = FLOQUET_STEPS):
+    """Floquet multipliers ``(N+1,)`` (complex) of the half-wave-antisymmetric orbit with
+    half-period node values ``A`` (n, N+1), without a time integrator.
+
+    The variational equation ``d(da)/dtau = J(a(tau), psi(tau)) da / omega`` along the
+    orbit's trigonometric interpolant is integrated over the half period by the fourth-order
+    Magnus method (two Gauss points per step, ``expm`` of each step's generator: exact for a
+    constant ``J``, so stiff designs are safe), giving ``Phi``; the one-period monodromy is
+    ``(-Phi)^2`` (``docs/model.md``, "Orbit stability"). Pure jnp: it jits, vmaps and is
+    cached by the persistent compilation cache.
+    """
+    n = A.shape[0]
+    _, Einv = _harmonic_basis(n)
+    coef = Einv @ A  # cosine rows, then sine rows (harmonics 1, 3, .., n-1)
+    k = np.arange(1, n, 2)
+    h = math.pi / steps
+    g = np.array([0.5 - math.sqrt(3) / 6, 0.5 + math.sqrt(3) / 6])
+    taus = (np.arange(steps)[:, None] + g[None, :]) * h  # (steps, 2) Gauss points
+
+    def generator(tau):
+        basis = jnp.concatenate([jnp.cos(k * tau), jnp.sin(k * tau)])
+        a = basis @ coef
+        _, J = angle_rates_and_jacobian(sw, a, sw.epsilon * jnp.sin(tau))
+        return J / sw.omega
+
+    G = jax.vmap(jax.vmap(generator))(jnp.asarray(taus))  # (steps, 2, d, d)
+    A1, A2 = G[:, 0], G[:, 1]
+    omega = 0.5 * h * (A1 + A2) + (math.sqrt(3) / 12) * h**2 * (A2 @ A1 - A1 @ A2)
+    steps_ = jax.vmap(jax.scipy.linalg.expm)(omega)
+
+    def compose(Phi, E):
+        return E @ Phi, None
+
+    Phi, _ = jax.lax.scan(compose, jnp.eye(A.shape[1]), steps_)
+    return jnp.linalg.eigvals(-Phi) ** 2
+
+
 def _orbit_rates(sw: Chain, tau, A):
     """``qdot`` (n, N+3) at the orbit's nodes, the angle rates from the spectral derivative
     (equal to ``f(a, psi)`` at convergence, but free of the cancellation in ``f`` at low
@@ -405,7 +446,7 @@ def orbit_rates(model, n: int):
 
 
 def collocation_steady_state(model, config: Collocation | None = None, *,
-                             throw: bool = True) -> SteadyState:
+                             throw: bool = True, stability: bool = False) -> SteadyState:
     """Periodic steady state of one design by Fourier collocation; see the module docstring.
 
     **Arguments:** ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one
@@ -413,7 +454,11 @@ def collocation_steady_state(model, config: Collocation | None = None, *,
     ``steady_state_batch``); ``config``: a :class:`Collocation`; ``throw``: raise on
     failure (the default, as in diffrax and optimistix: a runtime error carrying the
     :class:`~jaxswim.RESULTS` message, also under ``jit``/``vmap``, where any failed member
-    raises), or, with ``throw=False``, return the failure in ``status``.
+    raises), or, with ``throw=False``, return the failure in ``status``; ``stability``: also
+    compute the orbit's Floquet multipliers (:func:`orbit_floquet`: the variational equation
+    along the orbit by a fourth-order Magnus method) into ``floquet`` and ``stable``; an
+    unstable orbit then has status ``RESULTS.unstable`` (off by default; the CLI's
+    ``simulate`` always checks).
 
     **Returns:** a :class:`SteadyState` (``residual`` is the last relative Newton step;
     ``status`` a :class:`~jaxswim.RESULTS` code). Pure and differentiable; ``jax.vmap`` it
@@ -425,13 +470,15 @@ def collocation_steady_state(model, config: Collocation | None = None, *,
     config = Collocation() if config is None else config
     sw = single_design(model, "steady_state")
     n = config.nodes_for(sw.epsilon)
-    if not isinstance(throw, bool):
-        raise ValueError(f"throw must be True or False; got throw={throw!r}")
-    return _collocation_jit(sw, config, n, throw)
+    for k, v in (("throw", throw), ("stability", stability)):
+        if not isinstance(v, bool):
+            raise ValueError(f"{k} must be True or False; got {k}={v!r}")
+    return _collocation_jit(sw, config, n, throw, stability)
 
 
 @eqx.filter_jit
-def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool) -> SteadyState:
+def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool,
+                     stability: bool = False) -> SteadyState:
     tau, A, res, _, tail = _periodic_orbit(sw, n, tol=config.tol,
                                            max_iterations=config.max_iterations,
                                            solver=config.solver_for(sw.links))
@@ -444,10 +491,16 @@ def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool) -> Ste
 
     # x' and the powers are even under a -> -a, psi -> -psi: the half period gives the mean
     means = jnp.mean(jax.vmap(node)(A, qd, psis), axis=0)
+    floquet, unstable = None, False
+    if stability:
+        floquet = orbit_floquet(jax.lax.stop_gradient(sw), jax.lax.stop_gradient(A))
+        unstable = ~(jnp.max(jnp.abs(floquet)) < 1)
     status = status_code(nonfinite=~(jnp.all(jnp.isfinite(means)) & jnp.isfinite(res)
                                      & jnp.isfinite(tail)),
                          not_converged=~(res <= config.tol),
-                         under_resolved=~(tail <= config.tail_tol))
+                         under_resolved=~(tail <= config.tail_tol),
+                         unstable=unstable)
     ss = make_steady_state(sw, V=means[0], P=means[1], P_dissipation=means[2],
-                           residual=res, status=status, method=f"collocation(n={n})")
+                           residual=res, status=status, method=f"collocation(n={n})",
+                           floquet=floquet)
     return raise_if_failed(ss, throw)

@@ -31,7 +31,10 @@ class RESULTS:
     - ``integrator_failed`` (6, ``"integrator_failed"``): a diffrax solve failed (step limit,
       step size collapse);
     - ``line_search_failed`` (7, ``"line_search_failed"``): the optimiser's line search found
-      no further decrease (the objective is flat to rounding) before its stopping rule held.
+      no further decrease (the objective is flat to rounding) before its stopping rule held;
+    - ``unstable`` (8, ``"unstable"``): the equations are solved, but the periodic orbit has a
+      Floquet multiplier ``|mu| >= 1`` (``steady_state(..., stability=True)``, shooting): it
+      is not the orbit a swimmer settles on.
     """
 
     successful = 0
@@ -42,9 +45,10 @@ class RESULTS:
     max_iterations = 5
     integrator_failed = 6
     line_search_failed = 7
+    unstable = 8
 
     _names = ("converged", "not_converged", "invalid", "under_resolved", "nonfinite",
-              "max_iterations", "integrator_failed", "line_search_failed")
+              "max_iterations", "integrator_failed", "line_search_failed", "unstable")
     _messages = (
         "",
         "Newton's method did not converge (the last relative step stayed above tol within "
@@ -57,6 +61,9 @@ class RESULTS:
         "the time integrator failed (diffrax: step limit or step-size collapse)",
         "the line search could not improve the objective any further (flat to rounding) "
         "before the stopping rule held",
+        "the periodic orbit is unstable (a Floquet multiplier has |mu| >= 1): it is not the "
+        "steady state a swimmer settles on; shooting_steady_state(start='rest', "
+        "transient_periods=...) (the CLI's default) finds the attracting orbit",
     )
 
     @classmethod
@@ -89,15 +96,17 @@ INVALID = RESULTS.invalid_input
 STATUS_NAMES = {c: RESULTS.name(c) for c in RESULTS.codes()}
 
 
-def status_code(*, nonfinite, not_converged, under_resolved=False, integrator_failed=False):
+def status_code(*, nonfinite, not_converged, under_resolved=False, integrator_failed=False,
+                unstable=False):
     """The :class:`RESULTS` code of one result from its failure tests (traced booleans), the
-    most basic failure first: non-finite, integrator, Newton, then resolution."""
-    return jnp.where(nonfinite, RESULTS.nonfinite,
-                     jnp.where(integrator_failed, RESULTS.integrator_failed,
-                               jnp.where(not_converged, RESULTS.newton_not_converged,
-                                         jnp.where(under_resolved,
-                                                   RESULTS.tail_under_resolved,
-                                                   RESULTS.successful)))).astype(jnp.int32)
+    most basic failure first: non-finite, integrator, Newton, resolution, then stability."""
+    code = jnp.where(unstable, RESULTS.unstable, RESULTS.successful)
+    for test, c in ((under_resolved, RESULTS.tail_under_resolved),
+                    (not_converged, RESULTS.newton_not_converged),
+                    (integrator_failed, RESULTS.integrator_failed),
+                    (nonfinite, RESULTS.nonfinite)):
+        code = jnp.where(test, c, code)
+    return code.astype(jnp.int32)
 
 
 def raise_if_failed(ss: "SteadyState", throw: bool) -> "SteadyState":
@@ -126,6 +135,9 @@ class SteadyState(eqx.Module):
     - ``status``: a :class:`RESULTS` code (int32; 0 is success): ``status_name()`` and
       ``reason()`` say which failure.
     - ``method``: name of the engine (static).
+    - ``floquet``: the orbit's Floquet multipliers (complex, ``(N+1,)``: eigenvalues of the
+      one-period monodromy matrix of the angles), and ``stable``: ``max |mu| < 1``. Computed
+      by shooting always and by collocation with ``stability=True``; ``None`` otherwise.
     """
 
     V: jax.Array
@@ -137,6 +149,8 @@ class SteadyState(eqx.Module):
     residual: jax.Array
     status: jax.Array
     method: str = eqx.field(static=True, default="")
+    floquet: jax.Array | None = None
+    stable: jax.Array | None = None
 
     @property
     def converged(self):
@@ -167,13 +181,14 @@ def straight_drag(ch):
     return 6 * math.pi * ch.mu * ch.r + 2 * math.pi * ch.mu * jnp.sum(ch.l, axis=-1) / ch.gamma
 
 
-def make_steady_state(sw, *, V, P, P_dissipation, residual, status, method):
-    """A :class:`SteadyState` from the means of a chain ``sw`` (V, P, dissipation) and its
-    :class:`RESULTS` code ``status``."""
+def make_steady_state(sw, *, V, P, P_dissipation, residual, status, method, floquet=None):
+    """A :class:`SteadyState` from the means of a chain ``sw`` (V, P, dissipation), its
+    :class:`RESULTS` code ``status`` and, optionally, its Floquet multipliers."""
+    stable = None if floquet is None else jnp.max(jnp.abs(floquet)) < 1
     T = 2 * math.pi / sw.omega
     drag = straight_drag(sw)
     # epsilon = 0 gives V = P = 0: eta is then 0 (its limit), never 0/0
     ratio = jnp.where(P > 0, V**2 / jnp.where(P > 0, P, 1.0), 0.0)
     return SteadyState(V=V, X=V * T, P=P, P_dissipation=P_dissipation, eta=ratio,
                        eta_lighthill=drag * ratio, residual=residual, status=status,
-                       method=method)
+                       method=method, floquet=floquet, stable=stable)

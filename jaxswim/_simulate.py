@@ -11,6 +11,7 @@ engine; its periodicity residual is reported, so a result says how far it is con
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import diffrax
@@ -23,7 +24,7 @@ from . import _config
 from ._chain import single_design
 from ._dynamics import angle_rates, psi, vector_field
 from ._leading_order import linear_response
-from ._metrics import SteadyState, make_steady_state, raise_if_failed, status_code
+from ._metrics import RESULTS, SteadyState, make_steady_state, raise_if_failed, status_code
 
 
 class Trajectory(eqx.Module):
@@ -113,8 +114,12 @@ def _period_map(sw, a0, solver, controller, max_steps):
     return sol.ys[-1], sol.result
 
 
+START = ("leading-order", "rest")
+
+
 def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
                           max_steps=200_000, newton_iterations=6, tol=1e-11,
+                          start="leading-order", transient_periods: int = 0,
                           throw: bool = True) -> SteadyState:
     """Periodic steady state by Newton shooting on the period map (time-domain reference).
 
@@ -131,6 +136,16 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
     ``newton_not_converged``, ``integrator_failed`` or ``nonfinite``. ``throw``: raise on
     failure (default) or return the status, as for :func:`~jaxswim.steady_state`. Defaults: Kvaerno5 at rtol 1e-12, atol 1e-14.
     A reference for tests and benchmarks, not the fast engine.
+
+    **Start and attractor:** ``start`` is ``'leading-order'`` (the default: the orbit of the
+    linearised dynamics), ``'rest'`` (all angles 0) or an array of the ``N+1`` angles at
+    ``t = 0``; ``transient_periods`` periods are first integrated from it, so that
+    ``start='rest', transient_periods=30`` converges to the orbit a swimmer started from
+    rest settles on (the attractor), whatever its symmetry.
+
+    **Stability:** the last Newton matrix is ``M - I`` with ``M`` the monodromy, so
+    ``floquet`` (its eigenvalues) and ``stable`` come free; an unstable orbit has status
+    ``RESULTS.unstable``.
     """
     _config.ensure_x64()
     sw = single_design(model, "shooting_steady_state")
@@ -142,12 +157,33 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
                   else stepsize_controller)
     if not isinstance(throw, bool):
         raise ValueError(f"throw must be True or False; got throw={throw!r}")
-    return _shoot(sw, solver, controller, max_steps, newton_iterations, tol, throw)
+    if (isinstance(transient_periods, bool) or not isinstance(transient_periods, (int, np.integer))
+            or transient_periods < 0):
+        raise ValueError(f"transient_periods must be a non-negative integer; got "
+                         f"transient_periods={transient_periods!r}")
+    d = sw.links + 1
+    if isinstance(start, str):
+        if start not in START:
+            raise ValueError(f"start must be one of {', '.join(START)} or an array of {d} "
+                             f"angles; got start={start!r}")
+        a_start = (sw.epsilon * jnp.real(linear_response(sw)[2]) if start == "leading-order"
+                   else jnp.zeros(d))
+    else:
+        a_start = jnp.asarray(np.asarray(start, dtype=float))
+        if a_start.shape != (d,) or not np.all(np.isfinite(np.asarray(a_start))):
+            raise ValueError(f"start must be {d} finite angles (theta and {sw.links} joint "
+                             f"angles at t = 0); got start={start!r}")
+    return _shoot(sw, a_start, jnp.asarray(transient_periods), solver, controller, max_steps,
+                  newton_iterations, tol, throw)
 
 
 @eqx.filter_jit
-def _shoot(sw, solver, controller, max_steps, newton_iterations, tol, throw):
-    a0 = sw.epsilon * jnp.real(linear_response(sw)[2])
+def _shoot(sw, a_start, transient_periods, solver, controller, max_steps, newton_iterations,
+           tol, throw):
+    def period(_, a):
+        return _period_map(sw, a, solver, controller, max_steps)[0]
+
+    a0 = jax.lax.fori_loop(0, transient_periods, period, a_start)
 
     def residual(a):
         aT, result = _period_map(sw, a, solver, controller, max_steps)
@@ -157,24 +193,30 @@ def _shoot(sw, solver, controller, max_steps, newton_iterations, tol, throw):
         return jnp.maximum(jnp.max(jnp.abs(a)), 1e-300)
 
     def cond(c):
-        it, _, rel, bad_solve, nonfinite = c
+        it, _, rel, bad_solve, nonfinite, _ = c
         return (it < newton_iterations) & ~(rel < tol) & ~bad_solve & ~nonfinite
 
     def newton(c):
         # one period and its sensitivity in one forward-mode solve; stop at the first
         # periodic iterate, or at the first failed solve (its budget spent: no more solves)
-        it, a, _, _, _ = c
+        it, a, _, _, _, _ = c
         Jm, (F, result) = jax.jacfwd(residual, has_aux=True)(a)
         rel = jnp.max(jnp.abs(F)) / scale(a)
         bad_solve = result != diffrax.RESULTS.successful
         nonfinite = ~bad_solve & ~(jnp.all(jnp.isfinite(Jm)) & jnp.isfinite(rel))
         stop = bad_solve | nonfinite | (rel < tol)
         step = jnp.where(stop, 0.0, jnp.linalg.solve(Jm, F))
-        return it + 1, a - step, rel, bad_solve, nonfinite
+        return it + 1, a - step, rel, bad_solve, nonfinite, Jm
 
     false = jnp.asarray(False)
-    _, a, _, bad_solve, nonfinite = jax.lax.while_loop(
-        cond, newton, (jnp.asarray(0), a0, jnp.asarray(jnp.inf), false, false))
+    d = a0.shape[0]
+    _, a, _, bad_solve, nonfinite, Jm = jax.lax.while_loop(
+        cond, newton, (jnp.asarray(0), a0, jnp.asarray(jnp.inf), false, false,
+                       jnp.zeros((d, d))))
+    # the last Newton matrix is M - I (M the monodromy): the Floquet multipliers come free
+    ok_m = jnp.all(jnp.isfinite(Jm))
+    floquet = jnp.linalg.eigvals(jnp.where(ok_m, Jm, 0.0) + jnp.eye(d))
+    floquet = jnp.where(ok_m, floquet, jnp.nan)
     T = 2 * math.pi / sw.omega
     nq = a.shape[0] + 2
 
@@ -196,7 +238,32 @@ def _shoot(sw, solver, controller, max_steps, newton_iterations, tol, throw):
     status = status_code(nonfinite=nonfinite | (ok & ~(jnp.all(jnp.isfinite(y))
                                                        & jnp.isfinite(res))),
                          integrator_failed=bad_solve | ~ok,
-                         not_converged=~(res < tol))
+                         not_converged=~(res < tol),
+                         unstable=~(jnp.max(jnp.abs(floquet)) < 1))
     ss = make_steady_state(sw, V=y[0] / T, P=y[nq] / T, P_dissipation=y[nq + 1] / T,
-                           residual=res, status=status, method="shooting")
+                           residual=res, status=status, method="shooting", floquet=floquet)
     return raise_if_failed(ss, throw)
+
+
+def attracting_steady_state(model, config=None, *, periods: int = 30,
+                            throw: bool = True) -> SteadyState:
+    """The periodic steady state a swimmer started from rest settles on.
+
+    Collocation's half-wave-symmetric orbit with its Floquet multipliers
+    (``steady_state(..., stability=True)``); where that orbit is unstable, or not found,
+    shooting from rest after ``periods`` periods of transient
+    (``shooting_steady_state(start='rest', transient_periods=periods)``), which finds the
+    attractor whatever its symmetry (``docs/model.md``, "Orbit stability"). The returned
+    ``method`` says which engine gave the result; ``floquet`` and ``stable`` are always set.
+    One design at a time (a diffrax solve); the CLI's ``simulate`` uses it.
+    """
+    from ._collocation import collocation_steady_state
+
+    if not isinstance(throw, bool):
+        raise ValueError(f"throw must be True or False; got throw={throw!r}")
+    ss = collocation_steady_state(model, config, throw=False, stability=True)
+    if int(ss.status) == RESULTS.successful:
+        return ss
+    att = shooting_steady_state(model, start="rest", transient_periods=periods, throw=False)
+    att = dataclasses.replace(att, method=f"shooting from rest ({periods} periods)")
+    return raise_if_failed(att, throw)

@@ -1,0 +1,75 @@
+"""Orbit stability: Floquet multipliers of the periodic orbit, an unstable orbit never
+reported as converged, and the attractor a simulation from rest converges to."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import jaxswim as js
+from jaxswim._cli import main
+
+FIG2A = (0.5, 10.0, 2.0)
+
+
+def rest_simulation_speed(sw, periods=60):
+    """Mean speed over period ``periods`` of a plain diffrax simulation from rest (at the
+    default design and epsilon 3, periods 35, 45, 55, 60 differ from the attractor by 2.0e-4,
+    5.7e-6, 1.6e-7, 2.8e-8 relative: transients decay like 0.70^k)."""
+    T = 2 * math.pi / float(sw.omega)
+    tr = js.simulate(sw, periods * T, ts=np.array([(periods - 1) * T, periods * T]),
+                     max_steps=2_000_000)
+    return float(tr.q[1, 0] - tr.q[0, 0]) / T
+
+
+def test_collocation_multipliers_equal_shooting_monodromy():
+    sw = js.Swimmer.nondimensional("i", *FIG2A, 3.0, 0.4)
+    col = js.steady_state(sw, stability=True)
+    sh = js.shooting_steady_state(sw)
+    a = np.sort(np.abs(np.asarray(col.floquet)))
+    b = np.sort(np.abs(np.asarray(sh.floquet)))
+    np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-9)
+    assert bool(col.stable) and bool(sh.stable) and a[-1] < 1
+    assert js.steady_state(sw).floquet is None  # only on request
+
+
+def test_unstable_orbit_is_flagged_and_the_attractor_reported(capsys):
+    sw = js.Swimmer.nondimensional("i", *FIG2A, 3.0, 3.0)
+    sym = js.steady_state(sw, stability=True, throw=False)
+    assert sym.status_name() == "unstable" and not bool(sym.stable)
+    assert np.max(np.abs(np.asarray(sym.floquet))) > 1 and "unstable" in sym.reason()
+    with pytest.raises(Exception, match="unstable"):
+        js.steady_state(sw, stability=True)
+    att = js.attracting_steady_state(sw)
+    assert att.status_name() == "converged" and bool(att.stable)
+    assert att.method.startswith("shooting from rest")
+    assert float(sym.V) * float(att.V) < 0  # it even swims the other way
+    rc = main(["simulate", "--epsilon", "3", "--json"])
+    out, err = capsys.readouterr()
+    assert rc == 0
+    res = json.loads(out)
+    assert res["V"] == pytest.approx(float(att.V), rel=1e-10) and res["stable"] is True
+    assert res["unstable_orbit"]["stable"] is False and res["unstable_orbit"]["floquet_radius"] > 1
+    assert "unstable" in err
+
+
+@pytest.mark.slow
+def test_attractor_is_where_a_simulation_from_rest_goes():
+    sw = js.Swimmer.nondimensional("i", *FIG2A, 3.0, 3.0)
+    att = js.attracting_steady_state(sw)
+    assert att.V == pytest.approx(rest_simulation_speed(sw), rel=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case,design", [("i", (0.5713, 10.879, 1.7017)),
+                                         ("i", (0.06826, 10.88, 3.018)),
+                                         ("iii", (13.614, 8.7735, 4.9233))])
+@pytest.mark.parametrize("eps", [0.4, 1.0, 2.0, 3.0])
+def test_reported_orbit_is_the_attractor_table1(case, design, eps):
+    sw = js.Swimmer.nondimensional(case, *design, 3.0, eps)
+    att = js.attracting_steady_state(sw)
+    assert bool(att.stable)
+    assert att.V == pytest.approx(rest_simulation_speed(sw), rel=1e-6)
