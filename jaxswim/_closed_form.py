@@ -15,7 +15,7 @@ import math
 import jax.numpy as jnp
 
 from . import _config
-from ._model import _is_concrete, _real_array
+from ._model import _is_concrete, _real_array, check_value
 
 
 def _oracle(fn):
@@ -28,10 +28,14 @@ def _oracle(fn):
     def wrapper(*args, **kwargs):
         _config.ensure_x64()
         bound = sig.bind(*args, **kwargs)
-        for name, value in bound.arguments.items():
+        for name, value in list(bound.arguments.items()):
             if _is_concrete(value):
                 _real_array(name, value)
-        return fn(*args, **kwargs)
+                # the formulas' domain: omega, delta, gamma > 0 and alpha >= 0
+                check_value(name, value, positive=name in ("omega", "delta", "gamma"),
+                            nonnegative=name == "alpha")
+                bound.arguments[name] = jnp.asarray(value, jnp.float64)
+        return fn(*bound.args, **bound.kwargs)
     return wrapper
 
 

@@ -173,7 +173,8 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
         if a_start.shape != (d,) or not np.all(np.isfinite(np.asarray(a_start))):
             raise ValueError(f"start must be {d} finite angles (theta and {sw.links} joint "
                              f"angles at t = 0); got start={start!r}")
-    return _shoot(sw, a_start, jnp.asarray(transient_periods), solver, controller, max_steps,
+    # (a static count: the default, 0, compiles no transient loop)
+    return _shoot(sw, a_start, int(transient_periods), solver, controller, max_steps,
                   newton_iterations, tol, throw)
 
 
@@ -183,7 +184,8 @@ def _shoot(sw, a_start, transient_periods, solver, controller, max_steps, newton
     def period(_, a):
         return _period_map(sw, a, solver, controller, max_steps)[0]
 
-    a0 = jax.lax.fori_loop(0, transient_periods, period, a_start)
+    a0 = (jax.lax.fori_loop(0, transient_periods, period, a_start) if transient_periods
+          else a_start)
 
     def residual(a):
         aT, result = _period_map(sw, a, solver, controller, max_steps)
