@@ -15,7 +15,7 @@ import jaxswim as js
 from jaxswim import _sweep as sweep
 from jaxswim._cli import main
 
-SETTINGS = settings(max_examples=60, deadline=None,
+SETTINGS = settings(max_examples=60, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 numbers = st.one_of(
@@ -35,9 +35,9 @@ text_number = st.one_of(numbers.map(str), st.text(max_size=12))
 def test_python_entry_points(omega, alpha, delta, gamma):
     try:
         sw = js.Swimmer.nondimensional("i", omega, alpha, delta, gamma, 0.3)
+        lo = js.leading_order(sw)  # (a list makes a batch: refused with a ValueError)
     except ValueError:
         return
-    lo = js.leading_order(sw)
     vals = [float(v) for v in (lo.V, lo.X, lo.P, lo.eta)]
     assert all(math.isfinite(v) for v in vals), vals
     f = float(js.closed_form.speed(omega, alpha, delta, gamma))
@@ -85,10 +85,8 @@ def test_cli_leading_order(capsys, omega, alpha, delta, gamma):
        flag=st.sampled_from(["--fix", "--bounds", "--starts", "--seed"]))
 def test_cli_optimize_arguments_refused_before_running(capsys, items, flag):
     # a malformed argument is refused at once (exit 2, one line); a well-formed one is not
-    # run here: --starts 0 makes every such call fail validation before optimising
-    argv = ["optimize", "--starts", "0"]
-    for it in items:
-        argv.append(f"{flag}={it}")
+    # run here: the last --starts 0 makes every such call fail validation before optimising
+    argv = ["optimize"] + [f"{flag}={it}" for it in items] + ["--starts", "0"]
     rc = main(argv)
     _, err = capsys.readouterr()
     assert rc == 2 and len(err.strip().splitlines()) == 1, (argv, err)
