@@ -206,9 +206,9 @@ def _simulate(args):
     ss, symmetric = first, None
     if first.status_name() == "unstable":
         # the orbit found is not the one the swimmer settles on: report the attractor
-        ss = js.attracting_steady_state(sw, throw=False) if args.engine == "collocation" else (
-            js.shooting_steady_state(sw, start="rest", transient_periods=30, throw=False,
-                                     **budget))
+        from ._simulate import shooting_from_rest
+
+        ss = shooting_from_rest(sw, **budget)
         symmetric = {k: float(getattr(first, k)) for k in ("V", "X", "P", "eta")}
         symmetric.update(stable=False, floquet_radius=_radius(first))
         print(f"jaxswim: warning: the periodic orbit found first ({first.method}) is unstable "

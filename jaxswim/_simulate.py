@@ -266,6 +266,12 @@ def attracting_steady_state(model, config=None, *, periods: int = 30,
     ss = collocation_steady_state(model, config, throw=False, stability=True)
     if int(ss.status) == RESULTS.successful:
         return ss
-    att = shooting_steady_state(model, start="rest", transient_periods=periods, throw=False)
-    att = dataclasses.replace(att, method=f"shooting from rest ({periods} periods)")
-    return raise_if_failed(att, throw)
+    return raise_if_failed(shooting_from_rest(model, periods), throw)
+
+
+def shooting_from_rest(model, periods: int = 30, **shooting) -> SteadyState:
+    """Shooting from rest after ``periods`` periods of transient (``throw=False``), labelled
+    ``method='shooting from rest (P periods)'``: the attractor, whatever its symmetry."""
+    att = shooting_steady_state(model, start="rest", transient_periods=periods, throw=False,
+                                **shooting)
+    return dataclasses.replace(att, method=f"shooting from rest ({periods} periods)")
