@@ -307,7 +307,7 @@ def _sweep(args):
     for n, (lo, hi, _, _) in ranges.items():
         if not (math.isfinite(lo) and math.isfinite(hi)) and n not in fam.design:
             raise ValueError(f"--{n} must be finite; got --{n}={getattr(args, n)}")
-    designs = sweep.make_designs(ranges, sample=args.sample, n=args.n, seed=args.seed)
+    designs = sweep.design_list(ranges, sample=args.sample, n=args.n, seed=args.seed)
     pidx, pcount = 0, 1
     if args.num_processes > 1 or args.coordinator:
         import jax
@@ -593,7 +593,22 @@ def _check_finite(out):
         raise RuntimeError(f"solver produced non-finite {', '.join(bad)}")
 
 
+def _warning_line(message, category, filename, lineno, file=None, line=None):
+    """Warnings from the CLI as one line, ``jaxswim: warning: ...``."""
+    print(f"jaxswim: warning: {message}", file=sys.stderr if file is None else file)
+
+
 def main(argv=None) -> int:
+    import warnings
+
+    shown, warnings.showwarning = warnings.showwarning, _warning_line
+    try:
+        return _main(argv)
+    finally:
+        warnings.showwarning = shown
+
+
+def _main(argv) -> int:
     try:
         args = _build_parser().parse_args(argv)
         if not args.no_cache:

@@ -71,8 +71,9 @@ class Collocation(eqx.Module):
     - ``n``: number of nodes on the half period (even; harmonics up to ``n - 1``), or
       ``None`` to choose from the amplitude (:func:`default_nodes`; for traced ``epsilon``,
       the value for ``epsilon <= 1.6``).
-    - ``tol``: Newton stops when its last step, relative to ``max|a|``, is below ``tol``
-      (quadratic convergence then leaves an error far below ``tol``).
+    - ``tol``: Newton stops when its estimate of the orbit's error, relative to ``max|a|``,
+      is below ``tol`` (the last step, or that times ``theta / (1 - theta)`` once the steps
+      contract by ``theta``: ``docs/model.md``, "Stopping Newton's method").
     - ``max_iterations``: Newton iterations at most.
     - ``tail_tol``: largest allowed ratio of the highest retained harmonic to the largest.
     - ``solver``: how Newton's linear systems are solved, a :class:`DenseSolve` or
@@ -269,28 +270,32 @@ class FourierSolve(LinearSolver):
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
-def _implicit_orbit(solver: LinearSolver, A_c, Jf, state, sw: Chain):
+def _implicit_orbit(solver: LinearSolver, A_c, sw: Chain):
     """The converged orbit ``A_c`` as a function of the design ``sw``, differentiable to every
     order by the implicit-function theorem (``docs/model.md``, "Derivatives").
 
     The value is ``A_c``. The tangent solves ``J x = -dR/dp . p_dot`` with ``J = dR/dA`` at
     ``(A, sw)`` given to ``lax.custom_linear_solve`` as a matrix-free, differentiable operator
-    (a ``jvp`` of the residual); ``solver`` with the last Newton step's factors ``state``
-    (``Jf``) only supplies its inverse. Differentiating the tangent again differentiates
-    ``J``, ``dR/dp`` and the orbit inside them (through this same rule), so Hessians and
-    higher derivatives are exact, in forward and reverse mode.
+    (a ``jvp`` of the residual); ``solver``, factored at the converged orbit (only when a
+    derivative is asked for: Newton's own last factors are one step behind), only supplies
+    its inverse. Differentiating the tangent again differentiates ``J``, ``dR/dp`` and the
+    orbit inside them (through this same rule), so Hessians and higher derivatives are
+    exact, in forward and reverse mode.
     """
     return A_c
 
 
 @_implicit_orbit.defjvp
 def _implicit_orbit_jvp(solver, primals, tangents):
-    A_c, Jf, state, sw = primals
-    sw_dot = tangents[3]
-    A = _implicit_orbit(solver, A_c, Jf, state, sw)  # carries higher-order tangents
+    A_c, sw = primals
+    sw_dot = tangents[1]
+    A = _implicit_orbit(solver, A_c, sw)  # carries higher-order tangents
     n = A.shape[0]
     D = differentiation_matrix(n)
     tau = jnp.asarray(math.pi * np.arange(n) / n)
+    sw0, A0 = jax.lax.stop_gradient((sw, A))
+    _, Jf = _blocks(sw0, A0, sw0.epsilon * jnp.sin(tau))
+    state = solver.factor(sw0.omega, D, Jf)
 
     def residual(a, s):
         return _residual(s, a, D, s.epsilon * jnp.sin(tau))
@@ -307,10 +312,14 @@ def _implicit_orbit_jvp(solver, primals, tangents):
 
 
 def _newton(sw: Chain, A0, D, psis, tol, max_iterations, solver: LinearSolver):
-    """Newton on the collocation equations; stops when the step is below ``tol`` relative.
+    """Newton on the collocation equations, stopped on an estimate of the error of the
+    updated orbit (``docs/model.md``, "Stopping Newton's method"): the step ``s_k`` (relative
+    to ``max |A|``) itself, or, once two steps give the contraction ``theta = s_k / s_{k-1}
+    < 1``, ``theta / (1 - theta) * s_k`` (Hairer and Wanner's test for Newton iterations, a
+    bound on the remaining steps for any iteration that contracts by ``theta``; for Newton's
+    quadratic convergence it is conservative). Stops when the estimate is below ``tol``.
 
-    Returns the orbit, the last relative step, the iteration count, and the last Jacobian's
-    node blocks and solver factors (reused by the implicit-function step).
+    Returns the orbit, the last error estimate and the iteration count.
     """
     tiny = jnp.finfo(jnp.float64).tiny
 
@@ -318,20 +327,18 @@ def _newton(sw: Chain, A0, D, psis, tol, max_iterations, solver: LinearSolver):
         return (c[1] > tol) & (c[2] < max_iterations)
 
     def body(c):
-        A, _, it, _, _ = c
+        A, _, it, prev = c
         R, Jf = _linearise(sw, A, D, psis)
-        state = solver.factor(sw.omega, D, Jf)
-        dA = solver.solve(state, R)
+        dA = solver.solve(solver.factor(sw.omega, D, Jf), R)
         step = jnp.max(jnp.abs(dA)) / jnp.maximum(jnp.max(jnp.abs(A)), tiny)
         step = jnp.where(jnp.isfinite(step), step, jnp.inf)
-        return A - dA, step, it + 1, Jf, state
+        theta = step / prev
+        contracting = (it > 0) & (theta < 1)
+        err = jnp.where(contracting, theta / jnp.where(contracting, 1 - theta, 1) * step, step)
+        return A - dA, err, it + 1, step
 
-    n, d = A0.shape
-    Jf0 = jnp.zeros((n, d, d), A0.dtype)
-    state0 = jax.eval_shape(lambda j: solver.factor(sw.omega, D, j), Jf0)
-    state0 = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), state0)
-    init = (A0, jnp.asarray(jnp.inf, A0.dtype), jnp.asarray(0), Jf0, state0)
-    return jax.lax.while_loop(cond, body, init)
+    inf = jnp.asarray(jnp.inf, A0.dtype)
+    return jax.lax.while_loop(cond, body, (A0, inf, jnp.asarray(0), inf))[:3]
 
 
 def auto_solver(links: int) -> LinearSolver:
@@ -352,8 +359,8 @@ def periodic_orbit(model, n: int, *, tol=1e-10, max_iterations=30,
     ``solver``: a :class:`LinearSolver` for Newton's systems (default :func:`auto_solver`).
 
     **Returns:** ``(tau, A, residual, iterations, tail)``: half-period nodes ``tau`` (n,),
-    angles ``A`` (n, N+1) there (``a(tau + pi) = -a(tau)`` gives the rest), the last relative
-    Newton step, Newton iterations and the tail ratio of the highest odd harmonic.
+    angles ``A`` (n, N+1) there (``a(tau + pi) = -a(tau)`` gives the rest), Newton's estimate of their relative
+    error (:func:`_newton`), Newton iterations and the tail ratio of the highest odd harmonic.
     """
     _config.ensure_x64()
     sw = single_design(model, "periodic_orbit")
@@ -372,11 +379,11 @@ def _periodic_orbit(sw: Chain, n: int, *, tol, max_iterations, solver):
     _, _, a_hat = linear_response(sw)
     A0 = sw.epsilon * jnp.real(a_hat[None, :] * jnp.exp(1j * jnp.asarray(tau))[:, None])
     sw_c = jax.lax.stop_gradient(sw)
-    A_c, res, it, Jf, state = _newton(sw_c, jax.lax.stop_gradient(A0), D,
-                                      jax.lax.stop_gradient(psis), tol, max_iterations, solver)
+    A_c, res, it = _newton(sw_c, jax.lax.stop_gradient(A0), D, jax.lax.stop_gradient(psis),
+                           tol, max_iterations, solver)
     # the orbit as a function of the design: derivatives of every order by the implicit-
-    # function theorem, the last Newton step's factors supplying J^-1
-    A = _implicit_orbit(solver, A_c, *jax.lax.stop_gradient((Jf, state)), sw)
+    # function theorem
+    A = _implicit_orbit(solver, A_c, sw)
     _, Einv = _harmonic_basis(n)
     coef = jax.lax.stop_gradient(Einv @ A)  # cosine rows, then sine rows
     amp = jnp.hypot(coef[: n // 2], coef[n // 2:])  # (n/2, d): harmonics 1, 3, .., n-1
@@ -438,7 +445,7 @@ def orbit_rates(model, n: int):
     """The periodic orbit with the full rates at its nodes, for drawing strokes and paths.
 
     **Returns:** ``(tau, A, residual, tail, qdot)``: :func:`periodic_orbit`'s nodes, angles,
-    last Newton step and tail ratio, and ``qdot`` (n, N+3) at the nodes (half period; the
+    Newton error estimate and tail ratio, and ``qdot`` (n, N+3) at the nodes (half period; the
     other half follows from the reflection symmetry). Pure; jit it for speed.
     """
     tau, A, res, _, tail = periodic_orbit(model, n)
@@ -460,7 +467,7 @@ def collocation_steady_state(model, config: Collocation | None = None, *,
     unstable orbit then has status ``RESULTS.unstable`` (off by default; the CLI's
     ``simulate`` always checks).
 
-    **Returns:** a :class:`SteadyState` (``residual`` is the last relative Newton step;
+    **Returns:** a :class:`SteadyState` (``residual`` is Newton's estimate of the orbit's relative error;
     ``status`` a :class:`~jaxswim.RESULTS` code). Pure and differentiable; ``jax.vmap`` it
     over a batched model for many designs at once.
     """

@@ -18,8 +18,9 @@ class RESULTS:
     what to try. ``successful`` (0) is the only success.
 
     - ``successful`` (0, ``"converged"``);
-    - ``newton_not_converged`` (1, ``"not_converged"``): Newton's last relative step stayed
-      above ``tol`` within ``max_iterations`` (collocation), or the periodicity residual above
+    - ``newton_not_converged`` (1, ``"not_converged"``): Newton's error estimate (its last
+      relative step, or that times ``theta / (1 - theta)`` once it contracts by ``theta``)
+      stayed above ``tol`` within ``max_iterations`` (collocation), or the periodicity residual above
       ``tol`` (shooting);
     - ``invalid_input`` (2, ``"invalid"``): a parameter is out of its domain (batches and sweeps
       give the parameter and its value in ``reason``);
@@ -51,7 +52,7 @@ class RESULTS:
               "max_iterations", "integrator_failed", "line_search_failed", "unstable")
     _messages = (
         "",
-        "Newton's method did not converge (the last relative step stayed above tol within "
+        "Newton's method did not converge (its error estimate stayed above tol within "
         "max_iterations)",
         "the input is invalid",
         "the harmonic tail is under-resolved (the highest retained harmonic exceeds tail_tol "

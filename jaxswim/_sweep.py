@@ -6,8 +6,17 @@ the jitted engine, split over this process's devices (so each device compiles on
 written, as soon as it is done, to ``OUT.parts/chunk_XXXXXXXX.npz`` atomically (temporary
 name, fsync, rename, fsync of the folder). A sweep killed at any moment and rerun with
 ``resume=True`` computes only the chunks that are missing. When every chunk is there the
-output (CSV, or Parquet with pyarrow) is written atomically in grid order and the parts
-folder is removed.
+output (CSV, or Parquet with pyarrow) is written atomically in grid order, chunk by chunk,
+and the parts folder is removed.
+
+Designs are generated chunk by chunk (:class:`DesignList`: a lazy grid or sample), so a sweep
+needs memory for one chunk, whatever its size; one that cannot fit on the output's disk is
+refused before anything is computed. Each chunk file carries what identifies it (its index,
+the hash of its designs, the model, the engine and its node count, the jaxswim version) and
+is verified, with its CRC, whenever it is read: a chunk that is corrupt or belongs to
+another sweep is recomputed with a warning, never used. A fresh sweep (no ``resume``) never
+reads old chunks. A lock on ``OUT.lock`` (one byte per process) stops two runs from writing
+the same output at once: the second is refused with a ``ValueError``.
 
 Several processes (``jax.distributed``, one per host or GPU) share the chunks round robin:
 process ``p`` of ``P`` computes chunks ``i`` with ``i % P == p``; process 0 waits for all
@@ -16,20 +25,24 @@ chunk files (a shared file system is assumed) and writes the output.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import math
 import os
+import shutil
 import sys
 import time
+import warnings
 
 import numpy as np
 
 from . import _config
 from ._batch import (METRICS, _progress_reporter, as_family, config_for, evaluate_chunk,
-                     finish_status, raise_failures, sanitize)
+                     finish_status, sanitize)
 from ._design import Family, PaperCase
-from ._metrics import STATUS_NAMES
+from ._metrics import RESULTS, STATUS_NAMES
+from ._model import EPSILON_MAX
 
 MANIFEST = "manifest.json"
 
@@ -79,46 +92,125 @@ def grid_values(lo, hi, n, log) -> np.ndarray:
     return np.geomspace(lo, hi, n) if log else np.linspace(lo, hi, n)
 
 
-def make_designs(ranges: dict, *, sample: str | None = None, n: int | None = None,
-                 seed: int = 0) -> dict:
-    """The ordered designs of a sweep.
+class DesignList:
+    """An ordered list of ``size`` designs, generated on demand: ``take(start, stop)`` gives
+    the dict of parameter arrays of designs ``start..stop-1``. Made by :func:`design_list`
+    (a Cartesian grid or a random / Sobol sample) or from a dict of arrays; a sweep holds
+    one chunk of it in memory at a time."""
+
+    def __init__(self, params, size, take, identity, epsilon_bound):
+        self.params, self.size, self._take = tuple(params), int(size), take
+        self.identity, self._epsilon_bound = identity, epsilon_bound
+
+    def take(self, start: int, stop: int) -> dict:
+        start, stop = max(0, int(start)), min(self.size, int(stop))
+        return self._take(start, max(start, stop))
+
+    def epsilon_bound(self) -> float:
+        """The largest valid ``|epsilon|`` among the designs (for the node count)."""
+        return self._epsilon_bound()
+
+    def __len__(self):
+        return self.size
+
+
+def _valid_epsilon_max(values) -> float:
+    e = np.abs(np.asarray(values, dtype=float).ravel())
+    e = e[np.isfinite(e) & (e <= EPSILON_MAX)]
+    return float(e.max()) if e.size else 0.0
+
+
+def design_list(ranges: dict, *, sample: str | None = None, n: int | None = None,
+                seed: int = 0) -> DesignList:
+    """The ordered designs of a sweep, generated lazily (:class:`DesignList`).
 
     ``ranges`` maps each parameter (in the family's order, e.g. omega, alpha, delta, gamma,
     epsilon) to ``(lo, hi, N, log)``.
     Grid (``sample=None``): the Cartesian product in C order (first slowest, last fastest).
     ``sample='random'`` or ``'sobol'``: ``n`` points, uniform (log-uniform with ``log``) in
-    each range, reproducible for a given ``seed``; Sobol needs scipy.
+    each range, reproducible for a given ``seed`` and the same however they are cut into
+    chunks (the random stream is advanced, the Sobol sequence fast-forwarded); Sobol needs
+    scipy.
     """
     PARAMS = tuple(ranges)
     if sample is None:
         axes = [grid_values(*ranges[p]) for p in PARAMS]
-        mesh = np.meshgrid(*axes, indexing="ij")
-        return {p: m.ravel() for p, m in zip(PARAMS, mesh)}
+        shape = tuple(a.size for a in axes)
+        size = math.prod(shape)
+
+        def take(start, stop):
+            idx = np.unravel_index(np.arange(start, stop, dtype=np.int64), shape)
+            return {p: a[i] for p, a, i in zip(PARAMS, axes, idx)}
+
+        ident = dict(kind="grid", axes={p: a.tolist() if a.size <= 4096 else hashlib.sha256(
+            a.tobytes()).hexdigest() for p, a in zip(PARAMS, axes)})
+        eps = (lambda: _valid_epsilon_max(axes[PARAMS.index("epsilon")])) \
+            if "epsilon" in PARAMS else (lambda: 0.0)
+        return DesignList(PARAMS, size, take, ident, eps)
     if sample not in ("random", "sobol"):
         raise ValueError(f"--sample must be 'random' or 'sobol'; got --sample={sample!r}")
     if n is None or int(n) < 1:
         raise ValueError(f"--sample needs --n N >= 1; got --n={n!r}")
-    n = int(n)
-    if sample == "random":
-        u = np.random.default_rng(seed).random((n, len(PARAMS)))
-    else:
+    n, d = int(n), len(PARAMS)
+    if sample == "sobol":
         try:
             from scipy.stats import qmc
         except ImportError as e:  # pragma: no cover - scipy is in the test extra
             raise ValueError("--sample sobol needs scipy (pip install scipy)") from e
-        import warnings
 
+    def unit(start, stop):
+        if sample == "random":  # rows start.. of default_rng(seed).random((n, d))
+            bits = np.random.PCG64(seed)
+            bits.advance(start * d)
+            return np.random.Generator(bits).random((stop - start, d))
         with warnings.catch_warnings():  # balance is best at powers of 2; any n is allowed
             warnings.simplefilter("ignore", UserWarning)
-            u = qmc.Sobol(d=len(PARAMS), scramble=True, seed=seed).random(n)
-    out = {}
-    for j, p in enumerate(PARAMS):
-        lo, hi, _, log = ranges[p]
-        if log:
-            out[p] = np.exp(np.log(lo) + u[:, j] * (np.log(hi) - np.log(lo)))
-        else:
-            out[p] = lo + u[:, j] * (hi - lo)
-    return out
+            engine = qmc.Sobol(d=d, scramble=True, seed=seed)
+            if start:
+                engine.fast_forward(start)
+            return engine.random(stop - start)
+
+    def take(start, stop):
+        u, out = unit(start, stop), {}
+        for j, p in enumerate(PARAMS):
+            lo, hi, _, log = ranges[p]
+            if log:
+                out[p] = np.exp(np.log(lo) + u[:, j] * (np.log(hi) - np.log(lo)))
+            else:
+                out[p] = lo + u[:, j] * (hi - lo)
+        return out
+
+    ident = dict(kind=sample, seed=int(seed), ranges={p: [ranges[p][0], ranges[p][1],
+                                                          bool(ranges[p][3])] for p in PARAMS})
+    eps = (lambda: _valid_epsilon_max(ranges["epsilon"][:2])) if "epsilon" in PARAMS \
+        else (lambda: 0.0)
+    return DesignList(PARAMS, n, take, ident, eps)
+
+
+def make_designs(ranges: dict, *, sample: str | None = None, n: int | None = None,
+                 seed: int = 0) -> dict:
+    """:func:`design_list`'s designs as one dict of arrays (all in memory)."""
+    designs = design_list(ranges, sample=sample, n=n, seed=seed)
+    return designs.take(0, designs.size)
+
+
+def _as_design_list(family, designs) -> DesignList:
+    if isinstance(designs, DesignList):
+        missing = [p for p in family.params if p not in designs.params
+                   and family.defaults.get(p) is None]
+        if missing:
+            raise ValueError(f"{missing[0]} is required for {family.describe()}; got "
+                             f"{missing[0]}=None")
+        return designs
+    if not isinstance(designs, dict):
+        raise ValueError(f"designs must be a dict of parameter arrays or a DesignList; got "
+                         f"designs={designs!r}")
+    original, safe, _ = sanitize(family, designs)
+    size = next(iter(original.values())).size
+    return DesignList(family.params, size,
+                      lambda a, b: {k: v[a:b] for k, v in original.items()},
+                      dict(kind="arrays", sha256=_fingerprint(family, original)),
+                      lambda: float(np.max(np.abs(safe["epsilon"]))) if size else 0.0)
 
 
 def default_chunk(epsilon_max: float, angles: int = 2) -> int:
@@ -187,6 +279,102 @@ def check_out(out: str, resume: bool = False) -> None:
                              f"--out={out!r}")
 
 
+#: rough bytes per design on disk: a CSV row (label, parameters, metrics, status) and its
+#: chunk file, both present while the output is written
+_BYTES_PER_PARAM = 25
+_BYTES_PER_DESIGN = 5 * 25 + 12 + 5 * 8 + 16
+
+
+def _check_disk(out: str, n: int, params: int) -> None:
+    """Refuse a sweep whose output and chunks cannot fit on ``out``'s disk."""
+    need = n * (_BYTES_PER_DESIGN + params * _BYTES_PER_PARAM)
+    try:
+        usage = shutil.disk_usage(os.path.dirname(os.path.abspath(out)))
+    except OSError:  # pragma: no cover
+        return
+    if usage.total == 0:  # a pseudo file system (/proc): writing it will say what is wrong
+        return
+    free = usage.free
+    if need > free:
+        raise ValueError(f"--out: a sweep of {n:.4g} designs needs about {need / 1e9:.3g} GB on "
+                         f"disk (its output and chunks), but {os.path.dirname(os.path.abspath(out))!r} "
+                         f"has {free / 1e9:.3g} GB free; sweep fewer designs or write elsewhere; "
+                         f"got --out={out!r}")
+
+
+class _Lock:
+    """An exclusive, non-blocking lock on byte ``index`` of ``OUT.lock`` (POSIX record lock:
+    released by the kernel if the process dies), so two runs cannot write one sweep."""
+
+    def __init__(self, out: str, index: int, unlink: bool):
+        self.path, self.index, self.unlink, self.fd = out + ".lock", int(index), unlink, None
+
+    def __enter__(self):
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as e:
+                raise ValueError(f"--out cannot be written: {self.path}: {e.strerror}") from None
+            try:
+                fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB, 1, self.index)
+            except OSError:
+                os.close(fd)
+                raise ValueError(f"--out {self.path[:-5]!r} is being written by another jaxswim "
+                                 f"sweep (it holds {self.path}); wait for it to finish, or "
+                                 "use another --out") from None
+            try:  # the file may have been removed (and re-created) before we locked it
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                self.fd = fd
+                return self
+            os.close(fd)
+
+    def __exit__(self, *exc):
+        if self.unlink and exc[0] is None:
+            try:
+                os.remove(self.path)
+            except OSError:  # pragma: no cover
+                pass
+        os.close(self.fd)
+        return False
+
+
+def _chunk_meta(family, config, index, original) -> dict:
+    """What identifies chunk ``index``: stored in its file and checked when it is read."""
+    from . import __version__
+
+    h = hashlib.sha256()
+    for p in family.params:
+        h.update(np.ascontiguousarray(original[p], dtype=np.float64).tobytes())
+    rows = int(next(iter(original.values())).size)
+    return dict(index=int(index), rows=rows, designs=h.hexdigest(), model=family.label,
+                engine="collocation", nodes=config.n, version=__version__)
+
+
+def _save_chunk(path, meta, res):
+    _atomic_write(path, lambda f: np.savez(f, meta=np.array(json.dumps(meta, sort_keys=True)),
+                                           **res))
+
+
+def _load_chunk(path, meta):
+    """``(results, None)`` from a chunk file that matches ``meta``, else ``(None, why)``."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            got = json.loads(str(z["meta"][()]))
+            if got != json.loads(json.dumps(meta)):
+                diff = sorted(k for k in set(meta) | set(got) if got.get(k) != meta.get(k))
+                return None, f"it belongs to another sweep or version (differs in {', '.join(diff)})"
+            res = {k: np.asarray(z[k]) for k in METRICS + ("status",)}  # reads check the CRC
+    except Exception as e:  # truncated, empty, not a zip, bad CRC, missing keys ...
+        return None, f"it cannot be read ({type(e).__name__}: {e})"
+    if any(v.shape != (meta["rows"],) for v in res.values()):
+        return None, "its arrays have the wrong length"
+    res["status"] = res["status"].astype(np.int32)
+    return res, None
+
+
 def _open_parts(parts, manifest, resume):
     path = os.path.join(parts, MANIFEST)
     if os.path.exists(path):
@@ -209,26 +397,37 @@ def _open_parts(parts, manifest, resume):
         return old
     try:
         os.makedirs(parts, exist_ok=True)
+        # no manifest: whatever chunks are here are not this sweep's, and are never read
+        stale = [f for f in os.listdir(parts) if f.startswith("chunk_")]
+        for name in stale:
+            os.remove(os.path.join(parts, name))
+        if stale:
+            warnings.warn(f"removed {len(stale)} chunk file(s) without a manifest from {parts} "
+                          "(left by another sweep); starting afresh", RuntimeWarning,
+                          stacklevel=3)
         _atomic_write(path, lambda f: f.write(json.dumps(manifest).encode()))
     except OSError as e:
         raise ValueError(f"--out cannot be written: {parts}: {e.strerror}") from None
     return manifest
 
 
-def run_sweep(case, designs: dict, out: str, *, chunk: int | None = None,
+def run_sweep(case, designs, out: str, *, chunk: int | None = None,
               resume: bool = False, progress=None, process_index: int = 0,
               process_count: int = 1, wait_timeout: float = 3600.0, config=None,
               throw: bool = False) -> dict:
-    """Evaluate ``designs`` (dict of equal-length arrays, one per parameter of the family
-    ``case``: a paper case name or a :class:`Family`) and write ``out``.
+    """Evaluate ``designs`` (a :class:`DesignList`, or a dict of equal-length arrays, one per
+    parameter of the family ``case``: a paper case name or a :class:`Family`) and write
+    ``out``.
 
     **Returns:** the summary ``{"designs","computed","reused","failed","devices",
     "processes","seconds","designs_per_s", …}`` with a count for every
     :class:`~jaxswim.RESULTS` name (``converged``, ``not_converged``, ``invalid``,
-    ``under_resolved``, ``nonfinite``, ...) and ``reasons`` (message -> count). Invalid
-    designs are rows with status ``invalid``. With ``throw=False`` (the default) only a
-    failure of the sweep itself raises; with ``throw=True`` any failed design raises a
-    ``RuntimeError`` too, after the file is written.
+    ``under_resolved``, ``nonfinite``, ...), ``reasons`` (message -> count) and
+    ``recomputed`` (chunks found corrupt or foreign and computed again, each with a
+    ``RuntimeWarning``). Invalid designs are rows with status ``invalid``. With
+    ``throw=False`` (the default) only a failure of the sweep itself raises; with
+    ``throw=True`` any failed design raises a ``RuntimeError`` too, after the file is
+    written. A second run on the same ``out`` while one is running raises ``ValueError``.
     """
     import jax
 
@@ -241,44 +440,81 @@ def run_sweep(case, designs: dict, out: str, *, chunk: int | None = None,
             import pyarrow  # noqa: F401
         except ImportError:
             raise ValueError("--out FILE.parquet needs pyarrow (pip install 'jaxswim[parquet]')")
-    original, safe, reason = sanitize(family, designs)
-    n = reason.size
+    designs = _as_design_list(family, designs)
+    n = designs.size
+    _check_disk(out, n, len(family.params))
     size_per = family.chain(family.safe).links + 1
-    config = config_for(safe["epsilon"]) if config is None else config
+    eps_max = designs.epsilon_bound()
+    config = config_for([eps_max]) if config is None else config
     if chunk is None:
-        chunk = default_chunk(float(np.max(np.abs(safe["epsilon"]))) if n else 0.0, size_per)
+        chunk = default_chunk(eps_max if n else 0.0, size_per)
     if int(chunk) < 1:
         raise ValueError(f"--chunk must be >= 1; got --chunk={chunk!r}")
+    fingerprint = hashlib.sha256(json.dumps([family.label, designs.identity, n],
+                                            sort_keys=True).encode()).hexdigest()
     manifest = dict(model=family.label, designs=int(n), chunk=int(chunk), nodes=config.n,
-                    fingerprint=_fingerprint(family, original))
+                    fingerprint=fingerprint)
     parts = out + ".parts"
-    if resume and os.path.exists(out) and not os.path.exists(parts):
-        return _finished_already(out, family, original, t0, process_count)
-    if process_index == 0:
-        manifest = _open_parts(parts, manifest, resume)
-    else:
-        deadline = time.time() + wait_timeout
-        while not os.path.exists(os.path.join(parts, MANIFEST)):
-            if time.time() > deadline:
-                raise RuntimeError(f"timed out waiting for {parts}/{MANIFEST}")
-            time.sleep(0.05)
-        with open(os.path.join(parts, MANIFEST)) as f:
-            manifest = json.load(f)
-    chunk = int(manifest["chunk"])
+    with _Lock(out, process_index, unlink=process_index == 0):
+        if resume and os.path.exists(out) and not os.path.exists(parts):
+            return _finished_already(out, family, designs, t0, process_count)
+        if process_index == 0:
+            manifest = _open_parts(parts, manifest, resume)
+        else:
+            deadline = time.time() + wait_timeout
+            while not os.path.exists(os.path.join(parts, MANIFEST)):
+                if time.time() > deadline:
+                    raise RuntimeError(f"timed out waiting for {parts}/{MANIFEST}")
+                time.sleep(0.05)
+            with open(os.path.join(parts, MANIFEST)) as f:
+                manifest = json.load(f)
+        return _run(family, designs, out, parts, int(manifest["chunk"]), config, progress,
+                    process_index, process_count, wait_timeout, throw, t0, jax)
+
+
+def _chunk_designs(family, designs, chunk, i):
+    original, safe, reason = sanitize(family, designs.take(i * chunk, (i + 1) * chunk))
+    return original, safe, reason
+
+
+def _run(family, designs, out, parts, chunk, config, progress, process_index, process_count,
+         wait_timeout, throw, t0, jax):
+    n = designs.size
     n_chunks = -(-n // chunk) if n else 0
-    mine = [i for i in range(n_chunks) if i % process_count == process_index]
-    todo = [i for i in mine if not os.path.exists(_chunk_path(parts, i))]
-    reused = sum(min(chunk, n - i * chunk) for i in mine if i not in todo)
-    report = _progress_reporter(progress, sum(min(chunk, n - i * chunk) for i in mine))
-    done = reused
     size = min(chunk, n)
+    recomputed = []
+
+    def compute(i, why=None):
+        original, safe, _ = _chunk_designs(family, designs, chunk, i)
+        if why is not None:
+            warnings.warn(f"chunk {i} in {parts} is not used ({why}): recomputing it",
+                          RuntimeWarning, stacklevel=4)
+            recomputed.append(i)
+        res = evaluate_chunk(family, safe, config, size)
+        _save_chunk(_chunk_path(parts, i), _chunk_meta(family, config, i, original), res)
+        return res
+
+    def check(i):
+        """None when chunk ``i`` is missing, True when it is valid, else why not."""
+        path = _chunk_path(parts, i)
+        if not os.path.exists(path):
+            return None
+        original, _, _ = _chunk_designs(family, designs, chunk, i)
+        res, why = _load_chunk(path, _chunk_meta(family, config, i, original))
+        return True if res is not None else why
+
+    mine = [i for i in range(n_chunks) if i % process_count == process_index]
+    rows = lambda i: min(chunk, n - i * chunk)  # noqa: E731
+    state = {i: check(i) for i in mine}
+    reused = sum(rows(i) for i in mine if state[i] is True)
+    report = _progress_reporter(progress, sum(rows(i) for i in mine))
+    done = reused
     try:
-        for i in todo:
-            sl = slice(i * chunk, min((i + 1) * chunk, n))
-            res = evaluate_chunk(family, {k: a[sl] for k, a in safe.items()}, config, size)
-            _atomic_write(_chunk_path(parts, i), lambda f, r=res: np.savez(f, **r))
-            done += sl.stop - sl.start
-            report(done)
+        for i in mine:
+            if state[i] is not True:
+                compute(i, state[i])
+                done += rows(i)
+                report(done)
     except KeyboardInterrupt:
         print(f"\njaxswim: interrupted; {done} of {n} designs are saved in {parts}: rerun with "
               "--resume to finish", file=sys.stderr)
@@ -292,27 +528,41 @@ def run_sweep(case, designs: dict, out: str, *, chunk: int | None = None,
             if time.time() > deadline:
                 raise RuntimeError(f"timed out waiting for the other processes' chunks in {parts}")
             time.sleep(0.05)
-        res = {k: np.empty(n) for k in METRICS}
-        res["status"] = np.empty(n, dtype=np.int32)
-        for i in range(n_chunks):
-            with np.load(_chunk_path(parts, i)) as z:
-                sl = slice(i * chunk, min((i + 1) * chunk, n))
-                for k in res:
-                    res[k][sl] = z[k]
-        finish_status(res, reason)
-        _write_table(out, family, original, res)
+        counts = {name: 0 for name in STATUS_NAMES.values()}
+        reasons, failures = {}, []
+
+        def pieces():
+            for i in range(n_chunks):
+                original, _, reason = _chunk_designs(family, designs, chunk, i)
+                res, why = _load_chunk(_chunk_path(parts, i),
+                                       _chunk_meta(family, config, i, original))
+                if res is None:
+                    res = compute(i, why)
+                finish_status(res, reason)
+                for code, name in STATUS_NAMES.items():
+                    counts[name] += int(np.sum(res["status"] == code))
+                for r in res["reason"][res["reason"] != ""]:
+                    reasons[r] = reasons.get(r, 0) + 1
+                bad = np.flatnonzero(res["status"] != 0)
+                if bad.size and not failures:
+                    j = int(bad[0])
+                    failures.append((i * chunk + j, f"{RESULTS.name(res['status'][j])}: "
+                                                    f"{res['reason'][j]}"))
+                yield original, res
+
+        _write_table(out, family, pieces())
         for name in os.listdir(parts):
             os.remove(os.path.join(parts, name))
         os.rmdir(parts)
-        counts = {name: int(np.sum(res["status"] == code)) for code, name in STATUS_NAMES.items()}
         summary["failed"] = n - counts["converged"]
         summary.update(counts)
-        reasons = {}
-        for r in res["reason"][res["reason"] != ""]:
-            reasons[r] = reasons.get(r, 0) + 1
         summary["reasons"] = reasons
-        if throw:
-            raise_failures(res, f"sweep (written to {out})")
+        if throw and summary["failed"]:
+            first, why = failures[0]
+            raise RuntimeError(f"sweep (written to {out}): {summary['failed']} of {n} designs "
+                               f"failed; the first, design {first}: {why} (pass throw=False "
+                               "to get per-design status)")
+    summary["recomputed"] = sorted(recomputed)
     seconds = time.perf_counter() - t0
     summary["seconds"] = seconds
     summary["designs_per_s"] = (computed / seconds) if seconds > 0 else None
@@ -330,10 +580,11 @@ def _read_table(out):
     return {k: np.asarray(data[k]) for k in data.dtype.names}
 
 
-def _finished_already(out, family, original, t0, process_count):
+def _finished_already(out, family, designs, t0, process_count):
     """``--resume`` of a sweep whose output is complete: check it is the same sweep."""
     t = _read_table(out)
-    n = next(iter(original.values())).size
+    n = designs.size
+    original, _, _ = sanitize(family, designs.take(0, n)) if n else ({}, None, None)
     same = (all(p in t for p in family.params) and len(t[family.params[0]]) == n
             and all(np.array_equal(np.asarray(t[p], float), a, equal_nan=True)
                     for p, a in original.items())
@@ -346,34 +597,56 @@ def _finished_already(out, family, original, t0, process_count):
     seconds = time.perf_counter() - t0
     return dict(designs=int(n), computed=0, reused=int(n),
                 failed=int(n) - counts["converged"], devices=None,
-                processes=process_count, **counts, reasons={}, seconds=seconds,
-                designs_per_s=None)
+                processes=process_count, **counts, reasons={}, recomputed=[],
+                seconds=seconds, designs_per_s=None)
 
 
-def _write_table(out, family, original, res):
-    n = next(iter(original.values())).size
+def _write_table(out, family, pieces):
+    """Write the output from ``pieces`` (an iterator of ``(designs, results)`` per chunk, in
+    order), one chunk in memory at a time; atomically (temporary file, then rename)."""
     COLUMNS = columns(family)
     (label, value), = family.label.items()
-    cols = {label: np.full(n, value, dtype=object)}
-    for p, a in original.items():
-        cols[p] = a
-    for k in METRICS:
-        cols[k] = res[k]
-    cols["status"] = np.array([STATUS_NAMES[int(s)] for s in res["status"]], dtype=object)
+
+    def table(original, res):
+        m = next(iter(original.values())).size
+        cols = {label: np.full(m, value, dtype=object)}
+        cols.update(original)
+        for k in METRICS:
+            cols[k] = res[k]
+        cols["status"] = np.array([STATUS_NAMES[int(s)] for s in res["status"]], dtype=object)
+        return cols
+
     if out.endswith(".parquet"):
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        table = pa.table({c: (cols[c].tolist() if cols[c].dtype == object else cols[c])
-                          for c in COLUMNS})
-        _atomic_write(out, lambda f: pq.write_table(table, f))
+        def write(f):
+            writer = None
+            for original, res in pieces:
+                cols = table(original, res)
+                t = pa.table({c: (cols[c].tolist() if cols[c].dtype == object else cols[c])
+                              for c in COLUMNS})
+                if writer is None:
+                    writer = pq.ParquetWriter(f, t.schema)
+                writer.write_table(t)
+            if writer is None:  # no designs: an empty table with the columns
+                t = pa.table({c: pa.array([], pa.string() if c in (label, "status")
+                                          else pa.float64()) for c in COLUMNS})
+                writer = pq.ParquetWriter(f, t.schema)
+                writer.write_table(t)
+            writer.close()
+
+        _atomic_write(out, write)
         return
 
     def write(f):
         f.write((",".join(COLUMNS) + "\n").encode())
-        num = np.stack([cols[c] for c in COLUMNS[1:-1]], axis=1)
-        lines = [",".join([str(value)] + [repr(float(v)) for v in row] + [st])
-                 for row, st in zip(num, cols["status"])]
-        f.write(("\n".join(lines) + ("\n" if lines else "")).encode())
+        for original, res in pieces:
+            cols = table(original, res)
+            num = np.stack([np.asarray(cols[c], dtype=float) for c in COLUMNS[1:-1]], axis=1)
+            lines = [",".join([str(value)] + [repr(float(v)) for v in row] + [st])
+                     for row, st in zip(num, cols["status"])]
+            if lines:
+                f.write(("\n".join(lines) + "\n").encode())
 
     _atomic_write(out, write)

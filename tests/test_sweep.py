@@ -223,3 +223,142 @@ def test_results_bit_identical_however_the_batch_is_cut():
         r = js.steady_state_batch("i", w, a, d, 3.0, 0.4, chunk=chunk)
         for k in ("V", "X", "P", "eta"):
             assert np.array_equal(r[k], base[k]), (chunk, k)
+
+
+# --- sweep files that cannot lie: chunk identity, corruption, stale parts, locks, lazy grids
+
+def _chunks(out):
+    parts = out + ".parts"
+    return sorted(os.path.join(parts, n) for n in os.listdir(parts) if n.startswith("chunk_"))
+
+
+def _interrupted_sweep(tmp_path, name="c.csv"):
+    """A sweep of GRID in chunks of 8 whose output was not written (the parts are left as an
+    interruption before the final write would leave them)."""
+    out = str(tmp_path / name)
+    designs = sweep.design_list({"omega": (0.1, 1.5, 5, True), "alpha": (1.0, 20.0, 5, True),
+                                 "delta": (0.5, 4.0, 4, False), "gamma": (3.0, 3.0, 1, False),
+                                 "epsilon": (0.4, 0.4, 1, False)})
+    real = sweep._write_table
+    sweep._write_table = lambda *a: (_ for _ in ()).throw(KeyboardInterrupt)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            sweep.run_sweep("i", designs, out, chunk=8)
+    finally:
+        sweep._write_table = real
+    return out, designs
+
+
+@pytest.mark.parametrize("damage", ["swapped", "truncated", "empty", "bad_crc", "version"])
+def test_damaged_or_foreign_chunks_are_recomputed_on_resume(tmp_path, reference, damage,
+                                                            monkeypatch):
+    out, designs = _interrupted_sweep(tmp_path)
+    files = _chunks(out)
+    assert len(files) == 13
+    victim = files[3]
+    if damage == "swapped":  # another chunk's file copied over this one
+        with open(files[5], "rb") as f:
+            data = f.read()
+    else:
+        with open(victim, "rb") as f:
+            data = f.read()
+        if damage == "truncated":
+            data = data[: len(data) // 2]
+        elif damage == "empty":
+            data = b""
+        elif damage == "bad_crc":  # flip a byte inside the stored V array
+            i = data.index(b"V.npy") + 200
+            data = data[:i] + bytes([data[i] ^ 0xFF]) + data[i + 1:]
+    if damage == "version":
+        monkeypatch.setattr(js, "__version__", "0.0.0-other")
+    else:
+        with open(victim, "wb") as f:
+            f.write(data)
+    with pytest.warns(RuntimeWarning, match="recomputing") as rec:
+        s = sweep.run_sweep("i", designs, out, chunk=8, resume=True)
+    if damage == "version":  # every chunk came from "another version"
+        assert s["recomputed"] == list(range(13)) and s["reused"] == 0
+        assert "version" in str(rec[0].message)
+    else:
+        assert s["recomputed"] == [3] and s["reused"] == 100 - 8 and s["computed"] == 8
+    with open(out, "rb") as f:
+        assert f.read() == reference
+
+
+def test_fresh_sweep_never_reads_old_chunks(tmp_path, reference, capsys):
+    # a parts folder whose manifest is gone; one chunk has a valid identity but doctored values
+    out, _ = _interrupted_sweep(tmp_path)
+    victim = _chunks(out)[3]
+    with np.load(victim) as z:
+        doctored = {k: z[k] for k in z.files}
+    doctored["V"] = 2 * doctored["V"]
+    with open(victim, "wb") as f:
+        np.savez(f, **doctored)
+    os.remove(os.path.join(out + ".parts", "manifest.json"))
+    assert main(["sweep", *GRID, "--out", out, "--chunk", "8", "--json"]) == 0
+    assert "removed 13 chunk file(s) without a manifest" in capsys.readouterr().err
+    with open(out, "rb") as f:
+        assert f.read() == reference
+    # with the manifest kept, a fresh run (no --resume) is refused, not silently reused
+    out2, _ = _interrupted_sweep(tmp_path, "d.csv")
+    assert main(["sweep", *GRID, "--out", out2, "--chunk", "8"]) == 2
+    assert "--resume" in capsys.readouterr().err
+
+
+def test_a_second_run_on_the_same_output_is_refused(tmp_path, capsys):
+    out = str(tmp_path / "l.csv")
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import fcntl, os, sys, time; fd = os.open(sys.argv[1], "
+         "os.O_RDWR | os.O_CREAT); fcntl.lockf(fd, fcntl.LOCK_EX, 1, 0); print('locked', "
+         "flush=True); time.sleep(60)", out + ".lock"], stdout=subprocess.PIPE)
+    try:
+        assert holder.stdout.readline().strip() == b"locked"
+        assert main(["sweep", *GRID, "--out", out, "--resume"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "being written by another jaxswim sweep" in err
+        assert not os.path.exists(out + ".parts")
+    finally:
+        holder.kill()
+        holder.wait()
+    # the holder gone (its lock released by the kernel), the sweep runs and removes the lock
+    assert main(["sweep", "--case", "i", "--epsilon", "0.4", "--omega", "0.5", "--alpha", "1:2:2",
+                 "--delta", "1", "--out", out]) == 0
+    assert not os.path.exists(out + ".lock") and os.path.exists(out)
+
+
+def test_lazy_grid_and_samples_match_the_eager_designs():
+    ranges = {"omega": (0.1, 1.5, 7, True), "alpha": (1.0, 20.0, 3, False),
+              "delta": (0.5, 4.0, 5, False), "gamma": (3.0, 3.0, 1, False),
+              "epsilon": (0.1, 0.4, 2, False)}
+    for kw in ({}, dict(sample="random", n=50, seed=3), dict(sample="sobol", n=50, seed=3)):
+        lazy = sweep.design_list(ranges, **kw)
+        full = lazy.take(0, lazy.size)
+        pieces = [lazy.take(a, a + 9) for a in range(0, lazy.size, 9)]
+        for p in full:
+            assert np.array_equal(np.concatenate([q[p] for q in pieces]), full[p])
+        if not kw:
+            mesh = np.meshgrid(*[sweep.grid_values(*ranges[p]) for p in ranges], indexing="ij")
+            for p, m in zip(ranges, mesh):
+                assert np.array_equal(full[p], m.ravel())
+    rng = np.random.default_rng(3).random((50, 5))
+    assert np.array_equal(sweep.design_list(ranges, sample="random", n=50, seed=3).take(
+        0, 50)["alpha"], 1.0 + rng[:, 1] * 19.0)
+    # a grid of 1e18 designs is generated chunk by chunk: its last chunk is at hand at once
+    huge = sweep.design_list({"omega": (1.0, 2.0, 10**6, False), "alpha": (1.0, 2.0, 10**6, False),
+                              "delta": (1.0, 2.0, 10**6, False)})
+    assert huge.size == 10**18
+    last = huge.take(huge.size - 3, huge.size)
+    assert np.array_equal(last["delta"], np.linspace(1.0, 2.0, 10**6)[-3:])
+    assert np.all(last["omega"] == 2.0)
+
+
+def test_a_grid_too_large_for_the_disk_is_refused_before_computing(tmp_path, capsys):
+    out = str(tmp_path / "huge.csv")
+    t0 = time.perf_counter()
+    assert main(["sweep", "--case", "i", "--omega", "1:2:1000000", "--alpha", "1:2:1000000",
+                 "--delta", "1:2:1000000", "--epsilon", "0.4", "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "1e+18 designs" in err and "GB free" in err
+    assert time.perf_counter() - t0 < 30
+    assert not os.path.exists(out) and not os.path.exists(out + ".parts")
+    assert not os.path.exists(out + ".lock")
