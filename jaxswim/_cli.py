@@ -216,8 +216,9 @@ def _simulate(args):
               "reached from rest", file=sys.stderr)
     out = {"case": case, "omega": args.omega, "alpha": args.alpha, "delta": args.delta,
            "gamma": args.gamma, "epsilon": args.epsilon, "V": float(ss.V), "X": float(ss.X),
-           "P": float(ss.P), "eta": float(ss.eta), "status": ss.status_name(),
-           "reason": ss.reason(), "engine": ss.method,
+           "P": float(ss.P), "eta": float(ss.eta),
+           "V_error": None if ss.V_error is None else float(ss.V_error),
+           "status": ss.status_name(), "reason": ss.reason(), "engine": ss.method,
            "stable": None if ss.stable is None else bool(ss.stable),
            "floquet_radius": _radius(ss)}
     if symmetric is not None:

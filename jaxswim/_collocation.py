@@ -76,6 +76,8 @@ class Collocation(eqx.Module):
       contract by ``theta``: ``docs/model.md``, "Stopping Newton's method").
     - ``max_iterations``: Newton iterations at most.
     - ``tail_tol``: largest allowed ratio of the highest retained harmonic to the largest.
+    - ``precision_tol``: largest allowed ratio of ``V``'s error estimate to ``|V|``; above it
+      the status is ``RESULTS.imprecise`` (``docs/model.md``, "Precision of the mean speed").
     - ``solver``: how Newton's linear systems are solved, a :class:`DenseSolve` or
       :class:`FourierSolve`; ``None`` (default): :func:`auto_solver` (dense LU).
     """
@@ -84,13 +86,14 @@ class Collocation(eqx.Module):
     tol: float = eqx.field(static=True, default=1e-10)
     max_iterations: int = eqx.field(static=True, default=30)
     tail_tol: float = eqx.field(static=True, default=1e-7)
+    precision_tol: float = eqx.field(static=True, default=1e-3)
     solver: "LinearSolver | None" = eqx.field(static=True, default=None)
 
     def __check_init__(self):
         if self.n is not None and (isinstance(self.n, bool) or not isinstance(
                 self.n, (int, np.integer)) or self.n < 2 or self.n % 2):
             raise ValueError(f"n must be an even integer >= 2 or None; got n={self.n!r}")
-        for name in ("tol", "tail_tol"):
+        for name in ("tol", "tail_tol", "precision_tol"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
                     math.isfinite(v) and v > 0):
@@ -452,6 +455,20 @@ def orbit_rates(model, n: int):
     return tau, A, res, tail, _orbit_rates(as_chain(model), tau, A)
 
 
+def _speed_error(sw: Chain, A, psis, qd, res):
+    """An estimate of the absolute error of the mean speed ``V = mean_j x'_j`` (docs/model.md,
+    "Precision of the mean speed"): the difference between two evaluations of the mean that
+    round differently (``x'`` from the force rows with the spectral angle rates, as reported,
+    and from the full solve of the rates at the nodes), plus the orbit's error ``res``
+    (relative) and a few units of round-off times the size ``S = max_j |x'_j|`` of the terms
+    averaged. Not differentiated."""
+    sw, A, psis, qd, res = jax.lax.stop_gradient((sw, A, psis, qd, res))
+    direct = jax.vmap(lambda a, p: rates(sw, _state(a), p)[0])(A, psis)
+    S = jnp.max(jnp.abs(qd[:, 0]))
+    eps = jnp.finfo(jnp.float64).eps
+    return jnp.abs(jnp.mean(direct) - jnp.mean(qd[:, 0])) + S * (res + 8 * eps)
+
+
 def collocation_steady_state(model, config: Collocation | None = None, *,
                              throw: bool = True, stability: bool = False) -> SteadyState:
     """Periodic steady state of one design by Fourier collocation; see the module docstring.
@@ -498,6 +515,7 @@ def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool,
 
     # x' and the powers are even under a -> -a, psi -> -psi: the half period gives the mean
     means = jnp.mean(jax.vmap(node)(A, qd, psis), axis=0)
+    V_error = _speed_error(sw, A, psis, qd, res)
     floquet, unstable = None, False
     if stability:
         floquet = orbit_floquet(jax.lax.stop_gradient(sw), jax.lax.stop_gradient(A))
@@ -506,8 +524,9 @@ def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool,
                                      & jnp.isfinite(tail)),
                          not_converged=~(res <= config.tol),
                          under_resolved=~(tail <= config.tail_tol),
+                         imprecise=~(V_error <= config.precision_tol * jnp.abs(means[0])),
                          unstable=unstable)
     ss = make_steady_state(sw, V=means[0], P=means[1], P_dissipation=means[2],
                            residual=res, status=status, method=f"collocation(n={n})",
-                           floquet=floquet)
+                           floquet=floquet, V_error=V_error)
     return raise_if_failed(ss, throw)

@@ -35,7 +35,10 @@ class RESULTS:
       no further decrease (the objective is flat to rounding) before its stopping rule held;
     - ``unstable`` (8, ``"unstable"``): the equations are solved, but the periodic orbit has a
       Floquet multiplier ``|mu| >= 1`` (``steady_state(..., stability=True)``, shooting): it
-      is not the orbit a swimmer settles on.
+      is not the orbit a swimmer settles on;
+    - ``imprecise`` (9, ``"imprecise"``): the orbit is solved, but ``V``'s error estimate
+      ``V_error`` exceeds ``precision_tol`` of ``|V|``: the mean speed is lost to round-off
+      (stiff, slow designs whose speed is many orders below their oscillation).
     """
 
     successful = 0
@@ -47,9 +50,11 @@ class RESULTS:
     integrator_failed = 6
     line_search_failed = 7
     unstable = 8
+    imprecise = 9
 
     _names = ("converged", "not_converged", "invalid", "under_resolved", "nonfinite",
-              "max_iterations", "integrator_failed", "line_search_failed", "unstable")
+              "max_iterations", "integrator_failed", "line_search_failed", "unstable",
+              "imprecise")
     _messages = (
         "",
         "Newton's method did not converge (its error estimate stayed above tol within "
@@ -65,6 +70,9 @@ class RESULTS:
         "the periodic orbit is unstable (a Floquet multiplier has |mu| >= 1): it is not the "
         "steady state a swimmer settles on; shooting_steady_state(start='rest', "
         "transient_periods=...) (the CLI's default) finds the attracting orbit",
+        "V is not resolved: its error estimate V_error (two independent evaluations of the "
+        "mean and the orbit's error) exceeds precision_tol of |V|, so V is round-off, not a "
+        "result; report |V| < V_error",
     )
 
     @classmethod
@@ -98,11 +106,13 @@ STATUS_NAMES = {c: RESULTS.name(c) for c in RESULTS.codes()}
 
 
 def status_code(*, nonfinite, not_converged, under_resolved=False, integrator_failed=False,
-                unstable=False):
+                unstable=False, imprecise=False):
     """The :class:`RESULTS` code of one result from its failure tests (traced booleans), the
-    most basic failure first: non-finite, integrator, Newton, resolution, then stability."""
+    most basic failure first: non-finite, integrator, Newton, resolution, precision, then
+    stability."""
     code = jnp.where(unstable, RESULTS.unstable, RESULTS.successful)
-    for test, c in ((under_resolved, RESULTS.tail_under_resolved),
+    for test, c in ((imprecise, RESULTS.imprecise),
+                    (under_resolved, RESULTS.tail_under_resolved),
                     (not_converged, RESULTS.newton_not_converged),
                     (integrator_failed, RESULTS.integrator_failed),
                     (nonfinite, RESULTS.nonfinite)):
@@ -136,6 +146,9 @@ class SteadyState(eqx.Module):
     - ``status``: a :class:`RESULTS` code (int32; 0 is success): ``status_name()`` and
       ``reason()`` say which failure.
     - ``method``: name of the engine (static).
+    - ``V_error``: an estimate of the absolute error of ``V`` (``docs/model.md``, "Precision
+      of the mean speed"); where it exceeds ``precision_tol`` of ``|V|`` the status is
+      ``RESULTS.imprecise``. ``None`` where not estimated.
     - ``floquet``: the orbit's Floquet multipliers (complex, ``(N+1,)``: eigenvalues of the
       one-period monodromy matrix of the angles), and ``stable``: ``max |mu| < 1``. Computed
       by shooting always and by collocation with ``stability=True``; ``None`` otherwise.
@@ -152,6 +165,7 @@ class SteadyState(eqx.Module):
     method: str = eqx.field(static=True, default="")
     floquet: jax.Array | None = None
     stable: jax.Array | None = None
+    V_error: jax.Array | None = None
 
     @property
     def converged(self):
@@ -182,7 +196,8 @@ def straight_drag(ch):
     return 6 * math.pi * ch.mu * ch.r + 2 * math.pi * ch.mu * jnp.sum(ch.l, axis=-1) / ch.gamma
 
 
-def make_steady_state(sw, *, V, P, P_dissipation, residual, status, method, floquet=None):
+def make_steady_state(sw, *, V, P, P_dissipation, residual, status, method, floquet=None,
+                      V_error=None):
     """A :class:`SteadyState` from the means of a chain ``sw`` (V, P, dissipation), its
     :class:`RESULTS` code ``status`` and, optionally, its Floquet multipliers."""
     stable = None if floquet is None else jnp.max(jnp.abs(floquet)) < 1
@@ -192,4 +207,4 @@ def make_steady_state(sw, *, V, P, P_dissipation, residual, status, method, floq
     ratio = jnp.where(P > 0, V**2 / jnp.where(P > 0, P, 1.0), 0.0)
     return SteadyState(V=V, X=V * T, P=P, P_dissipation=P_dissipation, eta=ratio,
                        eta_lighthill=drag * ratio, residual=residual, status=status,
-                       method=method, floquet=floquet, stable=stable)
+                       method=method, floquet=floquet, stable=stable, V_error=V_error)

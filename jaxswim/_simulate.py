@@ -133,7 +133,9 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
     with the work and dissipation integrals) to give the means. ``status`` is
     ``RESULTS.successful`` when the periodicity residual ``max|a(T) - a(0)|``, relative to
     ``max|a(0)|``, is below ``tol`` and every solve succeeded; otherwise
-    ``newton_not_converged``, ``integrator_failed`` or ``nonfinite``. ``throw``: raise on
+    ``newton_not_converged``, ``integrator_failed`` or ``nonfinite``; ``imprecise`` when
+    ``V_error`` (the change of V when that last period is integrated at 1000x looser
+    tolerances) exceeds ``1e-3 |V|``. ``throw``: raise on
     failure (default) or return the status, as for :func:`~jaxswim.steady_state`. Defaults: Kvaerno5 at rtol 1e-12, atol 1e-14.
     A reference for tests and benchmarks, not the fast engine.
 
@@ -176,6 +178,18 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
     # (a static count: the default, 0, compiles no transient loop)
     return _shoot(sw, a_start, int(transient_periods), solver, controller, max_steps,
                   newton_iterations, tol, throw)
+
+
+#: largest allowed ratio of V's error estimate to |V| (the collocation's default too)
+PRECISION_TOL = 1e-3
+
+
+def _loosened(controller):
+    """``controller`` with 1000x looser ``rtol`` and ``atol`` (for V's error estimate)."""
+    if not (hasattr(controller, "rtol") and hasattr(controller, "atol")):
+        return controller  # a fixed step: the difference is then 0 (no estimate)
+    return eqx.tree_at(lambda c: (c.rtol, c.atol), controller,
+                       (1e3 * controller.rtol, 1e3 * controller.atol))
 
 
 @eqx.filter_jit
@@ -231,19 +245,29 @@ def _shoot(sw, a_start, transient_periods, solver, controller, max_steps, newton
             stepsize_controller=controller, max_steps=max_steps, throw=False,
         )
         ok = (result == diffrax.RESULTS.successful) & (sol.result == diffrax.RESULTS.successful)
-        return res, sol.ys[-1], ok
+        # V's error: the same period at 1000x looser tolerances (docs/model.md, "Precision of
+        # the mean speed"); the difference bounds the error of the tight solve
+        loose = diffrax.diffeqsolve(
+            diffrax.ODETerm(vector_field), solver, 0.0, T, T * 1e-3, y0, args=sw,
+            stepsize_controller=_loosened(controller), max_steps=max_steps, throw=False)
+        V_err = jnp.abs(loose.ys[-1][0] - sol.ys[-1][0]) / T
+        V_err = jnp.where(loose.result == diffrax.RESULTS.successful, V_err, jnp.inf)
+        return res, sol.ys[-1], ok, V_err
 
     def skipped(a):  # a failed Newton solve: no further integration
-        return jnp.asarray(jnp.nan), jnp.full(nq + 2, jnp.nan), false
+        nan = jnp.asarray(jnp.nan)
+        return nan, jnp.full(nq + 2, jnp.nan), false, nan
 
-    res, y, ok = jax.lax.cond(bad_solve | nonfinite, skipped, finish, a)
+    res, y, ok, V_err = jax.lax.cond(bad_solve | nonfinite, skipped, finish, a)
     status = status_code(nonfinite=nonfinite | (ok & ~(jnp.all(jnp.isfinite(y))
                                                        & jnp.isfinite(res))),
                          integrator_failed=bad_solve | ~ok,
                          not_converged=~(res < tol),
+                         imprecise=~(V_err <= PRECISION_TOL * jnp.abs(y[0] / T)),
                          unstable=~(jnp.max(jnp.abs(floquet)) < 1))
     ss = make_steady_state(sw, V=y[0] / T, P=y[nq] / T, P_dissipation=y[nq + 1] / T,
-                           residual=res, status=status, method="shooting", floquet=floquet)
+                           residual=res, status=status, method="shooting", floquet=floquet,
+                           V_error=V_err)
     return raise_if_failed(ss, throw)
 
 

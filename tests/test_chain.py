@@ -93,10 +93,12 @@ def test_uniform_filament_without_cargo_does_not_swim(n):
     lo_free, lo_tow = js.leading_order(free), js.leading_order(towing)
     assert abs(float(lo_tow.V)) > 1e-6  # the comparison is meaningful
     assert abs(float(lo_free.V)) < 1e-9 * abs(float(lo_tow.V))
-    ss_free, ss_tow = js.steady_state(free, COL), js.steady_state(towing, COL)
-    assert ss_free.status_name() == "converged" and ss_tow.status_name() == "converged"
+    ss_free, ss_tow = js.steady_state(free, COL, throw=False), js.steady_state(towing, COL)
+    assert ss_tow.status_name() == "converged"
     assert abs(float(ss_tow.V)) > 1e-7
-    assert abs(float(ss_free.V)) < 1e-9 * abs(float(ss_tow.V))
+    # the free filament's V is zero to within its error estimate, and says so
+    assert ss_free.status_name() == "imprecise"
+    assert abs(float(ss_free.V)) <= float(ss_free.V_error) < 1e-9 * abs(float(ss_tow.V))
     # the free filament is still driven: it takes power, it just gets nowhere
     assert float(ss_free.P) > 0 and float(lo_free.P) > 0
 

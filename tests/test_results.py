@@ -119,3 +119,63 @@ def test_cli_shooting_budget(capsys):
     with pytest.raises(ValueError, match="max_steps"):
         js.shooting_steady_state(js.Swimmer.nondimensional("i", 0.5, 10, 2, 3, 0.4),
                                  max_steps=0)
+
+
+# --- round-off honesty: a mean far below the round-off of its terms says so
+
+STIFF = [("ii", 1e-10, 1e10, 1e5, 3.0, 1.5), ("ii", 1e-12, 1e10, 1e5, 3.0, 3.0),
+         ("ii", 1e-12, 2e10, 1e5, 3.0, 3.0), ("ii", 1e-6, 1e10, 1e5, 3.0, 1.5)]
+
+
+@pytest.mark.parametrize("design", STIFF)
+def test_round_off_speed_is_reported_imprecise(design):
+    ss = js.steady_state(js.Swimmer.nondimensional(*design), throw=False)
+    assert ss.status_name() == "imprecise" and "round-off" in ss.reason()
+    assert abs(float(ss.V)) < float(ss.V_error)  # V is zero within its error, and says so
+    with pytest.raises(Exception, match="V is not resolved"):
+        js.steady_state(js.Swimmer.nondimensional(*design))
+
+
+@pytest.mark.parametrize("design", [("i", 0.5, 10.0, 2.0, 3.0, 0.4), ("iii", 1.0, 3.0, 1.0, 3.0, 0.4),
+                                    ("i", 0.05, 100.0, 5.0, 3.0, 1.5), ("ii", 1e-3, 1.0, 2.0, 3.0, 0.4)])
+def test_resolved_speeds_have_small_error_estimates(design):
+    ss = js.steady_state(js.Swimmer.nondimensional(*design))
+    assert ss.status_name() == "converged"
+    assert 0 < float(ss.V_error) < 1e-8 * abs(float(ss.V))
+
+
+def test_error_estimate_covers_a_change_of_resolution():
+    # the estimate against an independent evaluation (4 more nodes): it bounds the change
+    for design in STIFF[:2] + [("i", 0.5, 10.0, 2.0, 3.0, 0.4)]:
+        sw = js.Swimmer.nondimensional(*design)
+        n = js.Collocation().nodes_for(design[-1])
+        a = js.steady_state(sw, js.Collocation(n=n), throw=False)
+        b = js.steady_state(sw, js.Collocation(n=n + 4), throw=False)
+        assert abs(float(a.V) - float(b.V)) <= float(a.V_error) + float(b.V_error)
+
+
+def test_batches_and_sweeps_count_imprecise(tmp_path):
+    d = dict(omega=np.array([1e-10, 0.5]), alpha=np.array([1e10, 10.0]),
+             delta=np.array([1e5, 2.0]), gamma=np.full(2, 3.0), epsilon=np.array([1.5, 0.4]))
+    out = js.steady_state_batch("ii", **d)
+    assert [R.name(s) for s in out["status"]] == ["imprecise", "converged"]
+    assert "round-off" in out["reason"][0]
+    s = sweep.run_sweep("ii", d, str(tmp_path / "p.csv"))
+    assert s["imprecise"] == 1 and s["converged"] == 1
+
+
+@pytest.mark.slow
+def test_stiff_corner_against_shooting():
+    # ~70 s: shooting in the stiff corner is also round-off, and says so; the two engines'
+    # values lie within their combined error estimates
+    sw = js.Swimmer.nondimensional(*STIFF[0])
+    col, sh = js.steady_state(sw, throw=False), js.shooting_steady_state(sw, throw=False)
+    assert col.status_name() == sh.status_name() == "imprecise"
+    assert abs(float(col.V) - float(sh.V)) <= float(col.V_error) + float(sh.V_error)
+
+
+def test_shooting_error_estimate_on_a_resolved_design():
+    sw = js.Swimmer.nondimensional("i", 0.5, 10.0, 2.0, 3.0, 0.4)
+    sh, col = js.shooting_steady_state(sw), js.steady_state(sw)
+    assert sh.status_name() == "converged" and 0 <= float(sh.V_error) < 1e-8 * abs(float(sh.V))
+    assert abs(float(sh.V) - float(col.V)) <= float(sh.V_error) + float(col.V_error) + 1e-12 * abs(float(col.V))
