@@ -40,10 +40,11 @@ def nondimensional_metrics(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, co
     return ss.V, ss.X, ss.P, ss.eta, ss.status
 
 
-def design_metrics(family: Family, p: dict, config: Collocation):
+def design_metrics(family: Family, p: dict, config: Collocation, stability: bool = False):
     """``(V, X, P, eta, status)`` of the steady state of design ``p`` (a dict of the family's
-    parameters, traced allowed) of ``family``: pure and differentiable."""
-    ss = collocation_steady_state(family.chain(p), config, throw=False)
+    parameters, traced allowed) of ``family``: pure and differentiable. With ``stability``,
+    an orbit with a Floquet multiplier ``|mu| >= 1`` has status ``RESULTS.unstable``."""
+    ss = collocation_steady_state(family.chain(p), config, throw=False, stability=stability)
     return ss.V, ss.X, ss.P, ss.eta, ss.status
 
 
@@ -60,8 +61,8 @@ def as_family(case) -> Family:
 
 
 @eqx.filter_jit
-def _chunk_eval(family, p, config):
-    return jax.vmap(lambda q: design_metrics(family, q, config))(p)
+def _chunk_eval(family, p, config, stability=False):
+    return jax.vmap(lambda q: design_metrics(family, q, config, stability))(p)
 
 
 _BLOCK = 8
@@ -109,7 +110,7 @@ def config_for(epsilon_values) -> Collocation:
     return Collocation(n=default_nodes(float(np.max(np.abs(e))) if e.size else 0.0))
 
 
-def evaluate_chunk(family, safe, config, size, devices=None) -> dict:
+def evaluate_chunk(family, safe, config, size, devices=None, stability=False) -> dict:
     """Evaluate ``m <= size`` (already sanitised) designs as one padded call of ``size``
     designs, split evenly over ``devices`` (default: this process's local devices).
 
@@ -132,7 +133,7 @@ def evaluate_chunk(family, safe, config, size, devices=None) -> dict:
             piece = a[i * per:(i + 1) * per]
             piece = np.concatenate([piece, np.full(per - piece.size, family.safe[key])])
             part[key] = jnp.asarray(piece) if k == 1 else jax.device_put(piece, dev)
-        pending.append(_chunk_eval(family, part, config))
+        pending.append(_chunk_eval(family, part, config, stability))
     res = [np.concatenate([np.asarray(p[j]) for p in pending])[:m] for j in range(5)]
     out = dict(zip(METRICS, res[:4]))
     out["status"] = res[4].astype(np.int32)
@@ -169,7 +170,7 @@ def raise_failures(out: dict, what: str) -> None:
 def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsilon=0.4, *,
                        config=None, chunk: int = 2048,
                        progress: bool | Callable | None = None, devices=None,
-                       throw: bool = False, **params) -> dict:
+                       throw: bool = False, stability: bool = False, **params) -> dict:
     """Steady-state metrics of many nondimensional designs.
 
     **Arguments:**
@@ -187,6 +188,11 @@ def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsi
     - ``throw``: ``False`` (the default for batches, which exist to survey designs that may
       fail): return every design's status; ``True``: raise a ``RuntimeError`` naming the
       number of failures and the first one's reason, after all designs are computed.
+    - ``stability``: also compute each orbit's Floquet multipliers (``docs/model.md``,
+      "Orbit stability"); an unstable orbit then has status ``unstable`` instead of
+      ``converged``. Off by default: without it ``converged`` means the orbit solves the
+      equations, not that it is the attractor (rarely different below epsilon ~ 1.5; the
+      check costs several steady states per design).
 
     **Returns:** a dict of numpy arrays ``V, X, P, eta`` (float64, NaN only where ``status``
     is ``INVALID``), ``status`` (int :class:`~jaxswim.RESULTS` codes: 0 converged,
@@ -209,8 +215,9 @@ def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsi
     params.setdefault("epsilon", epsilon)
     if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise ValueError(f"chunk must be a positive integer; got chunk={chunk!r}")
-    if not isinstance(throw, bool):
-        raise ValueError(f"throw must be True or False; got throw={throw!r}")
+    for k, v in (("throw", throw), ("stability", stability)):
+        if not isinstance(v, bool):
+            raise ValueError(f"{k} must be True or False; got {k}={v!r}")
     if config is not None and not isinstance(config, Collocation):
         raise ValueError(f"config must be a Collocation; got config={config!r}")
     chunk = int(chunk)
@@ -224,7 +231,7 @@ def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsi
     for start in range(0, n, chunk):
         stop = min(start + chunk, n)
         res = evaluate_chunk(family, {k: a[start:stop] for k, a in safe.items()}, config,
-                             size, devices)
+                             size, devices, stability)
         for k, v in res.items():
             out[k][start:stop] = v
         report(stop)

@@ -114,6 +114,10 @@ def _build_parser():
     sw.add_argument("--process-id", type=int, default=0)
     sw.add_argument("--throw", action="store_true",
                     help="exit with code 1 (after writing --out) when any design failed")
+    sw.add_argument("--stability", action="store_true",
+                    help="check each orbit's Floquet multipliers: an unstable orbit gets status "
+                    "'unstable' (default: off; 'converged' then means the orbit solves the "
+                    "equations)")
     sw.add_argument("--json", action="store_true", help="print a JSON summary")
     op = sub.add_parser("optimize", help="maximise V, X or eta over (omega, alpha, delta), or "
                         "over (sp, mn, delta) of the N-link filament with --links N")
@@ -323,7 +327,8 @@ def _sweep(args):
 
     summary = sweep.run_sweep(fam, designs, args.out, chunk=args.chunk, resume=args.resume,
                               progress=sys.stderr.isatty() and not args.json,
-                              process_index=pidx, process_count=pcount)
+                              process_index=pidx, process_count=pcount,
+                              stability=args.stability)
     if pcount > 1:
         import jax
 

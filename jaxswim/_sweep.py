@@ -341,7 +341,7 @@ class _Lock:
         return False
 
 
-def _chunk_meta(family, config, index, original) -> dict:
+def _chunk_meta(family, config, index, original, stability=False) -> dict:
     """What identifies chunk ``index``: stored in its file and checked when it is read."""
     from . import __version__
 
@@ -350,7 +350,8 @@ def _chunk_meta(family, config, index, original) -> dict:
         h.update(np.ascontiguousarray(original[p], dtype=np.float64).tobytes())
     rows = int(next(iter(original.values())).size)
     return dict(index=int(index), rows=rows, designs=h.hexdigest(), model=family.label,
-                engine="collocation", nodes=config.n, version=__version__)
+                engine="collocation", nodes=config.n, stability=bool(stability),
+                version=__version__)
 
 
 def _save_chunk(path, meta, res):
@@ -414,7 +415,7 @@ def _open_parts(parts, manifest, resume):
 def run_sweep(case, designs, out: str, *, chunk: int | None = None,
               resume: bool = False, progress=None, process_index: int = 0,
               process_count: int = 1, wait_timeout: float = 3600.0, config=None,
-              throw: bool = False) -> dict:
+              throw: bool = False, stability: bool = False) -> dict:
     """Evaluate ``designs`` (a :class:`DesignList`, or a dict of equal-length arrays, one per
     parameter of the family ``case``: a paper case name or a :class:`Family`) and write
     ``out``.
@@ -428,12 +429,16 @@ def run_sweep(case, designs, out: str, *, chunk: int | None = None,
     ``throw=False`` (the default) only a failure of the sweep itself raises; with
     ``throw=True`` any failed design raises a ``RuntimeError`` too, after the file is
     written. A second run on the same ``out`` while one is running raises ``ValueError``.
+    ``stability``: check each orbit's Floquet multipliers (an unstable one gets status
+    ``unstable``), as in :func:`~jaxswim.steady_state_batch`; off by default.
     """
     import jax
 
     _config.ensure_x64()
     t0 = time.perf_counter()
     family = as_family(case)
+    if not isinstance(stability, bool):
+        raise ValueError(f"stability must be True or False; got stability={stability!r}")
     check_out(out, resume)
     if out.endswith(".parquet"):
         try:
@@ -452,6 +457,8 @@ def run_sweep(case, designs, out: str, *, chunk: int | None = None,
         raise ValueError(f"--chunk must be >= 1; got --chunk={chunk!r}")
     fingerprint = hashlib.sha256(json.dumps([family.label, designs.identity, n],
                                             sort_keys=True).encode()).hexdigest()
+    fingerprint = hashlib.sha256((fingerprint + f"stability={stability}").encode()).hexdigest() \
+        if stability else fingerprint
     manifest = dict(model=family.label, designs=int(n), chunk=int(chunk), nodes=config.n,
                     fingerprint=fingerprint)
     parts = out + ".parts"
@@ -469,7 +476,7 @@ def run_sweep(case, designs, out: str, *, chunk: int | None = None,
             with open(os.path.join(parts, MANIFEST)) as f:
                 manifest = json.load(f)
         return _run(family, designs, out, parts, int(manifest["chunk"]), config, progress,
-                    process_index, process_count, wait_timeout, throw, t0, jax)
+                    process_index, process_count, wait_timeout, throw, t0, jax, stability)
 
 
 def _chunk_designs(family, designs, chunk, i):
@@ -478,7 +485,7 @@ def _chunk_designs(family, designs, chunk, i):
 
 
 def _run(family, designs, out, parts, chunk, config, progress, process_index, process_count,
-         wait_timeout, throw, t0, jax):
+         wait_timeout, throw, t0, jax, stability):
     n = designs.size
     n_chunks = -(-n // chunk) if n else 0
     size = min(chunk, n)
@@ -490,8 +497,9 @@ def _run(family, designs, out, parts, chunk, config, progress, process_index, pr
             warnings.warn(f"chunk {i} in {parts} is not used ({why}): recomputing it",
                           RuntimeWarning, stacklevel=4)
             recomputed.append(i)
-        res = evaluate_chunk(family, safe, config, size)
-        _save_chunk(_chunk_path(parts, i), _chunk_meta(family, config, i, original), res)
+        res = evaluate_chunk(family, safe, config, size, stability=stability)
+        _save_chunk(_chunk_path(parts, i), _chunk_meta(family, config, i, original, stability),
+                    res)
         return res
 
     def check(i):
@@ -500,7 +508,7 @@ def _run(family, designs, out, parts, chunk, config, progress, process_index, pr
         if not os.path.exists(path):
             return None
         original, _, _ = _chunk_designs(family, designs, chunk, i)
-        res, why = _load_chunk(path, _chunk_meta(family, config, i, original))
+        res, why = _load_chunk(path, _chunk_meta(family, config, i, original, stability))
         return True if res is not None else why
 
     mine = [i for i in range(n_chunks) if i % process_count == process_index]
@@ -535,7 +543,7 @@ def _run(family, designs, out, parts, chunk, config, progress, process_index, pr
             for i in range(n_chunks):
                 original, _, reason = _chunk_designs(family, designs, chunk, i)
                 res, why = _load_chunk(_chunk_path(parts, i),
-                                       _chunk_meta(family, config, i, original))
+                                       _chunk_meta(family, config, i, original, stability))
                 if res is None:
                     res = compute(i, why)
                 finish_status(res, reason)

@@ -69,8 +69,9 @@ def test_filament_sweep_cli_columns_and_values(capsys, tmp_path):
     lines = out.read_text().splitlines()
     assert lines[0] == "links,sp,mn,delta,mh,kappa0,gamma,epsilon,V,X,P,eta,status"
     rows = [r.split(",") for r in lines[1:]]
-    assert len(rows) == 3 and all(r[-1] == "converged" for r in rows)
-    # no cargo, uniform links: fore-aft symmetric, V = 0 to round-off (relative to P)
+    # no cargo, uniform links: fore-aft symmetric, V = 0 to round-off (relative to P), which
+    # the status says (V is zero within its error estimate)
+    assert len(rows) == 3 and all(r[-1] == "imprecise" for r in rows)
     assert all(abs(float(r[8])) < 1e-12 * float(r[10]) for r in rows)
 
 

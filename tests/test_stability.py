@@ -73,3 +73,24 @@ def test_reported_orbit_is_the_attractor_table1(case, design, eps):
     att = js.attracting_steady_state(sw)
     assert bool(att.stable)
     assert att.V == pytest.approx(rest_simulation_speed(sw), rel=1e-6)
+
+
+def test_batches_and_sweeps_check_stability_on_request(tmp_path, capsys):
+    # the same two designs (stable at epsilon 0.4, unstable at 3) in a batch and in a sweep
+    d = dict(omega=np.full(2, FIG2A[0]), alpha=np.full(2, FIG2A[1]), delta=np.full(2, FIG2A[2]),
+             gamma=np.full(2, 3.0), epsilon=np.array([0.4, 3.0]))
+    plain = js.steady_state_batch("i", **d)
+    checked = js.steady_state_batch("i", **d, stability=True)
+    assert [js.RESULTS.name(s) for s in plain["status"]] == ["converged", "converged"]
+    assert [js.RESULTS.name(s) for s in checked["status"]] == ["converged", "unstable"]
+    assert "unstable" in checked["reason"][1]
+    np.testing.assert_array_equal(plain["V"], checked["V"])
+    with pytest.raises(ValueError, match="stability"):
+        js.steady_state_batch("i", **d, stability="yes")
+    out = str(tmp_path / "s.csv")
+    args = ["sweep", "--case", "i", "--omega", str(FIG2A[0]), "--alpha", str(FIG2A[1]),
+            "--delta", str(FIG2A[2]), "--epsilon", "0.4:3:2", "--out", out, "--json"]
+    assert main([*args, "--stability"]) == 0
+    assert json.loads(capsys.readouterr().out)["unstable"] == 1
+    assert [r.split(",")[-1] for r in open(out).read().splitlines()[1:]] == ["converged",
+                                                                            "unstable"]

@@ -65,8 +65,10 @@ def test_general_magnetisation_swims_at_zero_stiffness():
     assert ss.status_name() == "converged"
     assert abs(float(ss.V)) > 1e-6 and abs(float(lo.V)) > 1e-6
     assert rel(ss.P, ss.P_dissipation) < 1e-10
-    # and with only the tail magnetised it does not
-    assert abs(float(js.steady_state(sw.replace(h_head=0.0)).V)) < 1e-14
+    # and with only the tail magnetised it does not (V is round-off, and flagged so)
+    still = js.steady_state(sw.replace(h_head=0.0), throw=False)
+    assert still.status_name() == "imprecise"
+    assert abs(float(still.V)) <= float(still.V_error) < 1e-14
 
 
 @pytest.mark.parametrize("case", js.CASES)

@@ -197,6 +197,11 @@ def test_property_full_model(case, omega, alpha, delta, gamma, epsilon):
     if ss.status_name() == "converged":
         assert all(math.isfinite(v) for v in vals)
         assert abs(float(ss.P) - float(ss.P_dissipation)) <= 1e-8 * abs(float(ss.P)) + 1e-300
+    elif ss.status_name() == "imprecise":  # V is round-off (e.g. alpha = 0: V = 0 exactly)
+        assert math.isfinite(float(ss.V_error)) and ss.reason() != ""
+        assert abs(float(ss.V)) < 1e3 * float(ss.V_error)  # consistent with the status
+        # the rest of the orbit is fine: power still balances dissipation
+        assert abs(float(ss.P) - float(ss.P_dissipation)) <= 1e-8 * abs(float(ss.P)) + 1e-300
     else:  # allowed, but flagged with a reason: never an unflagged NaN
         assert ss.status_name() in ("not_converged", "under_resolved", "nonfinite")
         assert ss.reason() != ""

@@ -134,9 +134,10 @@ def test_alpha_zero_leading_order_does_not_swim():
 
 
 def test_alpha_zero_full_model_does_not_swim():
-    ss = js.steady_state(js.Swimmer.nondimensional("i", 0.5, 0.0, 2.0, 3.0, EPS))
-    assert int(ss.status) == js.CONVERGED
-    assert abs(float(ss.V)) < 1e-12
+    ss = js.steady_state(js.Swimmer.nondimensional("i", 0.5, 0.0, 2.0, 3.0, EPS), throw=False)
+    # V = 0 exactly (a rigid swimmer): the computed V is round-off, and the status says so
+    assert ss.status_name() == "imprecise"
+    assert abs(float(ss.V)) <= float(ss.V_error) < 1e-12
     assert float(ss.P) > 0.1 * EPS**2
 
 
@@ -251,10 +252,14 @@ def test_steady_state_batch_mixed_valid_and_invalid():
                 assert np.isnan(res[k][i]), (i, k)
             assert bad[i] in res["reason"][i], (i, res["reason"][i])
             continue
-        assert res["status"][i] == js.CONVERGED == 0, (i, res["reason"][i])
-        assert res["reason"][i] == ""
+        if alpha[i] == 0:  # V = 0 exactly: round-off, flagged as such
+            assert js.RESULTS.name(res["status"][i]) == "imprecise", (i, res["reason"][i])
+            assert "round-off" in res["reason"][i]
+        else:
+            assert res["status"][i] == js.CONVERGED == 0, (i, res["reason"][i])
+            assert res["reason"][i] == ""
         ss = js.steady_state(js.Swimmer.nondimensional("i", omega[i], alpha[i], delta[i], 3.0,
-                                                       eps[i]))
+                                                       eps[i]), throw=False)
         for k in ("V", "X", "P", "eta"):
             v = res[k][i]
             assert np.isfinite(v), (i, k)
