@@ -435,13 +435,15 @@ def orbit_floquet(sw: Chain, A, steps: int = FLOQUET_STEPS):
     return jnp.linalg.eigvals(-Phi) ** 2
 
 
-def _orbit_rates(sw: Chain, tau, A):
+def _orbit_rates(sw: Chain, tau, A, with_solved: bool = False):
     """``qdot`` (n, N+3) at the orbit's nodes, the angle rates from the spectral derivative
     (equal to ``f(a, psi)`` at convergence, but free of the cancellation in ``f`` at low
     frequency, where ``f`` is O(omega) out of O(1) torques)."""
     Adot = sw.omega * (differentiation_matrix(A.shape[0]) @ A)
     psis = sw.epsilon * jnp.sin(tau)
-    return jax.vmap(lambda a, ad, p: rates_given_angle_rates(sw, a, ad, p))(A, Adot, psis)
+    return jax.vmap(lambda a, ad, p: rates_given_angle_rates(sw, a, ad, p,
+                                                             with_solved=with_solved))(
+        A, Adot, psis)
 
 
 def orbit_rates(model, n: int):
@@ -455,15 +457,15 @@ def orbit_rates(model, n: int):
     return tau, A, res, tail, _orbit_rates(as_chain(model), tau, A)
 
 
-def _speed_error(sw: Chain, A, psis, qd, res):
+def _speed_error(qd, solved, res):
     """An estimate of the absolute error of the mean speed ``V = mean_j x'_j`` (docs/model.md,
     "Precision of the mean speed"): the difference between two evaluations of the mean that
     round differently (``x'`` from the force rows with the spectral angle rates, as reported,
     and from the full solve of the rates at the nodes), plus the orbit's error ``res``
     (relative) and a few units of round-off times the size ``S = max_j |x'_j|`` of the terms
-    averaged. Not differentiated."""
-    sw, A, psis, qd, res = jax.lax.stop_gradient((sw, A, psis, qd, res))
-    direct = jax.vmap(lambda a, p: rates(sw, _state(a), p)[0])(A, psis)
+    averaged. ``qd`` (n, N+3): the rates from the force rows; ``solved`` (n,): ``x'`` from the
+    full solve, with the same ``A, b`` at each node. Not differentiated."""
+    qd, direct, res = jax.lax.stop_gradient((qd, solved, res))
     S = jnp.max(jnp.abs(qd[:, 0]))
     eps = jnp.finfo(jnp.float64).eps
     return jnp.abs(jnp.mean(direct) - jnp.mean(qd[:, 0])) + S * (res + 8 * eps)
@@ -507,7 +509,7 @@ def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool,
                                            max_iterations=config.max_iterations,
                                            solver=config.solver_for(sw.links))
     psis = sw.epsilon * jnp.sin(tau)
-    qd = _orbit_rates(sw, tau, A)
+    qd, solved = _orbit_rates(sw, tau, A, with_solved=True)
 
     def node(a, qd, p):
         q = _state(a)
@@ -515,7 +517,7 @@ def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool,
 
     # x' and the powers are even under a -> -a, psi -> -psi: the half period gives the mean
     means = jnp.mean(jax.vmap(node)(A, qd, psis), axis=0)
-    V_error = _speed_error(sw, A, psis, qd, res)
+    V_error = _speed_error(qd, solved, res)
     floquet, unstable = None, False
     if stability:
         floquet = orbit_floquet(jax.lax.stop_gradient(sw), jax.lax.stop_gradient(A))

@@ -203,13 +203,16 @@ def _state(a):
 
 
 @_config.x64_only
-def rates_given_angle_rates(model, a, adot, psi_t):
+def rates_given_angle_rates(model, a, adot, psi_t, *, with_solved: bool = False):
     """Full ``qdot`` (N+3,) when the angle rates ``adot`` (N+1,) are known (translation from
     the force rows: ``P xdot = b_x - Q adot``). Used where ``adot`` is available more
-    accurately than from the torque rows (the spectral derivative on a periodic orbit)."""
+    accurately than from the torque rows (the spectral derivative on a periodic orbit).
+    ``with_solved``: also return ``x'`` from the full solve of the rates with the same
+    ``A, b`` (an evaluation that rounds differently, for error estimates)."""
     A, b = assemble(model, _state(a), psi_t)
     xdot = solve2(A[:2, :2], b[:2] - A[:2, 2:] @ adot)
-    return jnp.concatenate([xdot, adot])
+    qdot = jnp.concatenate([xdot, adot])
+    return (qdot, solve_rates(A, b)[0]) if with_solved else qdot
 
 
 @_config.x64_only
