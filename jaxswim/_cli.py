@@ -223,7 +223,8 @@ def _simulate(args):
            "P": float(ss.P), "eta": float(ss.eta),
            "V_error": None if ss.V_error is None else float(ss.V_error),
            "status": ss.status_name(), "reason": ss.reason(), "engine": ss.method,
-           "stable": None if ss.stable is None else bool(ss.stable),
+           # multipliers that are not finite (expm overflow in the stiffest corner) say nothing
+           "stable": None if ss.stable is None or _radius(ss) is None else bool(ss.stable),
            "floquet_radius": _radius(ss)}
     if symmetric is not None:
         out["unstable_orbit"] = symmetric
@@ -248,12 +249,18 @@ def _simulate(args):
     if out["stable"] is not None:
         print(f"orbit {'stable' if out['stable'] else 'UNSTABLE'} (largest Floquet multiplier "
               f"|mu| = {out['floquet_radius']:.4g})")
-    print(f"  {'':<4}{'full model':>14}{'leading order':>15}{'ratio':>10}")
+    elif ss.floquet is not None:
+        print("orbit stability unknown (the Floquet multipliers are not finite)")
+    print(f"  {'':<4}{'full model':>14}{'leading order':>15}{'ratio':>12}")
     for k, lv in (("V", lo.V), ("X", lo.X), ("P", lo.P), ("eta", lo.eta)):
         lv = float(lv) * e2
         ratio = out[k] / lv if lv != 0 else math.nan
-        print(f"  {k:<4}{_fmt(out[k]):>14}{_fmt(lv):>15}{ratio:>10.5f}")
+        print(f"  {k:<4}{_fmt(out[k]):>14}{_fmt(lv):>15} {ratio:>11.6g}")
     print("  (normalised units of the case; leading order = epsilon^2 x coefficient)")
+    if out["V_error"] is not None:
+        print(f"  V error estimate {out['V_error']:.2e}"
+              + (" (larger than 1e-3 |V|: V is round-off)" if out["status"] == "imprecise"
+                 else ""))
     if args.grad:
         print(f"  gradients d/d(omega, alpha, delta), method {args.grad_method}:")
         for k, g in out["grad"].items():

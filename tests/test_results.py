@@ -3,6 +3,8 @@ failure, and ``throw=True`` raises it, with one meaning everywhere."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -179,3 +181,16 @@ def test_shooting_error_estimate_on_a_resolved_design():
     sh, col = js.shooting_steady_state(sw), js.steady_state(sw)
     assert sh.status_name() == "converged" and 0 <= float(sh.V_error) < 1e-8 * abs(float(sh.V))
     assert abs(float(sh.V) - float(col.V)) <= float(sh.V_error) + float(col.V_error) + 1e-12 * abs(float(col.V))
+
+
+def test_cli_reports_an_imprecise_speed(capsys):
+    argv = ["simulate", "--case", "ii", "--omega", "1e-10", "--alpha", "1e10", "--delta", "1e5",
+            "--epsilon", "1.5"]
+    assert main(argv) == 0
+    out, err = capsys.readouterr()
+    assert "status imprecise" in out and "V is round-off" in out and "round-off" in err
+    assert main([*argv, "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["status"] == "imprecise" and abs(d["V"]) < d["V_error"]
+    assert d["stable"] is None  # its multipliers overflow: unknown, not "unstable"
+    assert main([*argv, "--throw"]) == 1
