@@ -208,16 +208,18 @@ def _simulate(args):
     first = (js.steady_state(sw, throw=False, stability=True) if args.engine == "collocation"
              else js.shooting_steady_state(sw, throw=False, **budget))
     ss, symmetric = first, None
-    if first.status_name() == "unstable":
+    radius = _radius(first)
+    if first.status_name() == "unstable" or (radius is not None and radius >= 1):
         # the orbit found is not the one the swimmer settles on: report the attractor
         from ._simulate import shooting_from_rest
 
         ss = shooting_from_rest(sw, **budget)
         symmetric = {k: float(getattr(first, k)) for k in ("V", "X", "P", "eta")}
         symmetric.update(stable=False, floquet_radius=_radius(first))
+        mu = "not finite" if radius is None else f"{radius:.4g}"
         print(f"jaxswim: warning: the periodic orbit found first ({first.method}) is unstable "
-              f"(Floquet |mu| = {symmetric['floquet_radius']:.4g}); reporting the attractor "
-              "reached from rest", file=sys.stderr)
+              f"(Floquet |mu| = {mu}); reporting the attractor reached from rest",
+              file=sys.stderr)
     out = {"case": case, "omega": args.omega, "alpha": args.alpha, "delta": args.delta,
            "gamma": args.gamma, "epsilon": args.epsilon, "V": float(ss.V), "X": float(ss.X),
            "P": float(ss.P), "eta": float(ss.eta),

@@ -109,7 +109,8 @@ def status_code(*, nonfinite, not_converged, under_resolved=False, integrator_fa
                 unstable=False, imprecise=False):
     """The :class:`RESULTS` code of one result from its failure tests (traced booleans), the
     most basic failure first: non-finite, integrator, Newton, resolution, precision, then
-    stability."""
+    stability (multipliers that overflow, as in the stiffest corner where ``V`` is round-off
+    anyway, do not hide the precision failure)."""
     code = jnp.where(unstable, RESULTS.unstable, RESULTS.successful)
     for test, c in ((imprecise, RESULTS.imprecise),
                     (under_resolved, RESULTS.tail_under_resolved),
