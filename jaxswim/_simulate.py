@@ -271,26 +271,59 @@ def _shoot(sw, a_start, transient_periods, solver, controller, max_steps, newton
     return raise_if_failed(ss, throw)
 
 
+#: above this |epsilon| a stable collocation orbit is still checked against the attractor
+#: reached from rest: two stable orbits coexist for case iii at its Table I speed optimum at
+#: epsilon = 3 (docs/model.md, "Orbit stability")
+VERIFY_EPSILON = 1.0
+
+
+def same_orbit(a: SteadyState, b: SteadyState, rtol: float = 1e-6) -> bool:
+    """Whether two steady states are the same orbit (their V and P agree to ``rtol``, V within
+    its error estimates)."""
+    err = sum(float(s.V_error) for s in (a, b) if s.V_error is not None)
+    return (abs(float(a.V) - float(b.V)) <= rtol * abs(float(b.V)) + err
+            and abs(float(a.P) - float(b.P)) <= rtol * abs(float(b.P)))
+
+
 def attracting_steady_state(model, config=None, *, periods: int = 30,
-                            throw: bool = True) -> SteadyState:
+                            throw: bool = True, verify: bool | None = None) -> SteadyState:
     """The periodic steady state a swimmer started from rest settles on.
 
     Collocation's half-wave-symmetric orbit with its Floquet multipliers
     (``steady_state(..., stability=True)``); where that orbit is unstable, or not found,
     shooting from rest after ``periods`` periods of transient
     (``shooting_steady_state(start='rest', transient_periods=periods)``), which finds the
-    attractor whatever its symmetry (``docs/model.md``, "Orbit stability"). The returned
-    ``method`` says which engine gave the result; ``floquet`` and ``stable`` are always set.
-    One design at a time (a diffrax solve); the CLI's ``simulate`` uses it.
+    attractor whatever its symmetry (``docs/model.md``, "Orbit stability"). A stable orbit
+    need not be the one reached from rest when several are stable: with ``verify`` (default:
+    ``|epsilon| > VERIFY_EPSILON = 1``) the shooting from rest runs too, and where it finds
+    another orbit that one is returned (its ``method`` says so). ``floquet`` and ``stable``
+    are always set. One design at a time (a diffrax solve); the CLI's ``simulate`` uses it.
     """
     from ._collocation import collocation_steady_state
 
     if not isinstance(throw, bool):
         raise ValueError(f"throw must be True or False; got throw={throw!r}")
+    if verify is not None and not isinstance(verify, bool):
+        raise ValueError(f"verify must be True, False or None; got verify={verify!r}")
     ss = collocation_steady_state(model, config, throw=False, stability=True)
-    if int(ss.status) == RESULTS.successful:
+    if verify is None:
+        verify = bool(np.max(np.abs(np.asarray(_epsilon_of(model)))) > VERIFY_EPSILON)
+    if int(ss.status) == RESULTS.successful and not verify:
         return ss
-    return raise_if_failed(shooting_from_rest(model, periods), throw)
+    att = shooting_from_rest(model, periods)
+    if int(ss.status) == RESULTS.successful:
+        if int(att.status) != RESULTS.successful or same_orbit(ss, att):
+            return ss
+        return dataclasses.replace(att, method=f"{att.method}; the collocation orbit "
+                                   f"(V = {float(ss.V):.6g}) is stable too: multistable")
+    return raise_if_failed(att, throw)
+
+
+def _epsilon_of(model):
+    """The field amplitude of a model (a Swimmer or a Chain)."""
+    from ._chain import as_chain
+
+    return as_chain(model).epsilon
 
 
 def shooting_from_rest(model, periods: int = 30, **shooting) -> SteadyState:

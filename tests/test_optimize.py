@@ -351,8 +351,10 @@ def test_newton_respects_bounds_and_fixed_values():
 @pytest.mark.slow
 @pytest.mark.parametrize("case", ["i", "ii", "iii"])
 def test_newton_table1_speed_optima(case):
-    lb = js.optimize("V", case)
-    nt = js.optimize("V", case, method="newton")
+    # both to gtol = 1e-10 (at the default 1e-8, Newton may stop just below it: case iii
+    # ends at 9.6e-9 after 6 iterations)
+    lb = js.optimize("V", case, gtol=1e-10)
+    nt = js.optimize("V", case, method="newton", gtol=1e-10)
     for k in ("omega", "alpha", "delta"):
         assert getattr(nt, k) == pytest.approx(getattr(lb, k), rel=1e-6), k
     assert nt.grad_norm < 1e-10 and nt.iterations < lb.iterations

@@ -72,7 +72,13 @@ def test_reported_orbit_is_the_attractor_table1(case, design, eps):
     sw = js.Swimmer.nondimensional(case, *design, 3.0, eps)
     att = js.attracting_steady_state(sw)
     assert bool(att.stable)
-    assert att.V == pytest.approx(rest_simulation_speed(sw), rel=1e-6)
+    # simulate from rest until the slowest mode has decayed below 1e-8 (|mu| = 0.90 for case
+    # i's first design at epsilon 3: 60 periods left 1.5e-3 of transient)
+    mu = float(np.max(np.abs(np.asarray(att.floquet))))
+    periods = max(60, math.ceil(math.log(1e-8) / math.log(mu)) + 5)
+    assert att.V == pytest.approx(rest_simulation_speed(sw, periods), rel=1e-6)
+    if (case, eps) == ("iii", 3.0):  # two stable orbits: the symmetric one is not reached
+        assert "multistable" in att.method
 
 
 def test_batches_and_sweeps_check_stability_on_request(tmp_path, capsys):
