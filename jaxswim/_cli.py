@@ -276,9 +276,9 @@ def _simulate(args):
         print(f"  {k:<4}{_fmt(out[k]):>14}{_fmt(lv):>15} {ratio:>11.6g}")
     print("  (normalised units of the case; leading order = epsilon^2 x coefficient)")
     if out["V_error"] is not None:
-        print(f"  V error estimate {out['V_error']:.2e}"
-              + (" (larger than 1e-3 |V|: V is round-off)" if out["status"] == "imprecise"
-                 else ""))
+        print(f"  (error estimate of V: {out['V_error']:.2e}"
+              + ("; larger than 1e-3 |V|: V is round-off" if out["status"] == "imprecise"
+                 else "") + ")")
     if args.grad:
         print(f"  gradients d/d(omega, alpha, delta), method {args.grad_method}:")
         for k, g in out["grad"].items():
