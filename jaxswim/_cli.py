@@ -208,32 +208,19 @@ def _simulate(args):
     budget = {} if args.max_steps is None else {"max_steps": args.max_steps}
     first = (js.steady_state(sw, throw=False, stability=True) if args.engine == "collocation"
              else js.shooting_steady_state(sw, throw=False, **budget))
-    ss, symmetric, other = first, None, None
-    radius = _radius(first)
-    if first.status_name() == "unstable" or (radius is not None and radius >= 1):
-        # the orbit found is not the one the swimmer settles on: report the attractor
-        from ._simulate import shooting_from_rest
-
-        ss = shooting_from_rest(sw, **budget)
-        symmetric = {k: float(getattr(first, k)) for k in ("V", "X", "P", "eta")}
-        symmetric.update(stable=False, floquet_radius=_radius(first))
-        mu = "not finite" if radius is None else f"{radius:.4g}"
+    ss, why = _sim.resolve_attractor(sw, first, verify=None if args.engine == "collocation"
+                                     else False, **budget)
+    earlier = {k: float(getattr(first, k)) for k in ("V", "X", "P", "eta")}
+    earlier.update(stable=why == "multistable", floquet_radius=_radius(first))
+    if why == "unstable":  # the orbit found is not the one the swimmer settles on
+        mu = earlier["floquet_radius"]
         print(f"jaxswim: warning: the periodic orbit found first ({first.method}) is unstable "
-              f"(Floquet |mu| = {mu}); reporting the attractor reached from rest",
-              file=sys.stderr)
-    elif (args.engine == "collocation" and first.status_name() == "converged"
-          and abs(args.epsilon) > _sim.VERIFY_EPSILON):
-        # a stable orbit need not be the one reached from rest (coexisting stable orbits)
-        from ._simulate import same_orbit, shooting_from_rest
-
-        att = shooting_from_rest(sw, **budget)
-        if att.status_name() == "converged" and not same_orbit(first, att):
-            ss = att
-            other = {k: float(getattr(first, k)) for k in ("V", "X", "P", "eta")}
-            other.update(stable=True, floquet_radius=radius)
-            print(f"jaxswim: warning: two stable orbits: the symmetric one ({first.method}, "
-                  f"V = {other['V']:.6g}) is not reached from rest; reporting the attractor "
-                  "reached from rest", file=sys.stderr)
+              f"(Floquet |mu| = {'not finite' if mu is None else f'{mu:.4g}'}); reporting the "
+              "attractor reached from rest", file=sys.stderr)
+    elif why == "multistable":
+        print(f"jaxswim: warning: two stable orbits: the symmetric one ({first.method}, "
+              f"V = {earlier['V']:.6g}) is not reached from rest; reporting the attractor "
+              "reached from rest", file=sys.stderr)
     out = {"case": case, "omega": args.omega, "alpha": args.alpha, "delta": args.delta,
            "gamma": args.gamma, "epsilon": args.epsilon, "V": float(ss.V), "X": float(ss.X),
            "P": float(ss.P), "eta": float(ss.eta),
@@ -242,10 +229,8 @@ def _simulate(args):
            # multipliers that are not finite (expm overflow in the stiffest corner) say nothing
            "stable": None if ss.stable is None or _radius(ss) is None else bool(ss.stable),
            "floquet_radius": _radius(ss)}
-    if symmetric is not None:
-        out["unstable_orbit"] = symmetric
-    if other is not None:
-        out["other_stable_orbit"] = other
+    if why is not None:
+        out["unstable_orbit" if why == "unstable" else "other_stable_orbit"] = earlier
     _report_status(out, args.throw, f"residual {float(ss.residual):.1e}")
     if args.grad:
         grad = js.metric_gradients(case, args.omega, args.alpha, args.delta, args.gamma,

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _config
-from ._chain import single_design
+from ._chain import as_chain, single_design
 from ._dynamics import angle_rates, psi, vector_field
 from ._leading_order import linear_response
 from ._metrics import RESULTS, SteadyState, make_steady_state, raise_if_failed, status_code
@@ -285,6 +285,37 @@ def same_orbit(a: SteadyState, b: SteadyState, rtol: float = 1e-6) -> bool:
             and abs(float(a.P) - float(b.P)) <= rtol * abs(float(b.P)))
 
 
+def resolve_attractor(model, first: SteadyState, *, periods: int = 30,
+                      verify: bool | None = None, **shooting):
+    """Check a steady state ``first`` (with its Floquet multipliers) against the orbit a
+    swimmer started from rest settles on, and return ``(orbit, why)``:
+
+    - ``first`` unstable (status ``unstable`` or a multiplier ``|mu| >= 1``): the shooting
+      from rest (:func:`shooting_from_rest`), with ``why = "unstable"``;
+    - ``first`` converged and ``verify`` (default ``|epsilon| > VERIFY_EPSILON``): the
+      shooting from rest runs too, and where it converges to another orbit
+      (:func:`same_orbit` fails) that orbit is returned with ``why = "multistable"``;
+    - otherwise ``(first, None)``.
+
+    ``shooting`` goes to :func:`shooting_steady_state` (e.g. ``max_steps``).
+    """
+    if verify is not None and not isinstance(verify, bool):
+        raise ValueError(f"verify must be True, False or None; got verify={verify!r}")
+    mu = None if first.floquet is None else float(np.max(np.abs(np.asarray(first.floquet))))
+    if int(first.status) == RESULTS.unstable or (mu is not None and mu >= 1):
+        return shooting_from_rest(model, periods, **shooting), "unstable"
+    if verify is None:
+        verify = bool(np.max(np.abs(np.asarray(as_chain(model).epsilon))) > VERIFY_EPSILON)
+    if int(first.status) != RESULTS.successful or not verify:
+        return first, None
+    att = shooting_from_rest(model, periods, **shooting)
+    if int(att.status) != RESULTS.successful or same_orbit(first, att):
+        return first, None
+    return dataclasses.replace(att, method=f"{att.method}; the collocation orbit "
+                               f"(V = {float(first.V):.6g}) is stable too: multistable"), \
+        "multistable"
+
+
 def attracting_steady_state(model, config=None, *, periods: int = 30,
                             throw: bool = True, verify: bool | None = None) -> SteadyState:
     """The periodic steady state a swimmer started from rest settles on.
@@ -296,34 +327,19 @@ def attracting_steady_state(model, config=None, *, periods: int = 30,
     attractor whatever its symmetry (``docs/model.md``, "Orbit stability"). A stable orbit
     need not be the one reached from rest when several are stable: with ``verify`` (default:
     ``|epsilon| > VERIFY_EPSILON = 1``) the shooting from rest runs too, and where it finds
-    another orbit that one is returned (its ``method`` says so). ``floquet`` and ``stable``
-    are always set. One design at a time (a diffrax solve); the CLI's ``simulate`` uses it.
+    another orbit that one is returned (its ``method`` says so; :func:`resolve_attractor`).
+    ``floquet`` and ``stable`` are always set. One design at a time (a diffrax solve).
     """
     from ._collocation import collocation_steady_state
 
     if not isinstance(throw, bool):
         raise ValueError(f"throw must be True or False; got throw={throw!r}")
-    if verify is not None and not isinstance(verify, bool):
-        raise ValueError(f"verify must be True, False or None; got verify={verify!r}")
     ss = collocation_steady_state(model, config, throw=False, stability=True)
-    if verify is None:
-        verify = bool(np.max(np.abs(np.asarray(_epsilon_of(model)))) > VERIFY_EPSILON)
-    if int(ss.status) == RESULTS.successful and not verify:
-        return ss
-    att = shooting_from_rest(model, periods)
-    if int(ss.status) == RESULTS.successful:
-        if int(att.status) != RESULTS.successful or same_orbit(ss, att):
-            return ss
-        return dataclasses.replace(att, method=f"{att.method}; the collocation orbit "
-                                   f"(V = {float(ss.V):.6g}) is stable too: multistable")
-    return raise_if_failed(att, throw)
-
-
-def _epsilon_of(model):
-    """The field amplitude of a model (a Swimmer or a Chain)."""
-    from ._chain import as_chain
-
-    return as_chain(model).epsilon
+    if int(ss.status) in (RESULTS.successful, RESULTS.unstable):
+        ss, _ = resolve_attractor(model, ss, periods=periods, verify=verify)
+    else:  # the orbit was not found (or is round-off): the time domain decides
+        ss = shooting_from_rest(model, periods)
+    return raise_if_failed(ss, throw)
 
 
 def shooting_from_rest(model, periods: int = 30, **shooting) -> SteadyState:

@@ -432,8 +432,6 @@ def run_sweep(case, designs, out: str, *, chunk: int | None = None,
     ``stability``: check each orbit's Floquet multipliers (an unstable one gets status
     ``unstable``), as in :func:`~jaxswim.steady_state_batch`; off by default.
     """
-    import jax
-
     _config.ensure_x64()
     t0 = time.perf_counter()
     family = as_family(case)
@@ -455,10 +453,8 @@ def run_sweep(case, designs, out: str, *, chunk: int | None = None,
         chunk = default_chunk(eps_max if n else 0.0, size_per)
     if int(chunk) < 1:
         raise ValueError(f"--chunk must be >= 1; got --chunk={chunk!r}")
-    fingerprint = hashlib.sha256(json.dumps([family.label, designs.identity, n],
+    fingerprint = hashlib.sha256(json.dumps([family.label, designs.identity, n, stability],
                                             sort_keys=True).encode()).hexdigest()
-    fingerprint = hashlib.sha256((fingerprint + f"stability={stability}").encode()).hexdigest() \
-        if stability else fingerprint
     manifest = dict(model=family.label, designs=int(n), chunk=int(chunk), nodes=config.n,
                     fingerprint=fingerprint)
     parts = out + ".parts"
@@ -476,16 +472,18 @@ def run_sweep(case, designs, out: str, *, chunk: int | None = None,
             with open(os.path.join(parts, MANIFEST)) as f:
                 manifest = json.load(f)
         return _run(family, designs, out, parts, int(manifest["chunk"]), config, progress,
-                    process_index, process_count, wait_timeout, throw, t0, jax, stability)
+                    process_index, process_count, wait_timeout, throw, t0, stability)
 
 
 def _chunk_designs(family, designs, chunk, i):
-    original, safe, reason = sanitize(family, designs.take(i * chunk, (i + 1) * chunk))
-    return original, safe, reason
+    """``sanitize``'s ``(original, safe, reason)`` for chunk ``i``."""
+    return sanitize(family, designs.take(i * chunk, (i + 1) * chunk))
 
 
 def _run(family, designs, out, parts, chunk, config, progress, process_index, process_count,
-         wait_timeout, throw, t0, jax, stability):
+         wait_timeout, throw, t0, stability):
+    import jax
+
     n = designs.size
     n_chunks = -(-n // chunk) if n else 0
     size = min(chunk, n)
