@@ -113,16 +113,18 @@ def plot_v_sp(sp, V, peaks, path):
 
 
 # --------------------------------------------------------------------------- the stroke
-def stroke_orbit(links, sp, mn, delta, epsilon, frames=FRAMES):
+def stroke_orbit(links, sp, mn, delta, epsilon, frames=FRAMES, chain=None):
     """The periodic orbit over one period at ``2 n`` equispaced phases: dict with ``t``
     (omega t), ``q`` (2n, N+3) lab-frame coordinates (joint 0 integrated: x(0) = 0, y of
     zero mean),
-    ``V`` and the collocation residual and tail."""
+    ``V`` and the collocation residual and tail. ``chain``: a chain to use instead of the
+    uniform filament (then only ``epsilon`` of the other arguments is used)."""
     import jax
 
     import jaxswim as js
 
-    ch = js.Chain.filament(links, sp, mn, delta, epsilon=epsilon)
+    ch = (js.Chain.filament(links, sp, mn, delta, epsilon=epsilon) if chain is None
+          else chain)
     n = max(js.default_nodes(epsilon), 16)
     n = int(math.ceil(n / (frames / 2)) * (frames / 2))  # snapshots fall on nodes
 

@@ -49,6 +49,9 @@ from ._simulate import attracting_steady_state as attracting_steady_state
 __version__ = "0.1.0"
 from ._optimize import OptimizeResult as OptimizeResult
 from ._optimize import optimize as optimize
+from ._profiles import ProfileResult as ProfileResult
+from ._profiles import optimize_profiles as optimize_profiles
+from ._profiles import PROFILES as PROFILES
 from ._optimize import table1 as table1
 from ._optimize import eta_supremum as eta_supremum
 from ._gradients import METHODS as GRADIENT_METHODS  # noqa: F401

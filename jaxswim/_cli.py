@@ -128,6 +128,19 @@ def _build_parser():
                     help="--links only: head moment h_head B0 L/A (default 0)")
     op.add_argument("--kappa0", type=float, default=None,
                     help="--links only: base spring k_0 = kappa0 A/l (default 2)")
+    op.add_argument("--free", default=None, metavar="PROFILES",
+                    help="--links only: optimise per-link profiles instead, a comma-separated "
+                    "list of stiffness, magnetisation, attachment (the magnetic moment and the "
+                    "interior compliance are kept; JSON keys profiles, uniform, gain)")
+    op.add_argument("--sp", type=float, default=None,
+                    help="--free only: the uniform filament's sperm number (default 3)")
+    op.add_argument("--mn", type=float, default=None,
+                    help="--free only: its magnetoelastic number (default 2)")
+    op.add_argument("--delta", type=float, default=None,
+                    help="--free only: its tail-to-cargo ratio L/r (default 10)")
+    op.add_argument("--bounds-ratio", default=None, metavar="LO:HI",
+                    help="--free only: every profile value within [LO, HI] times its uniform "
+                    "value (default 0.1:10)")
     op.add_argument("--objective", choices=("V", "X", "eta"), default="V",
                     help="quantity to maximise (default V; V, X in the swimming direction)")
     op.add_argument("--model", choices=("leading-order", "full"), default="leading-order",
@@ -139,7 +152,9 @@ def _build_parser():
                     help="hold a parameter fixed, e.g. --fix alpha=10.88 (repeatable)")
     op.add_argument("--bounds", action="append", default=[], metavar="NAME=LO:HI",
                     help="bounds of a parameter, e.g. --bounds delta=0.5:5 (repeatable)")
-    op.add_argument("--starts", type=int, default=8, help="number of random starts (default 8)")
+    op.add_argument("--starts", type=int, default=None,
+                    help="number of random starts (default 8; with --free 1, the uniform "
+                    "filament)")
     op.add_argument("--seed", type=int, default=0, help="seed of the starts (default 0)")
     op.add_argument("--tolerance", action="store_true",
                     help="also report the exact Hessian of log f at the optimum and each "
@@ -456,9 +471,76 @@ def _parse_assignments(flag, items, split_range, names=("omega", "alpha", "delta
     return out
 
 
+def _optimize_profiles(args):
+    import jaxswim as js
+
+    if args.links is None:
+        raise ValueError(f"--free needs --links N (a filament); got --free={args.free!r}")
+    for flag, value in (("fix", args.fix), ("bounds", args.bounds), ("tolerance", args.tolerance)):
+        if value:
+            raise ValueError(f"--{flag} does not apply with --free (the uniform filament is "
+                             "--sp/--mn/--delta; bounds are --bounds-ratio)")
+    if args.method != "lbfgs":
+        raise ValueError(f"--method {args.method} does not apply with --free (L-BFGS only)")
+    ratio = None
+    if args.bounds_ratio is not None:
+        try:
+            lo, hi = args.bounds_ratio.split(":")
+            ratio = (float(lo), float(hi))
+        except ValueError:
+            raise ValueError("--bounds-ratio must be LO:HI with numbers; got --bounds-ratio "
+                             f"{args.bounds_ratio!r}") from None
+    fix = {k: getattr(args, k) for k in ("sp", "mn", "delta") if getattr(args, k) is not None}
+    constants = {k: getattr(args, k) for k in ("mh", "kappa0") if getattr(args, k) is not None}
+    res = js.optimize(args.objective, links=args.links, free=args.free, fix=fix,
+                      constants=constants, model=args.model, epsilon=args.epsilon,
+                      gamma=args.gamma, bounds_ratio=ratio,
+                      n_starts=1 if args.starts is None else args.starts, seed=args.seed,
+                      progress=sys.stderr.isatty() and not args.json, throw=False)
+    out = res.to_dict()
+    if args.throw and not res.converged:
+        raise RuntimeError(f"optimize did not converge: {res.status}: {res.reason} "
+                           f"(|grad| {res.grad_norm:.1e} after {res.iterations} iterations)")
+    for k in ("value", "V", "X", "P", "eta", "gain"):
+        if not math.isfinite(out[k]):
+            raise RuntimeError(f"optimizer produced non-finite {k}")
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    units = ("coefficients of epsilon^2" if args.model == "leading-order"
+             else f"values at epsilon={args.epsilon:g}")
+    print(f"maximum of {out['objective']} over the {', '.join(res.free)} profile"
+          f"{'s' if len(res.free) > 1 else ''} of the {res.links}-link filament (sp="
+          f"{out['sp']:g}, mn={out['mn']:g}, delta={out['delta']:g}), {out['model']} model, "
+          f"ratios within [{res.bounds_ratio[0]:g}, {res.bounds_ratio[1]:g}]:")
+    print(f"metrics ({units}, units L omega, L, zeta_n L^3 omega^2):")
+    print(f"  {'':<6}{'optimal':>14}{'uniform':>14}")
+    for k in ("V", "X", "P", "eta"):
+        print(f"  {k:<6}{_fmt(out[k])}{_fmt(res.uniform[k])}")
+    print(f"gain: {res.gain:.6g} ({out['objective']} optimal / uniform)")
+    print("profiles: k_j of joint j = 0..N-1 (k_0 the attachment) in units A/l; h_j of link "
+          "j = 1..N in units m l")
+    print("  k     " + "".join(f"{v:8.3g}" for v in res.k))
+    print("  h     " + "".join(f"{v:8.3g}" for v in res.h))
+    print(f"converged: {'yes' if res.converged else 'NO'} (projected |d log {out['objective']}"
+          f"/d y| = {res.grad_norm:.1e} after {res.iterations} iterations, {res.evaluations} "
+          f"evaluations); budgets kept to {max(res.residuals.values(), default=0.0):.1e}")
+    if not res.converged:
+        print(f"status: {res.status}: {res.reason}")
+    return 0
+
+
 def _optimize(args):
     import jaxswim as js
 
+    if args.free is not None:
+        return _optimize_profiles(args)
+    for flag in ("sp", "mn", "delta", "bounds_ratio"):
+        if getattr(args, flag) is not None:
+            raise ValueError(f"--{flag.replace('_', '-')} applies only with --free; got "
+                             f"--{flag.replace('_', '-')}={getattr(args, flag)!r}")
+    if args.starts is None:
+        args.starts = 8
     family = _family(args)
     if args.links is not None:
         constants = {k: v for k, v in (("mh", args.mh), ("kappa0", args.kappa0))

@@ -254,6 +254,35 @@ def _objective_fn(objective):
     return lambda m, sign, index: jnp.stack([sign * m["V"], sign * m["X"], m["eta"]])[index]
 
 
+def line_search_step(c, *, accept, give_up, first, t_reset, t_short, loss, f, metrics, gnorm,
+                     gtol, kept, restarted):
+    """The next state of a projected line-search loop (this module's and the profile
+    optimiser's, ``_profiles.py``). Where the trial is ``accept``-ed, its ``loss, f, gnorm``,
+    metrics and the ``kept`` fields (``{name: trial value}``) replace the state's, and the
+    ``restarted`` fields (``{name: (trial value, restart value)}``) take their trial value;
+    where the search ``give_up`` (backtracked to nothing), those take their restart value and
+    the step resets; otherwise the step shortens to ``t_short``. Done: accepted with
+    ``gnorm < gtol``, stuck twice, or a non-finite start."""
+    keep = lambda a, b: jnp.where(accept, a, b)  # noqa: E731
+    pick = lambda a, r, b: jnp.where(accept, a, jnp.where(give_up, r, b))  # noqa: E731
+    new = dict(c)
+    for k, v in kept.items():
+        new[k] = keep(v, c[k])
+    for k, (a, r) in restarted.items():
+        new[k] = jax.tree_util.tree_map(pick, a, r, c[k])
+    new.update(
+        loss=keep(loss, c["loss"]), f=keep(f, c["f"]), gnorm=keep(gnorm, c["gnorm"]),
+        t=jnp.where(accept | give_up, t_reset, t_short), it=c["it"] + (accept & ~first),
+        evals=c["evals"] + 1, fails=jnp.where(accept, 0, c["fails"] + give_up),
+        first=jnp.asarray(False),
+        ss_status=keep(jnp.asarray(metrics["status"], jnp.int32), c["ss_status"]),
+        metrics={k: keep(jnp.asarray(metrics[k], jnp.float64), c["metrics"][k])
+                 for k in ("V", "X", "P", "eta")})
+    new["done"] = ((accept & (gnorm < gtol)) | (new["fails"] >= 2)
+                   | (first & ~jnp.isfinite(loss)))
+    return new
+
+
 @functools.lru_cache(maxsize=64)
 def _build(objective, family, model, n, use_log, memory_size, method="lbfgs"):
     """``(init, run, value_and_grad)`` for one kind of problem; ``run`` is jitted.
@@ -384,21 +413,12 @@ def _build(objective, family, model, n, use_log, memory_size, method="lbfgs"):
             # backtracked to nothing: restart the memory along steepest descent; twice: stuck
             give_up = ~accept & (t_short * jnp.max(jnp.abs(c["d"])) < 1e-14)
             d_r, st_r = direction(x, g, c["H"], c["opt"], act, True, steepest=True)
-            pick = lambda a, r, b: jnp.where(accept, a, jnp.where(give_up, r, b))  # noqa
-            keep = lambda a, b: jnp.where(accept, a, b)  # noqa
-            new = dict(
-                x=keep(xt, x), loss=keep(lt, c["loss"]), f=keep(ft, c["f"]), g=keep(gt, g),
-                H=keep(Ht, c["H"]),
-                d=pick(d_t, d_r, c["d"]), t=jnp.where(accept | give_up, t0, t_short),
-                opt=jax.tree_util.tree_map(pick, st_t, st_r, c["opt"]),
-                act=keep(act_t, act), it=c["it"] + (accept & ~first), evals=c["evals"] + 1,
-                gnorm=keep(gnorm_t, c["gnorm"]), scale=scale,
-                fails=jnp.where(accept, 0, c["fails"] + give_up), first=jnp.asarray(False),
-                ss_status=keep(jnp.asarray(mt["status"], jnp.int32), c["ss_status"]),
-                metrics={k: keep(jnp.asarray(mt[k], jnp.float64), c["metrics"][k])
-                         for k in ("V", "X", "P", "eta")})
-            new["done"] = ((accept & (gnorm_t < gtol)) | (new["fails"] >= 2)
-                           | (first & ~jnp.isfinite(lt)))
+            new = line_search_step(
+                c, accept=accept, give_up=give_up, first=first, t_reset=t0, t_short=t_short,
+                loss=lt, f=ft, metrics=mt, gnorm=gnorm_t, gtol=gtol,
+                kept=dict(x=xt, g=gt, H=Ht, act=act_t),
+                restarted=dict(d=(d_t, d_r), opt=(st_t, st_r)))
+            new["scale"] = scale
             return new
 
         return jax.lax.while_loop(cond, body, c)
@@ -468,11 +488,11 @@ def _starts(start, n_starts, seed, lo, hi, fixed, family=PaperCase("i")):
 
 
 def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, gamma=3.0,
-             fix=None, bounds=None, start=None, n_starts=8, seed=0, learning_rate=None,
-             max_iterations=300, gtol=1e-8, memory_size=10, log_objective=None,
+             fix=None, bounds=None, start=None, n_starts=None, seed=0, learning_rate=None,
+             max_iterations=None, gtol=1e-8, memory_size=None, log_objective=None,
              progress: bool | Callable | None = None, links=None,
              constants=None, tolerance: bool = False, method: str = "lbfgs",
-             throw: bool = True) -> OptimizeResult:
+             throw: bool = True, free=None, bounds_ratio=None):
     """Maximise a performance measure over the design of a model family.
 
     The paper's swimmer (``case`` ``'i'``, ``'ii'``, ``'iii'``) has the design
@@ -499,12 +519,13 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
     - ``bounds``: ``{name: (lo, hi)}`` in natural units (default :data:`DEFAULT_BOUNDS`),
       enforced by projection (clipping ``log p``).
     - ``start``: ``{name: value or array}`` starting points (overrides ``n_starts``);
-      missing names take the centre of :data:`START_BOX`. Default: ``n_starts`` points drawn
+      missing names take the centre of :data:`START_BOX`. Default: ``n_starts`` (8) points drawn
       log-uniformly (``seed``) from :data:`START_BOX` intersected with the bounds.
     - ``learning_rate``: the first trial step of each line search, as a multiple of the L-BFGS
       direction (default 1; steps are also capped at a factor ``e**3`` per parameter);
-      ``memory_size``: L-BFGS memory (default 10).
-    - ``max_iterations``: L-BFGS iterations per start at most.
+      ``memory_size``: L-BFGS memory (default 10; 60 for a profile optimisation).
+    - ``max_iterations``: L-BFGS iterations per start at most (default 300; 500 for a
+      profile optimisation).
     - ``gtol``: **stopping rule**: a start has converged when the Euclidean norm of the
       projected gradient of ``log|f|`` with respect to the free log-parameters,
       ``|| P(d log|f| / d log p) ||_2``, is below ``gtol`` (default 1e-8). ``P`` zeroes fixed
@@ -528,6 +549,17 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
       result at ``err.result``) when the returned start did not converge, the message saying
       why; ``False``: return it with ``converged=False`` and its ``status``/``reason``.
 
+    - ``free``, ``bounds_ratio``: **profile optimisation** of the ``links``-link filament:
+      ``free`` names per-link profiles among ``'stiffness'``, ``'magnetisation'`` and
+      ``'attachment'`` (a tuple, or a comma-separated string); ``fix`` then gives the uniform
+      filament ``{'sp', 'mn', 'delta'}`` (defaults 3, 2, 10) and ``constants`` its ``mh``,
+      ``kappa0``; ``bounds_ratio = (lo, hi)`` bounds every ratio to the uniform value
+      (default ``(0.1, 10)``). The magnetic moment and the interior joints' total compliance
+      are kept exactly; one start (the uniform filament) by default. Returns a
+      :class:`~jaxswim.ProfileResult`; see :func:`jaxswim.optimize_profiles`.
+      ``bounds``, ``start``, ``learning_rate``, ``log_objective``, ``tolerance`` and
+      ``method='newton'`` do not apply there.
+
     **Returns:** an :class:`OptimizeResult`. The best (largest objective) converged start is
     returned; if none converged, the best start with ``converged=False`` (``throw=False``). When the optimum
     lies on a bound, ``at_bound``, ``bound_gain``, ``ascent_direction``, ``supremum`` and
@@ -535,6 +567,17 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
     interior maximum: it rises as ``omega, alpha -> 0`` at a fixed ratio).
     """
     _config.ensure_x64()
+    if free is not None or bounds_ratio is not None:
+        return _profile_optimize(
+            objective, case, model=model, epsilon=epsilon, gamma=gamma, fix=fix,
+            bounds=bounds, start=start, n_starts=n_starts, seed=seed,
+            learning_rate=learning_rate, max_iterations=max_iterations, gtol=gtol,
+            memory_size=memory_size, log_objective=log_objective, progress=progress,
+            links=links, constants=constants, tolerance=tolerance, method=method,
+            throw=throw, free=free, bounds_ratio=bounds_ratio)
+    n_starts = 8 if n_starts is None else n_starts
+    max_iterations = 300 if max_iterations is None else max_iterations
+    memory_size = 10 if memory_size is None else memory_size
     if links is not None:
         if not (isinstance(case, str) and case == "i"):
             raise ValueError(f"give either links or case, not both; got links={links!r}, "
@@ -700,6 +743,36 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
         err.result = result
         raise err
     return result
+
+
+def _profile_optimize(objective, case, *, links, free, bounds_ratio, bounds, start,
+                      learning_rate, log_objective, tolerance, method, n_starts,
+                      max_iterations, memory_size, **kw):
+    """``optimize`` with ``free`` profiles: check what does not apply, then
+    :func:`~jaxswim._profiles.optimize_profiles`."""
+    from ._profiles import DEFAULT_RATIO, optimize_profiles
+
+    if isinstance(case, Filament):
+        links, case = case.links, "i"
+    if links is None or not (isinstance(case, str) and case == "i"):
+        raise ValueError("a profile optimisation needs a filament: pass links=N (and no "
+                         f"case); got links={links!r}, case={case!r}")
+    if free is None:
+        raise ValueError(f"bounds_ratio applies to profile optimisation only: pass free=; got "
+                         f"bounds_ratio={bounds_ratio!r}")
+    for name, value, default in (("bounds", bounds, None), ("start", start, None),
+                                 ("learning_rate", learning_rate, None),
+                                 ("log_objective", log_objective, None),
+                                 ("tolerance", tolerance, False), ("method", method, "lbfgs")):
+        if value is not default and value != default:
+            raise ValueError(f"{name} does not apply to a profile optimisation (use "
+                             f"bounds_ratio for the bounds); got {name}={value!r}")
+    return optimize_profiles(
+        objective, links, free=free,
+        bounds_ratio=DEFAULT_RATIO if bounds_ratio is None else bounds_ratio,
+        n_starts=1 if n_starts is None else n_starts,
+        max_iterations=500 if max_iterations is None else max_iterations,
+        **{**kw, "memory_size": 60 if memory_size is None else memory_size})
 
 
 def _start_status(carry, conv):
