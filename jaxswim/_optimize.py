@@ -168,6 +168,28 @@ class OptimizeResult:
         return out
 
 
+def check_model(model, epsilon):
+    """``(epsilon, n)``: the amplitude as a float (None for the leading order) and the
+    collocation's node count (0 for the leading order); ``ValueError`` for an unknown model,
+    a full model without a finite non-zero amplitude, or a leading order with one."""
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {', '.join(MODELS)}; got model={model!r}")
+    if model == "leading-order":
+        if epsilon is not None:
+            raise ValueError("the leading-order model is epsilon-free (coefficients of "
+                             f"epsilon^2); got epsilon={epsilon!r} (use model='full')")
+        return None, 0
+    if epsilon is None:
+        raise ValueError("model='full' needs an amplitude; got epsilon=None")
+    try:
+        epsilon = float(epsilon)
+    except (TypeError, ValueError):
+        raise ValueError(f"epsilon must be a number; got epsilon={epsilon!r}") from None
+    if not (math.isfinite(epsilon) and epsilon != 0):
+        raise ValueError(f"epsilon must be finite and non-zero; got epsilon={epsilon!r}")
+    return epsilon, default_nodes(epsilon)
+
+
 # ----------------------------------------------------------------------------- validation
 def _positive_finite(name, value):
     try:
@@ -597,21 +619,7 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
         raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)} or a callable; "
                          f"got objective={objective!r}")
     gamma = _positive_finite("gamma", gamma)
-    if model == "full":
-        if epsilon is None:
-            raise ValueError("model='full' needs an amplitude; got epsilon=None")
-        try:
-            epsilon = float(epsilon)
-        except (TypeError, ValueError):
-            raise ValueError(f"epsilon must be a number; got epsilon={epsilon!r}") from None
-        if not (math.isfinite(epsilon) and epsilon != 0):
-            raise ValueError(f"epsilon must be finite and non-zero; got epsilon={epsilon!r}")
-        n = default_nodes(epsilon)
-    else:
-        if epsilon is not None:
-            raise ValueError("the leading-order model is epsilon-free (coefficients of "
-                             f"epsilon^2); got epsilon={epsilon!r} (use model='full')")
-        n = 0
+    epsilon, n = check_model(model, epsilon)
     for k, v in (("max_iterations", max_iterations), ("memory_size", memory_size)):
         if int(v) != v or int(v) < 1:
             raise ValueError(f"{k} must be a positive integer; got {k}={v!r}")

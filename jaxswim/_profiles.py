@@ -42,16 +42,15 @@ import optax
 
 from . import _config
 from ._chain import Chain, check_links, filament_chain
-from ._collocation import Collocation, collocation_steady_state, default_nodes
+from ._collocation import Collocation, collocation_steady_state
 from ._design import Filament
 from ._leading_order import leading_order
 from ._metrics import RESULTS
-from ._optimize import line_search_step
+from ._optimize import check_model, line_search_step
 
 #: the profiles an optimiser may free, in the order of the design vector
 PROFILES = ("magnetisation", "stiffness", "attachment")
 OBJECTIVES = ("V", "X", "eta")
-MODELS = ("leading-order", "full")
 DEFAULT_RATIO = (0.1, 10.0)
 #: the uniform filament the profiles redistribute (``optimize``'s ``fix`` may change them)
 UNIFORM = ("sp", "mn", "delta")
@@ -470,8 +469,6 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
     if objective not in OBJECTIVES:
         raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)} for a profile "
                          f"optimisation; got objective={objective!r}")
-    if model not in MODELS:
-        raise ValueError(f"model must be one of {', '.join(MODELS)}; got model={model!r}")
     for k, v in (("fix", fix), ("constants", constants)):
         if v is not None and not isinstance(v, dict):
             raise ValueError(f"{k} must be a dict; got {k}={v!r}")
@@ -483,18 +480,7 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
     for name in (constants or {}):
         if name not in ("mh", "kappa0"):
             raise ValueError(f"constants must be among mh, kappa0; got constants[{name!r}]")
-    if model == "full":
-        if epsilon is None:
-            raise ValueError("model='full' needs an amplitude; got epsilon=None")
-        epsilon = float(epsilon)
-        if not (math.isfinite(epsilon) and epsilon != 0):
-            raise ValueError(f"epsilon must be finite and non-zero; got epsilon={epsilon!r}")
-        n = default_nodes(epsilon)
-    else:
-        if epsilon is not None:
-            raise ValueError("the leading-order model is epsilon-free (coefficients of "
-                             f"epsilon^2); got epsilon={epsilon!r} (use model='full')")
-        n = 0
+    epsilon, n = check_model(model, epsilon)
     for k, v in (("max_iterations", max_iterations), ("memory_size", memory_size),
                  ("n_starts", n_starts)):
         if isinstance(v, bool) or int(v) != v or int(v) < 1:
@@ -624,12 +610,12 @@ def objective_fn(objective="V", links=16, *, free=("stiffness", "magnetisation")
     and random-search baselines of ``benchmarks/profiles.py``); ``f`` vmaps over ``y``."""
     n_links = check_links(links)
     free = check_free(free, n_links)
+    epsilon, n = check_model(model, epsilon)
     fam = Filament(n_links)
     p = fam.check({**fam.defaults, **fam.reference, **(fix or {}), **(constants or {}),
                    "gamma": gamma, "epsilon": 0.0 if epsilon is None else epsilon})
     consts = jnp.asarray([p[k] for k in _CONSTS])
     groups = _groups(n_links, free)
-    n = default_nodes(epsilon) if model == "full" else 0
     _, _, _, metrics = _build(n_links, groups, model, n, 10)
     size = sum(g.size for g in groups)
     sign = 1.0 if float(metrics(jnp.zeros(size), consts)["V"]) >= 0 else -1.0

@@ -145,6 +145,20 @@ def test_optimum_satisfies_kkt_by_finite_differences(best8):
     assert r.grad_norm < 1e-8
 
 
+@pytest.mark.parametrize("objective", ["X", "eta"])
+def test_other_objectives(best8, objective):
+    """X and eta share V's compiled problem (the objective is a traced index); each optimum
+    beats the uniform filament in its own objective, keeps the budgets, and its reported
+    value is that metric."""
+    r = js.optimize(objective, links=N, free=BOTH, fix=dict(sp=3.0, mn=2.0, delta=10.0))
+    assert r.converged and r.value == getattr(r, objective)
+    assert r.gain > 1 and r.gain == pytest.approx(r.value / r.uniform[objective], rel=1e-14)
+    assert max(r.residuals.values()) < 1e-12
+    # maximising X = 2 pi V / omega at fixed omega is maximising V
+    if objective == "X":
+        np.testing.assert_allclose(r.h, best8.h, rtol=1e-6)
+
+
 # ----------------------------------------------------------------------- the oracles
 def test_one_link_attachment_is_the_paper_alpha_optimum():
     """N = 1, the attachment spring free (no budget applies): the filament is the paper's
