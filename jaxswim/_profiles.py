@@ -227,6 +227,9 @@ def project(y, groups, lo, hi, fixed=None):
     return out
 
 
+_project_batch = jax.jit(jax.vmap(project, in_axes=(0, None, None, None)), static_argnums=1)
+
+
 def _normal_part(v, y, held, groups):
     """``lam nu`` per budget group: ``nu = sigma exp(sigma y)`` the budget's normal and
     ``lam`` the least-squares fit of ``v`` by it over the components not ``held``."""
@@ -501,22 +504,28 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
 
     groups = _groups(n_links, free)
     size = sum(g.size for g in groups)
-    init, run, vg, metrics = _build(n_links, groups, model, n, int(memory_size))
-    u = metrics(jnp.zeros(size), consts)
-    if int(u["status"]) != 0 or not np.isfinite(float(u["V"])):
+    init, run, _, _ = _build(n_links, groups, model, n, int(memory_size))
+    jlo, jhi = jnp.asarray(lo), jnp.asarray(hi)
+    # the uniform filament's metrics (and so the swimming direction) from one evaluation by
+    # the optimiser's own compiled loop: no separate compilation of the model
+    probe = run(init(jnp.zeros((1, size))), jlo, jhi,
+                (consts, jnp.asarray(1.0), jnp.asarray(0, jnp.int32)), jnp.asarray(gtol), 1, 1)
+    u = {k: float(v[0]) for k, v in probe["metrics"].items()}
+    u_status = int(probe["ss_status"][0])
+    if u_status != 0 or not np.isfinite(u["V"]):
         raise ValueError(f"the uniform filament has no valid steady state (status "
-                         f"{RESULTS.name(int(u['status']))}); got {p}")
-    sign = 1.0 if float(u["V"]) >= 0 else -1.0
+                         f"{RESULTS.name(u_status)}); got {p}")
+    sign = 1.0 if u["V"] >= 0 else -1.0
     index = OBJECTIVES.index(objective)
-    uniform = {k: float(u[k]) for k in ("V", "X", "P", "eta")}
+    uniform = {k: u[k] for k in ("V", "X", "P", "eta")}
     u_value = {"V": sign * uniform["V"], "X": sign * uniform["X"], "eta": uniform["eta"]}[objective]
 
     rng = np.random.default_rng(seed)
     y0 = np.zeros((int(n_starts), size))
     y0[1:] = rng.uniform(math.log(lo), math.log(hi), (int(n_starts) - 1, size))
-    jlo, jhi = jnp.asarray(lo), jnp.asarray(hi)
-    y0 = jax.vmap(lambda y: project(y, groups, jlo, jhi))(jnp.asarray(y0))
-    y0 = y0.at[0].set(0.0)  # the uniform filament itself, exactly
+    y0 = np.array(_project_batch(jnp.asarray(y0), groups, jlo, jhi))
+    y0[0] = 0.0  # the uniform filament itself, exactly
+    y0 = jnp.asarray(y0)
     args = (consts, jnp.asarray(sign), jnp.asarray(index, jnp.int32))
     report = _progress(progress)
     carry = init(y0)
