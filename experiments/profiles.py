@@ -159,9 +159,7 @@ def gain_table(links, sps, mns, eps):
 
 def run(args):
     import jaxswim as js
-
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    from filament import stroke_orbit
+    from filament import stroke_orbit  # this folder is on sys.path (above)
 
     t0 = time.perf_counter()
     ns = (4, 6) if args.quick else NS

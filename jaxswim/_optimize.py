@@ -666,18 +666,11 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
     jlo, jhi, jfree = jnp.asarray(llo), jnp.asarray(lhi), jnp.asarray(free)
     t0 = 1.0 if learning_rate is None else learning_rate
     max_evals = 20 * int(max_iterations)
-    carry = _solve(run, init(jnp.asarray(x0), jfree, t0), jlo, jhi, jfree, args, gtol, t0,
-                   int(max_iterations), max_evals, _progress_fn(progress))
+    carry = solve(run, init(jnp.asarray(x0), jfree, t0), (jlo, jhi, jfree, args, gtol, t0),
+                   int(max_iterations), max_evals, progress_fn(progress))
 
     xs = np.asarray(carry["x"])
-    fs = np.asarray(carry["f"], dtype=float)
-    gn = np.asarray(carry["gnorm"], dtype=float)
-    conv = np.asarray(carry["done"]) & (gn < gtol) & np.isfinite(np.asarray(carry["loss"]))
-    codes = _start_status(carry, conv)
-    cand = np.where(conv)[0] if conv.any() else np.where(np.isfinite(fs))[0]
-    if cand.size == 0:
-        raise RuntimeError(f"every start failed (non-finite objective); objective={name!r}")
-    best = int(cand[np.argmax(fs[cand])])
+    fs, gn, conv, codes, best = pick_start(carry, gtol, name)
     x = xs[best]
     g = np.asarray(carry["g"][best])  # gradient of the loss
     f = fs[best]
@@ -744,13 +737,34 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
         hessian=hessian, tolerance=tol, principal=principal,
         status=RESULTS.name(codes[best]), reason=RESULTS.message(codes[best]), method=method)
     if throw and not result.converged:
-        err = RuntimeError(
-            f"optimize did not converge: {result.reason} (status {result.status}; best start: "
-            f"|grad| = {result.grad_norm:.2e} > gtol = {gtol:g} after {result.iterations} "
-            f"iterations); pass throw=False to get the result (also at err.result)")
-        err.result = result
-        raise err
+        raise_unconverged(result, gtol)
     return result
+
+
+def raise_unconverged(result, gtol):
+    """Raise the ``RuntimeError`` of a ``throw=True`` optimisation whose returned start did
+    not converge, with the result at ``err.result``."""
+    err = RuntimeError(
+        f"optimize did not converge: {result.reason} (status {result.status}; best start: "
+        f"|grad| = {result.grad_norm:.2e} > gtol = {gtol:g} after {result.iterations} "
+        f"iterations); pass throw=False to get the result (also at err.result)")
+    err.result = result
+    raise err
+
+
+def pick_start(carry, gtol, name):
+    """``(f, grad_norm, converged, codes, best)`` of a finished multi-start loop: per-start
+    values, projected gradient norms, convergence and :class:`RESULTS` codes, and the index
+    of the best converged start (the best finite one if none converged);
+    ``RuntimeError`` if every start failed."""
+    fs = np.asarray(carry["f"], dtype=float)
+    gn = np.asarray(carry["gnorm"], dtype=float)
+    conv = np.asarray(carry["done"]) & (gn < gtol) & np.isfinite(np.asarray(carry["loss"]))
+    codes = _start_status(carry, conv)
+    cand = np.where(conv)[0] if conv.any() else np.where(np.isfinite(fs))[0]
+    if cand.size == 0:
+        raise RuntimeError(f"every start failed (non-finite objective); objective={name!r}")
+    return fs, gn, conv, codes, int(cand[np.argmax(fs[cand])])
 
 
 def _profile_optimize(objective, case, *, links, free, bounds_ratio, bounds, start,
@@ -758,7 +772,7 @@ def _profile_optimize(objective, case, *, links, free, bounds_ratio, bounds, sta
                       max_iterations, memory_size, **kw):
     """``optimize`` with ``free`` profiles: check what does not apply, then
     :func:`~jaxswim._profiles.optimize_profiles`."""
-    from ._profiles import DEFAULT_RATIO, optimize_profiles
+    from ._profiles import optimize_profiles
 
     if isinstance(case, Filament):
         links, case = case.links, "i"
@@ -772,15 +786,13 @@ def _profile_optimize(objective, case, *, links, free, bounds_ratio, bounds, sta
                                  ("learning_rate", learning_rate, None),
                                  ("log_objective", log_objective, None),
                                  ("tolerance", tolerance, False), ("method", method, "lbfgs")):
-        if value is not default and value != default:
+        if value != default:
             raise ValueError(f"{name} does not apply to a profile optimisation (use "
                              f"bounds_ratio for the bounds); got {name}={value!r}")
-    return optimize_profiles(
-        objective, links, free=free,
-        bounds_ratio=DEFAULT_RATIO if bounds_ratio is None else bounds_ratio,
-        n_starts=1 if n_starts is None else n_starts,
-        max_iterations=500 if max_iterations is None else max_iterations,
-        **{**kw, "memory_size": 60 if memory_size is None else memory_size})
+    given = dict(bounds_ratio=bounds_ratio, n_starts=n_starts, max_iterations=max_iterations,
+                 memory_size=memory_size)  # None: optimize_profiles's own default
+    return optimize_profiles(objective, links, free=free, **kw,
+                             **{k: v for k, v in given.items() if v is not None})
 
 
 def _start_status(carry, conv):
@@ -842,13 +854,18 @@ def _tolerances(run, x, args, free, rel, at_hi, PARAMS):
     return H.tolist(), tolerance, principal
 
 
-def _solve(run, carry, lo, hi, free, args, gtol, t0, max_iterations, max_evals, report):
-    """Run the jitted loop, in chunks of 25 iterations when reporting progress."""
-    chunk = max_iterations if report is None else max(1, min(25, max_iterations))
+def solve(run, carry, args, max_iterations, max_evals, report, record=None):
+    """Run the jitted loop ``run(carry, *args, stop, max_evals)`` (this module's and the
+    profile optimiser's) up to ``max_iterations``: at once, or in chunks of 25 iterations when
+    reporting progress, or of 1 when ``record(carry)`` is to see every iteration."""
+    chunk = (1 if record is not None else max_iterations if report is None
+             else max(1, min(25, max_iterations)))
     done_it = 0
     while done_it < max_iterations:
         done_it = min(max_iterations, done_it + chunk)
-        carry = run(carry, lo, hi, free, args, gtol, t0, done_it, max_evals)
+        carry = run(carry, *args, done_it, max_evals)
+        if record is not None:
+            record(carry)
         if report is not None:
             f = np.asarray(carry["f"])
             report(done_it, int(np.sum(carry["done"])), f.size,
@@ -875,8 +892,8 @@ def _ascent_direction(run, init, x, nstarts, llo, lhi, free, at_lo, pushing, arg
             hi[j] += step
     x0 = jnp.tile(jnp.asarray(x)[None, :], (nstarts, 1))
     jfree = jnp.asarray(free)
-    c = _solve(run, init(x0, jfree, t0), jnp.asarray(lo), jnp.asarray(hi), jfree, args, gtol,
-               t0, max_iterations, 20 * max_iterations, None)
+    c = solve(run, init(x0, jfree, t0), (jnp.asarray(lo), jnp.asarray(hi), jfree, args, gtol,
+                                        t0), max_iterations, 20 * max_iterations, None)
     d = np.asarray(c["x"][0]) - x
     norm = np.linalg.norm(d)
     if not (np.isfinite(norm) and norm > 0):
@@ -885,7 +902,8 @@ def _ascent_direction(run, init, x, nstarts, llo, lhi, free, at_lo, pushing, arg
     return {PARAMS[j]: float(d[j]) for j in range(len(PARAMS))}
 
 
-def _progress_fn(progress):
+def progress_fn(progress, label="optimize"):
+    """``None``, a wrapper of a user's callable, or a progress line on stderr."""
     if progress is None or progress is False:
         return None
     if callable(progress):
@@ -898,7 +916,7 @@ def _progress_fn(progress):
         if it is None:
             print(file=sys.stderr)
         else:
-            print(f"\roptimize: iteration {it}, {nconv}/{n} starts converged, best "
+            print(f"\r{label}: iteration {it}, {nconv}/{n} starts converged, best "
                   f"{best:.6g}", end="", file=sys.stderr, flush=True)
     return line
 

@@ -32,7 +32,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import sys
 from typing import Callable
 
 import jax
@@ -46,7 +45,8 @@ from ._collocation import Collocation, collocation_steady_state
 from ._design import Filament
 from ._leading_order import leading_order
 from ._metrics import RESULTS
-from ._optimize import check_model, line_search_step
+from ._optimize import (check_model, line_search_step, pick_start, progress_fn,
+                        raise_unconverged, solve)
 
 #: the profiles an optimiser may free, in the order of the design vector
 PROFILES = ("magnetisation", "stiffness", "attachment")
@@ -56,6 +56,8 @@ DEFAULT_RATIO = (0.1, 10.0)
 UNIFORM = ("sp", "mn", "delta")
 _CONSTS = ("sp", "mn", "delta", "mh", "kappa0", "gamma", "epsilon")
 _AT_BOUND_TOL = 1e-9
+#: how a profile's entries are named: h_1..h_N (links), k_1..k_{N-1} (joints), k_0
+_ENTRY = {"magnetisation": ("h", 1), "stiffness": ("k", 1), "attachment": ("k", 0)}
 
 
 # --------------------------------------------------------------------------- structure
@@ -275,7 +277,8 @@ def budget_residuals(links, groups, y) -> dict:
 # ---------------------------------------------------------------------------- the solver
 @functools.lru_cache(maxsize=32)
 def _build(links, groups, model, n, memory_size):
-    """``(init, run, value_and_grad, metrics)`` for one problem shape; ``run`` is jitted."""
+    """``(init, run)`` for one problem shape, both jitted: ``init(y0)`` the loop's state for
+    a batch of starts, ``run(state, lo, hi, args, gtol, stop, max_evals)`` the loop."""
     metrics = _metrics_fn(links, groups, model, n)
     opt = optax.scale_by_lbfgs(memory_size=memory_size)
     c1 = 1e-4
@@ -350,8 +353,7 @@ def _build(links, groups, model, n, memory_size):
     def run(carry, lo, hi, args, gtol, stop, max_evals):
         return jax.vmap(lambda c: loop(c, lo, hi, args, gtol, stop, max_evals))(carry)
 
-    init = jax.jit(jax.vmap(start))
-    return init, run, vg, jax.jit(metrics)
+    return jax.jit(jax.vmap(start)), run
 
 
 # ------------------------------------------------------------------------------ results
@@ -428,6 +430,36 @@ class ProfileResult:
         return out
 
 
+def _problem(objective, links, free, fix, constants, gamma, model, epsilon):
+    """Check a profile problem: ``(links, free, groups, epsilon, n, p)`` with ``n`` the
+    collocation's node count (0: leading order) and ``p`` the uniform filament's checked
+    parameters; ``ValueError`` naming what is wrong."""
+    n_links = check_links(links)
+    free = check_free(free, n_links)
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)} for a profile "
+                         f"optimisation; got objective={objective!r}")
+    for k, v in (("fix", fix), ("constants", constants)):
+        if v is not None and not isinstance(v, dict):
+            raise ValueError(f"{k} must be a dict; got {k}={v!r}")
+    for name in (fix or {}):
+        if name not in UNIFORM:
+            raise ValueError(f"fix names must be among {', '.join(UNIFORM)} for a profile "
+                             f"optimisation (the uniform filament); got fix[{name!r}]")
+    for name in (constants or {}):
+        if name not in ("mh", "kappa0"):
+            raise ValueError(f"constants must be among mh, kappa0; got constants[{name!r}]")
+    epsilon, n = check_model(model, epsilon)
+    fam = Filament(n_links)
+    p = fam.check({**fam.defaults, **fam.reference, **(fix or {}), **(constants or {}),
+                   "gamma": gamma, "epsilon": 0.0 if epsilon is None else epsilon})
+    if "magnetisation" in free and p["mn"] == 0:
+        raise ValueError("a magnetisation profile needs a magnetic tail; got mn=0.0")
+    if "attachment" in free and p["kappa0"] == 0:
+        raise ValueError("an attachment profile needs a spring to scale; got kappa0=0.0")
+    return n_links, free, _groups(n_links, free), epsilon, n, p
+
+
 def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisation"),
                       fix=None, constants=None, gamma=3.0, model="leading-order",
                       epsilon=None, bounds_ratio=DEFAULT_RATIO, n_starts=1, seed=0,
@@ -466,24 +498,9 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
     none converged and ``throw=False``).
     """
     _config.ensure_x64()
-    n_links = check_links(links)
-    free = check_free(free, n_links)
     lo, hi = check_ratio(bounds_ratio)
-    if objective not in OBJECTIVES:
-        raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)} for a profile "
-                         f"optimisation; got objective={objective!r}")
-    for k, v in (("fix", fix), ("constants", constants)):
-        if v is not None and not isinstance(v, dict):
-            raise ValueError(f"{k} must be a dict; got {k}={v!r}")
-    fam = Filament(n_links)
-    for name in (fix or {}):
-        if name not in UNIFORM:
-            raise ValueError(f"fix names must be among {', '.join(UNIFORM)} for a profile "
-                             f"optimisation (the uniform filament); got fix[{name!r}]")
-    for name in (constants or {}):
-        if name not in ("mh", "kappa0"):
-            raise ValueError(f"constants must be among mh, kappa0; got constants[{name!r}]")
-    epsilon, n = check_model(model, epsilon)
+    n_links, free, groups, epsilon, n, p = _problem(objective, links, free, fix, constants,
+                                                    gamma, model, epsilon)
     for k, v in (("max_iterations", max_iterations), ("memory_size", memory_size),
                  ("n_starts", n_starts)):
         if isinstance(v, bool) or int(v) != v or int(v) < 1:
@@ -493,18 +510,9 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
         raise ValueError(f"gtol must be positive and finite; got gtol={gtol!r}")
     if not isinstance(throw, bool):
         raise ValueError(f"throw must be True or False; got throw={throw!r}")
-    p = {**fam.defaults, **fam.reference, **(fix or {}), **(constants or {}), "gamma": gamma,
-         "epsilon": 0.0 if epsilon is None else epsilon}
-    p = fam.check(p)
-    if "magnetisation" in free and p["mn"] == 0:
-        raise ValueError("a magnetisation profile needs a magnetic tail; got mn=0.0")
-    if "attachment" in free and p["kappa0"] == 0:
-        raise ValueError("an attachment profile needs a spring to scale; got kappa0=0.0")
     consts = jnp.asarray([p[k] for k in _CONSTS])
-
-    groups = _groups(n_links, free)
     size = sum(g.size for g in groups)
-    init, run, _, _ = _build(n_links, groups, model, n, int(memory_size))
+    init, run = _build(n_links, groups, model, n, int(memory_size))
     jlo, jhi = jnp.asarray(lo), jnp.asarray(hi)
     # the uniform filament's metrics (and so the swimming direction) from one evaluation by
     # the optimiser's own compiled loop: no separate compilation of the model
@@ -527,50 +535,23 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
     y0[0] = 0.0  # the uniform filament itself, exactly
     y0 = jnp.asarray(y0)
     args = (consts, jnp.asarray(sign), jnp.asarray(index, jnp.int32))
-    report = _progress(progress)
-    carry = init(y0)
-    chunk = 1 if history else int(max_iterations) if report is None else 25
-    done_it, max_evals = 0, 20 * int(max_iterations)
     record = {"evaluations": [], "value": []}
-    while done_it < int(max_iterations):
-        done_it = min(int(max_iterations), done_it + chunk)
-        carry = run(carry, jlo, jhi, args, jnp.asarray(gtol), done_it, max_evals)
-        if history:
-            record["evaluations"].append(np.asarray(carry["evals"]))
-            record["value"].append(np.asarray(carry["f"], float))
-        if report is not None:
-            f = np.asarray(carry["f"])
-            report(done_it, int(np.sum(carry["done"])), f.size,
-                   float(np.nanmax(f)) if np.any(np.isfinite(f)) else math.nan)
-        if bool(np.all(np.asarray(carry["done"]) | (np.asarray(carry["evals"]) >= max_evals))):
-            break
-    if report is not None:
-        report(None, None, None, None)
 
-    fs = np.asarray(carry["f"], float)
-    gn = np.asarray(carry["gnorm"], float)
-    conv = np.asarray(carry["done"]) & (gn < gtol) & np.isfinite(np.asarray(carry["loss"]))
-    cand = np.flatnonzero(conv) if conv.any() else np.flatnonzero(np.isfinite(fs))
-    if cand.size == 0:
-        raise RuntimeError(f"every start failed (non-finite objective); objective={objective!r}")
-    best = int(cand[np.argmax(fs[cand])])
+    def keep(carry):
+        record["evaluations"].append(np.asarray(carry["evals"]))
+        record["value"].append(np.asarray(carry["f"], float))
+
+    carry = solve(run, init(y0), (jlo, jhi, args, jnp.asarray(gtol)), int(max_iterations),
+                  20 * int(max_iterations), progress_fn(progress, "optimize profiles"),
+                  record=keep if history else None)
+    fs, gn, conv, codes, best = pick_start(carry, gtol, objective)
     y = np.asarray(carry["y"][best], float)
     m = {k: float(v[best]) for k, v in carry["metrics"].items()}
-    ss = int(carry["ss_status"][best])
-    if conv[best]:
-        status = RESULTS.name(RESULTS.successful)
-    elif ss != 0:
-        status = RESULTS.name(ss)
-    elif int(carry["fails"][best]) >= 2:
-        status = RESULTS.name(RESULTS.line_search_failed)
-    else:
-        status = RESULTS.name(RESULTS.max_iterations)
-    reason = "" if conv[best] else RESULTS.message(getattr(RESULTS, status))
+    status, reason = RESULTS.name(codes[best]), RESULTS.message(codes[best])
     prof = profiles_of(n_links, groups, y, p["kappa0"])
     at_bound = []
     for g in groups:
-        tag = {"magnetisation": "h", "stiffness": "k", "attachment": "k"}[g.name]
-        first = {"magnetisation": 1, "stiffness": 1, "attachment": 0}[g.name]
+        tag, first = _ENTRY[g.name]
         for j in range(g.size):
             v = y[g.start + j]
             if abs(v - math.log(lo)) < _AT_BOUND_TOL or abs(v - math.log(hi)) < _AT_BOUND_TOL:
@@ -588,28 +569,8 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
         epsilon=epsilon, sign=sign,
         history={k: np.array(v) for k, v in record.items()} if history else None)
     if throw and not result.converged:
-        err = RuntimeError(
-            f"optimize did not converge: {result.reason} (status {status}; |grad| = "
-            f"{result.grad_norm:.2e} > gtol = {gtol:g} after {result.iterations} iterations); "
-            "pass throw=False to get the result (also at err.result)")
-        err.result = result
-        raise err
+        raise_unconverged(result, gtol)
     return result
-
-
-def _progress(progress):
-    if progress is None or progress is False:
-        return None
-    if callable(progress):
-        return lambda it, nc, n, best: None if it is None else progress(it, nc, n, best)
-
-    def line(it, nconv, n, best):
-        if it is None:
-            print(file=sys.stderr)
-        else:
-            print(f"\roptimize profiles: iteration {it}, {nconv}/{n} starts converged, best "
-                  f"{best:.6g}", end="", file=sys.stderr, flush=True)
-    return line
 
 
 def objective_fn(objective="V", links=16, *, free=("stiffness", "magnetisation"), fix=None,
@@ -617,19 +578,13 @@ def objective_fn(objective="V", links=16, *, free=("stiffness", "magnetisation")
     """``(f, size, groups, consts)``: the jitted objective ``f(y) -> value`` (``-inf``
     where the steady state fails) of a profile problem, for other optimisers (the CMA-ES
     and random-search baselines of ``benchmarks/profiles.py``); ``f`` vmaps over ``y``."""
-    n_links = check_links(links)
-    free = check_free(free, n_links)
-    epsilon, n = check_model(model, epsilon)
-    fam = Filament(n_links)
-    p = fam.check({**fam.defaults, **fam.reference, **(fix or {}), **(constants or {}),
-                   "gamma": gamma, "epsilon": 0.0 if epsilon is None else epsilon})
+    n_links, free, groups, epsilon, n, p = _problem(objective, links, free, fix, constants,
+                                                    gamma, model, epsilon)
     consts = jnp.asarray([p[k] for k in _CONSTS])
-    groups = _groups(n_links, free)
-    _, _, _, metrics = _build(n_links, groups, model, n, 10)
-    size = sum(g.size for g in groups)
-    sign = 1.0 if float(metrics(jnp.zeros(size), consts)["V"]) >= 0 else -1.0
-    index = OBJECTIVES.index(objective)
     raw = _metrics_fn(n_links, groups, model, n)
+    size = sum(g.size for g in groups)
+    sign = 1.0 if float(jax.jit(raw)(jnp.zeros(size), consts)["V"]) >= 0 else -1.0
+    index = OBJECTIVES.index(objective)
 
     @jax.jit
     def f(y):

@@ -73,8 +73,7 @@ def test_projection_is_the_kl_nearest_point():
     for g in groups:
         sl = slice(g.start, g.start + g.size)
         v, w = np.exp(g.sigma * y[sl]), np.exp(g.sigma * z[sl])
-        a, b = (0.1, 10.0) if g.sigma > 0 else (0.1, 10.0)
-        a, b = (a, b) if g.sigma > 0 else (1 / b, 1 / a)
+        a, b = 0.1, 10.0  # the ratios' bounds, for either sign of the budget
 
         def kl(w):
             return np.sum(w * np.log(w / v) - w + v)
