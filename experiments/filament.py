@@ -113,18 +113,16 @@ def plot_v_sp(sp, V, peaks, path):
 
 
 # --------------------------------------------------------------------------- the stroke
-def stroke_orbit(links, sp, mn, delta, epsilon, frames=FRAMES, chain=None):
-    """The periodic orbit over one period at ``2 n`` equispaced phases: dict with ``t``
-    (omega t), ``q`` (2n, N+3) lab-frame coordinates (joint 0 integrated: x(0) = 0, y of
-    zero mean),
-    ``V`` and the collocation residual and tail. ``chain``: a chain to use instead of the
-    uniform filament (then only ``epsilon`` of the other arguments is used)."""
+def stroke_orbit(ch, frames=FRAMES):
+    """The periodic orbit of the chain ``ch`` (unit frequency, as the filament preset) over
+    one period at ``2 n`` equispaced phases: dict with ``t`` (omega t), ``q`` (2n, N+3)
+    lab-frame coordinates (joint 0 integrated: x(0) = 0, y of zero mean), ``V`` and the
+    collocation residual and tail."""
     import jax
 
     import jaxswim as js
 
-    ch = (js.Chain.filament(links, sp, mn, delta, epsilon=epsilon) if chain is None
-          else chain)
+    epsilon = float(ch.epsilon)
     n = max(js.default_nodes(epsilon), 16)
     n = int(math.ceil(n / (frames / 2)) * (frames / 2))  # snapshots fall on nodes
 
@@ -246,7 +244,10 @@ def main(argv=None):
             print(f"  max |V_N{N} - V_N{max(V)}| over the grid / max V_N{max(V)}: {dv:.2e}")
     print("stroke of the 16-link filament ...")
     s = STROKE
-    o = stroke_orbit(s["links"], s["sp"], s["mn"], s["delta"], s["epsilon"])
+    import jaxswim as js
+
+    o = stroke_orbit(js.Chain.filament(s["links"], s["sp"], s["mn"], s["delta"],
+                                       epsilon=s["epsilon"]))
     png = os.path.join(args.out, "filament_stroke.png")
     plot_stroke(o, png)
     print(f"  collocation n = {o['n']}, residual {o['residual']:.1e}, tail {o['tail']:.1e}; "

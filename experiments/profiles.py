@@ -176,8 +176,7 @@ def run(args):
     opt = js.optimize("V", links=n, free=FREE, fix=DESIGN, model="full", epsilon=STROKE_EPS)
     uni = js.Chain.filament(n, epsilon=STROKE_EPS, **DESIGN)
     best = uni.replace(k=np.asarray(uni.k)[1] * opt.k, h=np.asarray(uni.h)[0] * opt.h)
-    orbits = {"uniform": stroke_orbit(n, 0, 0, 0, STROKE_EPS, chain=uni),
-              "optimal profiles": stroke_orbit(n, 0, 0, 0, STROKE_EPS, chain=best)}
+    orbits = {"uniform": stroke_orbit(uni), "optimal profiles": stroke_orbit(best)}
     print(f"  V uniform {orbits['uniform']['V']:.6g}, optimal {orbits['optimal profiles']['V']:.6g}"
           f" (optimiser: {opt.V:.6g}, gain {opt.gain:.4f})")
     if not args.quick:
