@@ -7,6 +7,8 @@ Importing jaxswim switches JAX to float64; every entry point refuses to run in f
 from . import _config  # noqa: F401  (must come first: enables float64)
 from . import _closed_form as closed_form  # noqa: F401  (public module)
 from ._chain import Chain as Chain
+from ._drive import Waveform as Waveform
+from ._drive import ACTUATIONS as ACTUATIONS
 from ._batch import nondimensional_metrics as nondimensional_metrics
 from ._batch import steady_state_batch as steady_state_batch
 from ._collocation import Collocation as Collocation

@@ -11,7 +11,8 @@ cargo's axis; link ``j + 1`` starts where link ``j`` ends. Joint 0 (cargo-link 1
 relative angles ``phi_1 .. phi_N``. Each link carries a magnetic moment ``h_j`` along its
 axis and the cargo ``h_head`` along its own axis. Drag: resistive-force theory for the links
 (``c_t = 2 pi mu / gamma``, ``c_n = 2 c_t``, rotation ``c_n l^3 / 12`` about the centre),
-Stokes drag for the cargo. Field: magnitude ``B0``, direction ``psi(t) = epsilon sin(omega t)``.
+Stokes drag for the cargo. Field: magnitude ``B0``, direction ``psi(t) = epsilon sin(omega t)``,
+or any periodic :class:`~jaxswim.Waveform` (``waveform``; ``jaxswim/_drive.py``).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _config  # noqa: F401  (switches on float64)
+from ._drive import Waveform, check_waveform
 from ._model import _is_concrete, _real, _show, check_epsilon, check_value
 
 
@@ -69,6 +71,9 @@ class Chain(eqx.Module):
     - ``gamma``: slenderness factor ``log(l/a)`` of the links, ``> 0``.
     - ``mu``: viscosity, ``> 0``; ``B0``: field magnitude, ``> 0``.
     - ``omega``: drive frequency [rad / time], ``> 0``; ``epsilon``: amplitude [rad].
+    - ``waveform``: ``None`` (the sinusoid ``psi = epsilon sin(omega t)``) or a
+      :class:`~jaxswim.Waveform`: the drive is ``epsilon`` times its shape (a direction
+      [rad] or a coil field [``B0``]).
 
     Generalised coordinates ``q = (x, y, theta, phi_1, .., phi_N)`` (``N + 3``): joint 0,
     the cargo's orientation and the joint angles. Construction checks every concrete value
@@ -85,9 +90,11 @@ class Chain(eqx.Module):
     B0: jax.Array = eqx.field(converter=_real("B0"))
     omega: jax.Array = eqx.field(converter=_real("omega"))
     epsilon: jax.Array = eqx.field(converter=_real("epsilon"))
+    waveform: Waveform | None = None
 
     def __check_init__(self):
         _config.ensure_x64()
+        check_waveform(self.waveform)
         if self.l.ndim < 1:
             raise ValueError(f"l must be an array of link lengths, shape (N,); got "
                              f"l={_show(self.l)}")
@@ -225,7 +232,8 @@ def single_design(model, where: str) -> Chain:
     (use ``jax.vmap`` or ``steady_state_batch``). Checked at trace time, so it costs nothing."""
     ch = as_chain(model)
     if ch.l.ndim != 1 or any(jnp.ndim(getattr(ch, f)) != 0 for f in
-                             ("r", "h_head", "gamma", "mu", "B0", "omega", "epsilon")):
+                             ("r", "h_head", "gamma", "mu", "B0", "omega", "epsilon")) or (
+            ch.waveform is not None and ch.waveform.a.ndim != 1):
         raise ValueError(f"{where} takes one design; got a batched model (l.shape="
                          f"{ch.l.shape}, omega.shape={jnp.shape(ch.omega)}): use jax.vmap, "
                          "or steady_state_batch for many designs")

@@ -41,8 +41,9 @@ import numpy as np
 
 from . import _config
 from ._chain import Chain, as_chain, single_design
-from ._dynamics import _state, angle_rates_and_jacobian, dissipation, magnetic_power, rates, rates_given_angle_rates
-from ._leading_order import linear_response
+from ._dynamics import (_state, angle_rates_and_jacobian, dissipation, drive, magnetic_power,
+                        rates, rates_given_angle_rates)
+from ._leading_order import first_order_orbit
 from ._linalg import inverse
 from ._model import EPSILON_MAX, EPSILON_RULE
 from ._metrics import SteadyState, make_steady_state, raise_if_failed, status_code
@@ -109,16 +110,28 @@ class Collocation(eqx.Module):
     def solver_for(self, links: int) -> "LinearSolver":
         return auto_solver(links) if self.solver is None else self.solver
 
-    def nodes_for(self, epsilon) -> int:
+    def nodes_for(self, epsilon, waveform=None) -> int:
+        """Half-period nodes for amplitude ``epsilon`` and drive ``waveform`` (``None``: the
+        sinusoid): :func:`default_nodes` of the drive's peak ``|epsilon| max|w|`` (times
+        1.25 for coils), plus ``K - 1`` (rounded up to even) for a ``K``-harmonic
+        waveform."""
         if self.n is not None:
             if self.n < 2 or self.n % 2:
                 raise ValueError(f"n must be an even integer >= 2; got n={self.n}")
             return self.n
-        if isinstance(epsilon, jax.core.Tracer):
+        extra = 0 if waveform is None else 2 * ((waveform.harmonics) // 2)
+        traced = isinstance(epsilon, jax.core.Tracer) or (waveform is not None and any(
+            isinstance(x, jax.core.Tracer) for x in (waveform.a, waveform.b)))
+        if traced:
             # amplitude unknown at trace time: resolve up to epsilon = 1.6 (the tail test
             # still flags anything larger); pass n explicitly for speed under jit
-            return _NODE_TABLE[-1][1]
-        return default_nodes(np.max(np.abs(np.asarray(epsilon))))
+            return _NODE_TABLE[-1][1] + extra
+        eps = np.max(np.abs(np.asarray(epsilon)))
+        if waveform is not None:
+            # the coils' orbits carry more harmonics than a direction drive of the same
+            # peak: at peak 0.53 they needed 18 nodes against 16 (tail 2e-8 against 9e-9)
+            eps = eps * waveform.peak() * (1.25 if waveform.actuation == "coils" else 1.0)
+        return default_nodes(min(eps, EPSILON_MAX)) + extra
 
 
 def differentiation_matrix(m: int) -> np.ndarray:
@@ -133,6 +146,65 @@ def differentiation_matrix(m: int) -> np.ndarray:
     k[n // 2] = 0.0
     full = np.real(np.fft.ifft(1j * k[:, None] * np.fft.fft(np.eye(n), axis=0), axis=0))
     return full[:m, :m] - full[:m, m:]
+
+
+def full_differentiation_matrix(M: int) -> np.ndarray:
+    """d/dtau on ``M`` (even) equispaced nodes ``tau_j = 2 pi j / M`` of the full period,
+    harmonics ``0 .. M/2 - 1`` (the Nyquist harmonic's derivative set to zero), (M, M)."""
+    k = np.fft.fftfreq(M, 1.0 / M)
+    k[M // 2] = 0.0
+    return np.real(np.fft.ifft(1j * k[:, None] * np.fft.fft(np.eye(M), axis=0), axis=0))
+
+
+def half_wave(sw: Chain) -> bool:
+    """Whether the drive is half-wave antisymmetric (the sinusoid, or a waveform of odd
+    harmonics: :attr:`Waveform.half_wave`), so that the orbit is too and half the period
+    determines it; otherwise the collocation solves the full period (static)."""
+    return sw.waveform is None or sw.waveform.half_wave
+
+
+def node_count(sw: Chain, n: int) -> int:
+    """Collocation nodes for ``n`` half-period nodes: ``n`` on the half period, or ``2 n`` on
+    the full period (the same resolution) when the drive is not half-wave symmetric."""
+    return n if half_wave(sw) else 2 * n
+
+
+def _nodes(sw: Chain, M: int):
+    """``(tau, D)``: the ``M`` collocation phases (numpy) and the differentiation matrix of
+    the model's period (half or full, :func:`half_wave`)."""
+    if half_wave(sw):
+        return math.pi * np.arange(M) / M, differentiation_matrix(M)
+    return 2 * math.pi * np.arange(M) / M, full_differentiation_matrix(M)
+
+
+def _basis(sw: Chain, M: int):
+    """``(E, Einv, kc, ks)``: node values ``E`` (M, M) of the trigonometric basis of the
+    model's period, columns ``cos(kc tau)`` then ``sin(ks tau)``, and its inverse. Half
+    period: the odd harmonics 1, 3, .., M-1 (both); full period (``M = 2 n``): ``kc = 0..n``,
+    ``ks = 1..n-1``. Numpy, compile-time constants."""
+    tau, _ = _nodes(sw, M)
+    if half_wave(sw):
+        kc = ks = np.arange(1, M, 2)
+    else:
+        kc, ks = np.arange(0, M // 2 + 1), np.arange(1, M // 2)
+    E = np.concatenate([np.cos(np.outer(tau, kc)), np.sin(np.outer(tau, ks))], axis=1)
+    return E, np.linalg.inv(E), kc, ks
+
+
+def _tail_ratio(sw: Chain, A):
+    """The largest amplitude among the highest retained harmonics (the top odd one on the
+    half period; the top two and the Nyquist one on the full period) over the largest."""
+    E, Einv, kc, ks = _basis(sw, A.shape[0])
+    coef = jax.lax.stop_gradient(Einv @ A)
+    c, s_ = coef[: kc.size], coef[kc.size:]
+    if half_wave(sw):
+        amp = jnp.hypot(c, s_)
+        top = amp[-1]
+    else:
+        s_full = jnp.concatenate([jnp.zeros_like(c[:1]), s_, jnp.zeros_like(c[:1])])
+        amp = jnp.hypot(c, s_full)
+        top = jnp.max(amp[-3:], axis=0)
+    return jnp.max(top) / jnp.maximum(jnp.max(amp), jnp.finfo(jnp.float64).tiny)
 
 
 def _node_rates(sw: Chain, a, psi_j):
@@ -293,15 +365,14 @@ def _implicit_orbit_jvp(solver, primals, tangents):
     A_c, sw = primals
     sw_dot = tangents[1]
     A = _implicit_orbit(solver, A_c, sw)  # carries higher-order tangents
-    n = A.shape[0]
-    D = differentiation_matrix(n)
-    tau = jnp.asarray(math.pi * np.arange(n) / n)
+    tau, D = _nodes(sw, A.shape[0])
+    tau = jnp.asarray(tau)
     sw0, A0 = jax.lax.stop_gradient((sw, A))
-    _, Jf = _blocks(sw0, A0, sw0.epsilon * jnp.sin(tau))
+    _, Jf = _blocks(sw0, A0, drive(sw0, tau))
     state = solver.factor(sw0.omega, D, Jf)
 
     def residual(a, s):
-        return _residual(s, a, D, s.epsilon * jnp.sin(tau))
+        return _residual(s, a, D, drive(s, tau))
 
     # one linearisation of R in (A, sw) serves both dR/dp . p_dot and the operator J
     _, lin = jax.linearize(residual, A, sw)
@@ -364,6 +435,9 @@ def periodic_orbit(model, n: int, *, tol=1e-10, max_iterations=30,
     **Returns:** ``(tau, A, residual, iterations, tail)``: half-period nodes ``tau`` (n,),
     angles ``A`` (n, N+1) there (``a(tau + pi) = -a(tau)`` gives the rest), Newton's estimate of their relative
     error (:func:`_newton`), Newton iterations and the tail ratio of the highest odd harmonic.
+    A drive that is not half-wave symmetric (a :class:`~jaxswim.Waveform` with even
+    harmonics: :func:`half_wave`) is solved on the full period: ``2 n`` nodes
+    ``tau_j = 2 pi j / (2 n)``, the tail ratio of the highest harmonics.
     """
     _config.ensure_x64()
     sw = single_design(model, "periodic_orbit")
@@ -376,22 +450,20 @@ def periodic_orbit(model, n: int, *, tol=1e-10, max_iterations=30,
 
 @eqx.filter_jit
 def _periodic_orbit(sw: Chain, n: int, *, tol, max_iterations, solver):
-    tau = math.pi * np.arange(n) / n
-    D = differentiation_matrix(n)  # numpy: a compile-time constant
-    psis = sw.epsilon * jnp.sin(jnp.asarray(tau))
-    _, _, a_hat = linear_response(sw)
-    A0 = sw.epsilon * jnp.real(a_hat[None, :] * jnp.exp(1j * jnp.asarray(tau))[:, None])
+    if not half_wave(sw) and isinstance(solver, FourierSolve):
+        raise ValueError("FourierSolve supports half-wave symmetric drives only (odd "
+                         "harmonics); this waveform has even harmonics: use DenseSolve()")
+    tau, D = _nodes(sw, node_count(sw, n))  # numpy: compile-time constants
+    tau = jnp.asarray(tau)
+    psis = drive(sw, tau)
+    A0 = first_order_orbit(sw, tau)
     sw_c = jax.lax.stop_gradient(sw)
     A_c, res, it = _newton(sw_c, jax.lax.stop_gradient(A0), D, jax.lax.stop_gradient(psis),
                            tol, max_iterations, solver)
     # the orbit as a function of the design: derivatives of every order by the implicit-
     # function theorem
     A = _implicit_orbit(solver, A_c, sw)
-    _, Einv = _harmonic_basis(n)
-    coef = jax.lax.stop_gradient(Einv @ A)  # cosine rows, then sine rows
-    amp = jnp.hypot(coef[: n // 2], coef[n // 2:])  # (n/2, d): harmonics 1, 3, .., n-1
-    tail = jnp.max(amp[-1]) / jnp.maximum(jnp.max(amp), jnp.finfo(jnp.float64).tiny)
-    return jnp.asarray(tau), A, res, it, tail
+    return tau, A, res, it, _tail_ratio(sw, A)
 
 
 #: Magnus steps over the half period for the Floquet multipliers of a collocation orbit
@@ -400,7 +472,10 @@ FLOQUET_STEPS = 256
 
 def orbit_floquet(sw: Chain, A, steps: int = FLOQUET_STEPS):
     """Floquet multipliers ``(N+1,)`` (complex) of the half-wave-antisymmetric orbit with
-    half-period node values ``A`` (n, N+1), without a time integrator.
+    half-period node values ``A`` (n, N+1), without a time integrator (or of the orbit on
+    the full period, ``A`` (2n, N+1), for a drive that is not half-wave symmetric: then the
+    variational equation is integrated over the whole period with ``2 steps`` steps and
+    ``Phi`` is the monodromy).
 
     The variational equation ``d(da)/dtau = J(a(tau), psi(tau)) da / omega`` along the
     orbit's trigonometric interpolant is integrated over the half period by the fourth-order
@@ -409,18 +484,18 @@ def orbit_floquet(sw: Chain, A, steps: int = FLOQUET_STEPS):
     ``(-Phi)^2`` (``docs/model.md``, "Orbit stability"). Pure jnp: it jits, vmaps and is
     cached by the persistent compilation cache.
     """
-    n = A.shape[0]
-    _, Einv = _harmonic_basis(n)
-    coef = Einv @ A  # cosine rows, then sine rows (harmonics 1, 3, .., n-1)
-    k = np.arange(1, n, 2)
-    h = math.pi / steps
+    half = half_wave(sw)
+    _, Einv, kc, ks = _basis(sw, A.shape[0])
+    coef = Einv @ A  # cosine rows, then sine rows
+    steps = steps if half else 2 * steps
+    h = (math.pi if half else 2 * math.pi) / steps
     g = np.array([0.5 - math.sqrt(3) / 6, 0.5 + math.sqrt(3) / 6])
     taus = (np.arange(steps)[:, None] + g[None, :]) * h  # (steps, 2) Gauss points
 
     def generator(tau):
-        basis = jnp.concatenate([jnp.cos(k * tau), jnp.sin(k * tau)])
+        basis = jnp.concatenate([jnp.cos(kc * tau), jnp.sin(ks * tau)])
         a = basis @ coef
-        _, J = angle_rates_and_jacobian(sw, a, sw.epsilon * jnp.sin(tau))
+        _, J = angle_rates_and_jacobian(sw, a, drive(sw, tau))
         return J / sw.omega
 
     G = jax.vmap(jax.vmap(generator))(jnp.asarray(taus))  # (steps, 2, d, d)
@@ -432,15 +507,15 @@ def orbit_floquet(sw: Chain, A, steps: int = FLOQUET_STEPS):
         return E @ Phi, None
 
     Phi, _ = jax.lax.scan(compose, jnp.eye(A.shape[1]), steps_)
-    return jnp.linalg.eigvals(-Phi) ** 2
+    return jnp.linalg.eigvals(-Phi) ** 2 if half else jnp.linalg.eigvals(Phi)
 
 
 def _orbit_rates(sw: Chain, tau, A, with_solved: bool = False):
     """``qdot`` (n, N+3) at the orbit's nodes, the angle rates from the spectral derivative
     (equal to ``f(a, psi)`` at convergence, but free of the cancellation in ``f`` at low
     frequency, where ``f`` is O(omega) out of O(1) torques)."""
-    Adot = sw.omega * (differentiation_matrix(A.shape[0]) @ A)
-    psis = sw.epsilon * jnp.sin(tau)
+    Adot = sw.omega * (_nodes(sw, A.shape[0])[1] @ A)
+    psis = drive(sw, tau)
     return jax.vmap(lambda a, ad, p: rates_given_angle_rates(sw, a, ad, p,
                                                              with_solved=with_solved))(
         A, Adot, psis)
@@ -495,7 +570,7 @@ def collocation_steady_state(model, config: Collocation | None = None, *,
         raise ValueError(f"config must be a Collocation; got config={config!r}")
     config = Collocation() if config is None else config
     sw = single_design(model, "steady_state")
-    n = config.nodes_for(sw.epsilon)
+    n = config.nodes_for(sw.epsilon, sw.waveform)
     for k, v in (("throw", throw), ("stability", stability)):
         if not isinstance(v, bool):
             raise ValueError(f"{k} must be True or False; got {k}={v!r}")
@@ -508,7 +583,7 @@ def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool,
     tau, A, res, _, tail = _periodic_orbit(sw, n, tol=config.tol,
                                            max_iterations=config.max_iterations,
                                            solver=config.solver_for(sw.links))
-    psis = sw.epsilon * jnp.sin(tau)
+    psis = drive(sw, tau)
     qd, solved = _orbit_rates(sw, tau, A, with_solved=True)
 
     def node(a, qd, p):
@@ -516,6 +591,7 @@ def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool,
         return jnp.stack([qd[0], magnetic_power(sw, q, qd, p), dissipation(sw, q, qd)])
 
     # x' and the powers are even under a -> -a, psi -> -psi: the half period gives the mean
+    # (the full period's nodes for a drive that is not half-wave symmetric)
     means = jnp.mean(jax.vmap(node)(A, qd, psis), axis=0)
     V_error = _speed_error(qd, solved, res)
     floquet, unstable = None, False
@@ -529,6 +605,8 @@ def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool,
                          imprecise=~(V_error <= config.precision_tol * jnp.abs(means[0])),
                          unstable=unstable)
     ss = make_steady_state(sw, V=means[0], P=means[1], P_dissipation=means[2],
-                           residual=res, status=status, method=f"collocation(n={n})",
+                           residual=res, status=status,
+                           method=f"collocation(n={n})" if half_wave(sw) else
+                           f"collocation(n={n}, full period)",
                            floquet=floquet, V_error=V_error)
     return raise_if_failed(ss, throw)

@@ -37,13 +37,43 @@ import jax.numpy as jnp
 
 from . import _config
 from ._chain import Chain, as_chain
+from ._drive import shape_values
 from ._linalg import solve2
+
+
+def drive_value(model, s):
+    """The drive at shape value ``s = epsilon w(tau)``: the field direction ``psi = s`` [rad]
+    (scalar: the sinusoid and the ``"direction"`` actuation), or the field vector
+    ``(B_x, B_y) / B0 = (1, s)`` (shape ``(2,)``: the ``"coils"`` actuation)."""
+    w = as_chain(model).waveform
+    if w is None or w.actuation == "direction":
+        return s
+    return jnp.stack([jnp.ones_like(s), s], axis=-1)
+
+
+def drive(model, tau):
+    """The drive at phase ``tau = omega t`` (:func:`drive_value` of ``epsilon w(tau)``;
+    ``epsilon sin(tau)`` without a waveform). ``tau`` scalar or (n,): a value per phase."""
+    ch = as_chain(model)
+    w = ch.waveform
+    s = ch.epsilon * (jnp.sin(tau) if w is None else shape_values(w.a, w.b, tau))
+    return drive_value(ch, s)
 
 
 @_config.x64_only
 def psi(model, t):
-    """Field direction ``psi(t) = epsilon sin(omega t)`` [rad]."""
-    return model.epsilon * jnp.sin(model.omega * t)
+    """The drive at time ``t``: the field direction ``psi(t) = epsilon sin(omega t)`` [rad]
+    of the sinusoid, or the waveform's drive (:func:`drive`)."""
+    return drive(model, model.omega * t)
+
+
+def _torque_factor(psi_t, beta):
+    """``(B / B0) x e(beta)`` along z, the field torque per unit ``h B0`` on a moment along
+    the direction ``beta``: ``sin(psi - beta)`` for a direction ``psi``, or
+    ``b_y cos(beta) - b_x sin(beta)`` for a field vector ``(b_x, b_y)``."""
+    if jnp.ndim(psi_t) == 0:
+        return jnp.sin(psi_t - beta)
+    return psi_t[1] * jnp.cos(beta) - psi_t[0] * jnp.sin(beta)
 
 
 def _cross(a, b):
@@ -105,10 +135,12 @@ class _Bodies:
 
 @_config.x64_only
 def magnetic_torques(model, q, psi_t):
-    """Field torques about z: ``(on each link (N,), on the cargo)`` [N m]."""
+    """Field torques about z: ``(on each link (N,), on the cargo)`` [N m]. ``psi_t``: the
+    drive value (:func:`drive`): a field direction [rad] or a field vector (2,) [B0]."""
     ch = as_chain(model)
     beta = q[2] + _cumsum(q[3:])
-    return ch.h * ch.B0 * jnp.sin(psi_t - beta), ch.h_head * ch.B0 * jnp.sin(psi_t - q[2])
+    return (ch.h * ch.B0 * _torque_factor(psi_t, beta),
+            ch.h_head * ch.B0 * _torque_factor(psi_t, q[2]))
 
 
 @_config.x64_only

@@ -28,7 +28,8 @@ import jax.numpy as jnp
 
 from . import _config
 from ._chain import Chain, single_design
-from ._dynamics import _state, angle_rates, dissipation, magnetic_power, rates_given_angle_rates
+from ._dynamics import (_state, angle_rates, dissipation, drive_value, magnetic_power,
+                        rates_given_angle_rates)
 from ._metrics import straight_drag
 
 
@@ -44,6 +45,9 @@ class LeadingOrder(eqx.Module):
       ``phi_hat = a_hat[1]`` (the paper's ``theta_1 = C sin + D cos`` has ``C = -Im``,
       ``D = Re``).
     - ``J`` (N+1, N+1), ``g`` (N+1,): the linearised angle dynamics ``a' = J a + g psi``.
+    - ``harmonics`` (K, N+1): the first-order response to the model's drive per unit
+      epsilon, ``a_1(tau) = Re sum_k harmonics[k-1] e^{i k tau}`` (``a_hat[None]`` for the
+      sinusoid).
     """
 
     V: jax.Array
@@ -57,6 +61,7 @@ class LeadingOrder(eqx.Module):
     a_hat: jax.Array
     J: jax.Array
     g: jax.Array
+    harmonics: jax.Array
 
 
 def _instantaneous(sw: Chain, zeta):
@@ -68,7 +73,7 @@ def _instantaneous(sw: Chain, zeta):
     terms cancelling to O(omega^2), losing accuracy like 1/omega^2 at low frequency.
     """
     d = (zeta.shape[0] - 1) // 2
-    a, p, adot = zeta[:d], zeta[d], zeta[d + 1:]
+    a, p, adot = zeta[:d], drive_value(sw, zeta[d]), zeta[d + 1:]
     q = _state(a)
     qdot = rates_given_angle_rates(sw, a, adot, p)
     return jnp.stack([qdot[0], magnetic_power(sw, q, qdot, p), dissipation(sw, q, qdot)])
@@ -82,11 +87,46 @@ def linear_response(sw: Chain):
     ``|lambda_fast / lambda_slow|`` of ``J`` at low frequency; forming ``J^2 + omega^2`` for a
     real solve would square it).
     """
+    J, g = _linearisation(sw)
+    return J, g, jnp.linalg.solve(1j * sw.omega * jnp.eye(sw.links + 1) - J, -1j * g)
+
+
+def _linearisation(sw: Chain):
+    """``J = df/da`` and ``g = df/ds`` at rest, ``s`` the drive's shape value
+    (:func:`~jaxswim._dynamics.drive_value`: the field direction, or the coil field)."""
     d = sw.links + 1
-    fun = lambda z: angle_rates(sw, z[:d], z[d])  # noqa: E731
+    fun = lambda z: angle_rates(sw, z[:d], drive_value(sw, z[d]))  # noqa: E731
     jac = jax.jacfwd(fun)(jnp.zeros(d + 1, dtype=jnp.float64))
-    J, g = jac[:, :d], jac[:, d]
-    return J, g, jnp.linalg.solve(1j * sw.omega * jnp.eye(d) - J, -1j * g)
+    return jac[:, :d], jac[:, d]
+
+
+def drive_harmonics(sw: Chain):
+    """``(k (K,), s_hat (K,))``: the drive's harmonics per unit epsilon,
+    ``w(tau) = Re sum_k s_hat_k e^{i k tau}`` (``s_hat = b - i a``; the sinusoid: ``k = 1``,
+    ``s_hat = -i``)."""
+    w = sw.waveform
+    if w is None:
+        return jnp.ones(1), jnp.array([-1j])
+    return jnp.arange(1, w.harmonics + 1, dtype=jnp.float64), w.b - 1j * w.a
+
+
+def first_order(sw: Chain):
+    """``(J, g, k, s_hat, a_hats)``: the linearisation, the drive's harmonics
+    (:func:`drive_harmonics`) and the response to each, ``a_hats`` (K, N+1) with
+    ``(i k omega - J) a_hat_k = g s_hat_k``: ``a_1(tau) = Re sum_k a_hat_k e^{i k tau}``."""
+    J, g = _linearisation(sw)
+    k, s_hat = drive_harmonics(sw)
+    eye = jnp.eye(sw.links + 1)
+    a_hats = jax.vmap(lambda kk, sh: jnp.linalg.solve(1j * kk * sw.omega * eye - J, g * sh))(
+        k, s_hat)
+    return J, g, k, s_hat, a_hats
+
+
+def first_order_orbit(sw: Chain, tau):
+    """The first-order orbit ``epsilon a_1(tau)`` at phases ``tau`` (n,), shape (n, N+1)."""
+    _, _, k, _, a_hats = first_order(sw)
+    phase = jnp.exp(1j * jnp.asarray(tau)[:, None] * k[None, :])  # (n, K)
+    return sw.epsilon * jnp.real(phase @ a_hats)
 
 
 def leading_order(model) -> LeadingOrder:
@@ -104,23 +144,29 @@ def leading_order(model) -> LeadingOrder:
 @eqx.filter_jit
 def _leading_order_jit(sw: Chain) -> LeadingOrder:
     z0 = jnp.zeros(2 * sw.links + 3, dtype=jnp.float64)
-    J, g, a_hat = linear_response(sw)
+    J, g, k, s_hat, a_hats = first_order(sw)
+    a_hat = jnp.linalg.solve(1j * sw.omega * jnp.eye(sw.links + 1) - J, -1j * g)
     omega = sw.omega
     # <u_2> = 1/4 Re(z^H H z) = 1/4 (re^T H re + im^T H im) for z = re + i im: two second
     # directional derivatives (forward over forward) of (x', P_field, P_viscous) at rest,
-    # along z_hat = (a_hat, psi_hat = -i, adot_hat = i omega a_hat).
-    z_hat = jnp.concatenate([a_hat, jnp.array([-1j]), 1j * omega * a_hat])
+    # along z_hat = (a_hat, s_hat, adot_hat = i k omega a_hat), summed over the drive's
+    # harmonics k (products of different harmonics average to zero: docs/model.md, "Field
+    # waveforms"); the sinusoid has the one harmonic k = 1, s_hat = -i.
+    z_hat = jnp.concatenate([a_hats, s_hat[:, None], 1j * (k * omega)[:, None] * a_hats],
+                            axis=1)  # (K, 2N + 3)
     fun = lambda z: _instantaneous(sw, z)  # noqa: E731
 
     def second(u):
         d1 = lambda s: jax.jvp(fun, (z0 + s * u,), (u,))[1]  # noqa: E731
         return jax.jvp(d1, (0.0,), (1.0,))[1]
 
-    V, P, P_diss = 0.25 * (second(jnp.real(z_hat)) + second(jnp.imag(z_hat)))
+    pair = lambda z: second(jnp.real(z)) + second(jnp.imag(z))  # noqa: E731
+    terms = pair(z_hat[0]) if z_hat.shape[0] == 1 else jnp.sum(jax.vmap(pair)(z_hat), axis=0)
+    V, P, P_diss = 0.25 * terms
     # (<a_2> = 0 by the reflection symmetry, so no first-derivative term)
     drag = straight_drag(sw)
     return LeadingOrder(
         V=V, X=2 * math.pi * V / omega, P=P, P_dissipation=P_diss, eta=V**2 / P,
         eta_lighthill=drag * V**2 / P, theta_hat=a_hat[0], phi_hat=a_hat[1], a_hat=a_hat,
-        J=J, g=g,
+        J=J, g=g, harmonics=a_hats,
     )

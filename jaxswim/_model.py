@@ -34,6 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _config  # noqa: F401  (switches on float64)
+from ._drive import Waveform, check_waveform  # noqa: F401
 
 CASES = ("i", "ii", "iii")
 _CASE_ALIASES = {
@@ -156,6 +157,8 @@ class Swimmer(eqx.Module):
     - ``B0``: field magnitude [T], > 0.
     - ``omega``: angular drive frequency [rad / time], > 0.
     - ``epsilon``: angular amplitude of the field oscillation [rad], finite.
+    - ``waveform``: ``None`` (the sinusoid) or a :class:`~jaxswim.Waveform`, whose shape
+      ``epsilon`` scales (``jaxswim/_drive.py``).
 
     Construction checks every concrete value and raises ``ValueError`` naming the parameter.
     At least one of the two moments must be non-zero.
@@ -171,9 +174,11 @@ class Swimmer(eqx.Module):
     B0: jax.Array = eqx.field(converter=_real("B0"))
     omega: jax.Array = eqx.field(converter=_real("omega"))
     epsilon: jax.Array = eqx.field(converter=_real("epsilon"))
+    waveform: "Waveform | None" = None
 
     def __check_init__(self):
         _config.ensure_x64()
+        check_waveform(self.waveform)
         for name in ("r", "l", "gamma", "mu", "B0", "omega"):
             check_value(name, getattr(self, name), positive=True)
         check_value("k", self.k, nonnegative=True)
@@ -252,7 +257,7 @@ class Swimmer(eqx.Module):
         one = lambda x: x[..., None]  # noqa: E731
         return Chain(r=self.r, l=one(self.l), k=one(self.k), h=one(self.h_tail),
                      h_head=self.h_head, gamma=self.gamma, mu=self.mu, B0=self.B0,
-                     omega=self.omega, epsilon=self.epsilon)
+                     omega=self.omega, epsilon=self.epsilon, waveform=self.waveform)
 
     def replace(self, **changes) -> "Swimmer":
         """A copy with some fields changed (validated again)."""

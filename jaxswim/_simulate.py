@@ -23,7 +23,7 @@ import numpy as np
 from . import _config
 from ._chain import as_chain, single_design
 from ._dynamics import angle_rates, psi, vector_field
-from ._leading_order import linear_response
+from ._leading_order import first_order_orbit
 from ._metrics import RESULTS, SteadyState, make_steady_state, raise_if_failed, status_code
 
 
@@ -168,7 +168,7 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
         if start not in START:
             raise ValueError(f"start must be one of {', '.join(START)} or an array of {d} "
                              f"angles; got start={start!r}")
-        a_start = (sw.epsilon * jnp.real(linear_response(sw)[2]) if start == "leading-order"
+        a_start = (first_order_orbit(sw, jnp.zeros(1))[0] if start == "leading-order"
                    else jnp.zeros(d))
     else:
         a_start = jnp.asarray(np.asarray(start, dtype=float))
