@@ -52,6 +52,8 @@ __version__ = "0.1.0"
 from ._optimize import OptimizeResult as OptimizeResult
 from ._optimize import optimize as optimize
 from ._profiles import ProfileResult as ProfileResult
+from ._waveforms import WaveformResult as WaveformResult
+from ._waveforms import optimize_waveform as optimize_waveform
 from ._profiles import optimize_profiles as optimize_profiles
 from ._profiles import PROFILES as PROFILES
 from ._optimize import table1 as table1

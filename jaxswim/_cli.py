@@ -141,6 +141,18 @@ def _build_parser():
     op.add_argument("--bounds-ratio", default=None, metavar="LO:HI",
                     help="--free only: every profile value within [LO, HI] times its uniform "
                     "value (default 0.1:10)")
+    op.add_argument("--waveform", type=int, default=None, metavar="K",
+                    help="also optimise the field's waveform: K harmonics (2K Fourier "
+                    "coefficients; JSON keys waveform, sinusoid, gain)")
+    op.add_argument("--constraint", default=None, metavar="peak|rms",
+                    help="--waveform only: bound max|psi| (peak, default) or the RMS of psi by "
+                    "the sinusoid's")
+    op.add_argument("--actuation", default=None, metavar="direction|coils",
+                    help="--waveform only: rotate a field of constant magnitude (direction, "
+                    "default) or add a coil field B_y(t) to a fixed B_x (coils)")
+    op.add_argument("--parity", default=None, metavar="all|odd",
+                    help="--waveform only: all harmonics (default) or odd ones only "
+                    "(half-wave symmetric: the half-period fast path)")
     op.add_argument("--objective", choices=("V", "X", "eta"), default="V",
                     help="quantity to maximise (default V; V, X in the swimming direction)")
     op.add_argument("--model", choices=("leading-order", "full"), default="leading-order",
@@ -471,6 +483,63 @@ def _parse_assignments(flag, items, split_range, names=("omega", "alpha", "delta
     return out
 
 
+def _optimize_waveform(args):
+    import jaxswim as js
+
+    for flag in ("free", "bounds_ratio", "sp", "mn", "delta"):
+        if getattr(args, flag) is not None:
+            raise ValueError(f"--{flag.replace('_', '-')} does not apply with --waveform; got "
+                             f"--{flag.replace('_', '-')}={getattr(args, flag)!r}")
+    if args.tolerance or args.method != "lbfgs":
+        raise ValueError("--tolerance and --method do not apply with --waveform (SLSQP)")
+    family = _family(args)
+    constants = ({k: v for k, v in (("mh", args.mh), ("kappa0", args.kappa0)) if v is not None}
+                 if args.links is not None else None)
+    if args.links is None:
+        for k in ("mh", "kappa0"):
+            if getattr(args, k) is not None:
+                raise ValueError(f"--{k} applies only with --links; got --{k}="
+                                 f"{getattr(args, k)!r}")
+    fix = _parse_assignments("fix", args.fix, False, family.design)
+    bounds = _parse_assignments("bounds", args.bounds, True, family.design)
+    if args.starts is not None and args.starts < 1:
+        raise ValueError(f"--starts must be >= 1; got --starts={args.starts}")
+    res = js.optimize(args.objective, family, model=args.model, epsilon=args.epsilon,
+                      gamma=args.gamma, fix=fix, bounds=bounds, constants=constants,
+                      n_starts=args.starts, seed=args.seed, waveform=args.waveform,
+                      constraint=args.constraint, actuation=args.actuation,
+                      parity=args.parity, progress=sys.stderr.isatty() and not args.json,
+                      throw=False)
+    out = res.to_dict()
+    if args.throw and not res.converged:
+        raise RuntimeError(f"optimize did not converge: {res.status}: {res.message}")
+    for k in ("value", "V", "X", "P", "eta", "gain"):
+        if not math.isfinite(out[k]):
+            raise RuntimeError(f"optimizer produced non-finite {k}")
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    w = out["waveform"]
+    units = ("coefficients of epsilon^2" if args.model == "leading-order"
+             else f"values at epsilon={args.epsilon:g}")
+    print(f"maximum of {out['objective']} over a {res.harmonics}-harmonic waveform "
+          f"({w['parity']} harmonics, {w['constraint']} bound, {w['actuation']}), "
+          f"{family.describe()}, {out['model']} model:")
+    for k in family.design:
+        print(f"  {k:<6}{_fmt(out[k])}{' (fixed)' if k in res.fixed else ''}")
+    print(f"metrics ({units}):  {'waveform':>14}{'sinusoid':>14}")
+    for k in ("V", "X", "P", "eta"):
+        print(f"  {k:<6}{'':<13}{_fmt(out[k])}{_fmt(res.sinusoid[k])}")
+    print(f"gain: {res.gain:.6g} ({out['objective']} waveform / best sinusoid)")
+    print(f"waveform psi(tau) = sum_k a_k sin(k tau) + b_k cos(k tau) ({w['units']}); peak "
+          f"{w['peak']:.6g}, rms {w['rms']:.6g}:")
+    print("  a     " + "".join(f"{v:9.4f}" for v in w["a"]))
+    print("  b     " + "".join(f"{v:9.4f}" for v in w["b"]))
+    print(f"converged: {'yes' if res.converged else 'NO'} (SLSQP: {res.message}; "
+          f"{res.iterations} iterations, {res.evaluations} evaluations)")
+    return 0
+
+
 def _optimize_profiles(args):
     import jaxswim as js
 
@@ -533,6 +602,12 @@ def _optimize_profiles(args):
 def _optimize(args):
     import jaxswim as js
 
+    if args.waveform is not None:
+        return _optimize_waveform(args)
+    for flag in ("constraint", "actuation", "parity"):
+        if getattr(args, flag) is not None:
+            raise ValueError(f"--{flag} applies only with --waveform K; got --{flag}="
+                             f"{getattr(args, flag)!r}")
     if args.free is not None:
         return _optimize_profiles(args)
     for flag in ("sp", "mn", "delta", "bounds_ratio"):

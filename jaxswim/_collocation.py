@@ -66,6 +66,21 @@ def default_nodes(epsilon_max: float) -> int:
     return 2 * int(np.ceil(8 * eps + 6))  # beyond the table: grow with the amplitude
 
 
+def _waveform_extra(harmonics: int) -> int:
+    return 2 * math.ceil(3 * (harmonics - 1) / 2)
+
+
+def waveform_nodes(peak: float, harmonics: int, actuation: str = "direction") -> int:
+    """Half-period nodes for a ``K``-harmonic drive of peak ``peak`` (rad, or ``B0`` for
+    coils): :func:`default_nodes` of the peak (times 1.25 for coils, whose orbits carry more
+    harmonics: at peak 0.53, 18 nodes against 16 for a tail of 2e-8) plus ``3 (K - 1)``
+    rounded up to even. Square-wave truncations, the richest drives the optimiser meets,
+    need it: at K = 7 and peak 0.6 the tail ratio was 3e-5, 9e-8 and 4e-9 with 20, 26 and
+    32 nodes; at K = 15 and peak 0.3, 1e-8 with 48."""
+    scale = 1.25 if actuation == "coils" else 1.0
+    return default_nodes(min(abs(peak) * scale, EPSILON_MAX)) + _waveform_extra(harmonics)
+
+
 class Collocation(eqx.Module):
     """Configuration of the collocation engine.
 
@@ -112,14 +127,12 @@ class Collocation(eqx.Module):
 
     def nodes_for(self, epsilon, waveform=None) -> int:
         """Half-period nodes for amplitude ``epsilon`` and drive ``waveform`` (``None``: the
-        sinusoid): :func:`default_nodes` of the drive's peak ``|epsilon| max|w|`` (times
-        1.25 for coils), plus ``K - 1`` (rounded up to even) for a ``K``-harmonic
-        waveform."""
+        sinusoid; else :func:`waveform_nodes` of the drive's peak ``|epsilon| max|w|``)."""
         if self.n is not None:
             if self.n < 2 or self.n % 2:
                 raise ValueError(f"n must be an even integer >= 2; got n={self.n}")
             return self.n
-        extra = 0 if waveform is None else 2 * ((waveform.harmonics) // 2)
+        extra = 0 if waveform is None else _waveform_extra(waveform.harmonics)
         traced = isinstance(epsilon, jax.core.Tracer) or (waveform is not None and any(
             isinstance(x, jax.core.Tracer) for x in (waveform.a, waveform.b)))
         if traced:
@@ -127,11 +140,9 @@ class Collocation(eqx.Module):
             # still flags anything larger); pass n explicitly for speed under jit
             return _NODE_TABLE[-1][1] + extra
         eps = np.max(np.abs(np.asarray(epsilon)))
-        if waveform is not None:
-            # the coils' orbits carry more harmonics than a direction drive of the same
-            # peak: at peak 0.53 they needed 18 nodes against 16 (tail 2e-8 against 9e-9)
-            eps = eps * waveform.peak() * (1.25 if waveform.actuation == "coils" else 1.0)
-        return default_nodes(min(eps, EPSILON_MAX)) + extra
+        if waveform is None:
+            return default_nodes(eps)
+        return waveform_nodes(eps * waveform.peak(), waveform.harmonics, waveform.actuation)
 
 
 def differentiation_matrix(m: int) -> np.ndarray:

@@ -472,6 +472,25 @@ def _sign(family, consts):
     return 1.0 if float(V) >= 0 else -1.0
 
 
+def family_constants(family, constants, gamma, epsilon):
+    """``(consts, cvec)``: the family's constants (its defaults, ``constants``, ``gamma`` and
+    ``epsilon``; 0 for the leading order) checked, as a dict and as an array in the family's
+    order; ``ValueError`` for an unknown name."""
+    eps = 0.0 if epsilon is None else epsilon
+    consts = dict(family.defaults)
+    consts.update(constants or {})
+    bad = sorted(set(constants or {}) - set(family.constants) | ({"gamma", "epsilon"}
+                                                                 & set(constants or {})))
+    if bad:
+        raise ValueError(f"constants must be among {', '.join(c for c in family.constants if c not in ('gamma', 'epsilon'))} "
+                         f"(gamma and epsilon are arguments of their own); got "
+                         f"constants[{bad[0]!r}]")
+    consts.update(gamma=gamma, epsilon=eps)
+    checked = family.check({**family.reference, **consts})
+    consts = {k: checked[k] for k in family.constants}
+    return consts, np.array([consts[k] for k in family.constants])
+
+
 def _starts(start, n_starts, seed, lo, hi, fixed, family=PaperCase("i")):
     PARAMS, START_BOX = family.design, family.start_box
     if start is not None:
@@ -514,7 +533,8 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
              max_iterations=None, gtol=1e-8, memory_size=None, log_objective=None,
              progress: bool | Callable | None = None, links=None,
              constants=None, tolerance: bool = False, method: str = "lbfgs",
-             throw: bool = True, free=None, bounds_ratio=None):
+             throw: bool = True, free=None, bounds_ratio=None, waveform=None,
+             constraint=None, actuation=None, parity=None):
     """Maximise a performance measure over the design of a model family.
 
     The paper's swimmer (``case`` ``'i'``, ``'ii'``, ``'iii'``) has the design
@@ -582,6 +602,16 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
       ``bounds``, ``start``, ``learning_rate``, ``log_objective``, ``tolerance`` and
       ``method='newton'`` do not apply there.
 
+    - ``waveform``, ``constraint``, ``actuation``, ``parity``: **waveform optimisation**:
+      ``waveform=K`` frees the ``2K`` Fourier coefficients of the field's shape (with the
+      body parameters not in ``fix``), under ``constraint='peak'`` (``max|psi| <=
+      epsilon``, the default) or ``'rms'``, in ``actuation='direction'`` (default) or
+      ``'coils'``, with ``parity='all'`` harmonics (default) or ``'odd'`` ones. Returns a
+      :class:`~jaxswim.WaveformResult` with the best sinusoid under the same constraint and
+      ``gain``; see :func:`jaxswim.optimize_waveform` (SLSQP with exact gradients).
+      ``n_starts`` (default 4), ``start``, ``max_iterations`` apply; ``learning_rate``,
+      ``gtol``, ``memory_size``, ``log_objective``, ``tolerance``, ``method`` do not.
+
     **Returns:** an :class:`OptimizeResult`. The best (largest objective) converged start is
     returned; if none converged, the best start with ``converged=False`` (``throw=False``). When the optimum
     lies on a bound, ``at_bound``, ``bound_gain``, ``ascent_direction``, ``supremum`` and
@@ -589,6 +619,23 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
     interior maximum: it rises as ``omega, alpha -> 0`` at a fixed ratio).
     """
     _config.ensure_x64()
+    if waveform is not None:
+        return _waveform_optimize(
+            objective, case, links=links, waveform=waveform, constraint=constraint,
+            actuation=actuation, parity=parity, model=model, epsilon=epsilon, gamma=gamma,
+            fix=fix, bounds=bounds, constants=constants, start=start, n_starts=n_starts,
+            seed=seed, max_iterations=max_iterations, progress=progress, throw=throw,
+            not_applicable=dict(free=(free, None), bounds_ratio=(bounds_ratio, None),
+                                learning_rate=(learning_rate, None),
+                                memory_size=(memory_size, None),
+                                log_objective=(log_objective, None),
+                                tolerance=(tolerance, False), method=(method, "lbfgs"),
+                                gtol=(gtol, 1e-8)))
+    for name, value in (("constraint", constraint), ("actuation", actuation),
+                        ("parity", parity)):
+        if value is not None:
+            raise ValueError(f"{name} applies to a waveform optimisation only (pass "
+                             f"waveform=K); got {name}={value!r}")
     if free is not None or bounds_ratio is not None:
         return _profile_optimize(
             objective, case, model=model, epsilon=epsilon, gamma=gamma, fix=fix,
@@ -639,19 +686,7 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
     free = np.array([p not in fixed for p in PARAMS])
     x0 = _starts(start, n_starts, seed, lo, hi, fixed, family)
     llo, lhi = np.log(lo), np.log(hi)
-    eps = 0.0 if epsilon is None else epsilon
-    consts = dict(family.defaults)
-    consts.update(constants or {})
-    bad = sorted(set(constants or {}) - set(family.constants) | ({"gamma", "epsilon"}
-                                                                 & set(constants or {})))
-    if bad:
-        raise ValueError(f"constants must be among {', '.join(c for c in family.constants if c not in ('gamma', 'epsilon'))} "
-                         f"(gamma and epsilon are arguments of their own); got "
-                         f"constants[{bad[0]!r}]")
-    consts.update(gamma=gamma, epsilon=eps)
-    checked = family.check({**family.reference, **consts})
-    consts = {k: checked[k] for k in family.constants}
-    cvec = np.array([consts[k] for k in family.constants])
+    consts, cvec = family_constants(family, constants, gamma, epsilon)
     sign = _sign(family, cvec)
 
     # one compilation for the built-in objectives and for the paper's three cases
@@ -792,6 +827,25 @@ def _profile_optimize(objective, case, *, links, free, bounds_ratio, bounds, sta
     given = dict(bounds_ratio=bounds_ratio, n_starts=n_starts, max_iterations=max_iterations,
                  memory_size=memory_size)  # None: optimize_profiles's own default
     return optimize_profiles(objective, links, free=free, **kw,
+                             **{k: v for k, v in given.items() if v is not None})
+
+
+def _waveform_optimize(objective, case, *, waveform, constraint, actuation, parity,
+                       n_starts, max_iterations, not_applicable, **kw):
+    """``optimize`` with ``waveform=K``: check what does not apply, then
+    :func:`~jaxswim._waveforms.optimize_waveform`."""
+    from ._waveforms import optimize_waveform
+
+    for name, (value, default) in not_applicable.items():
+        if value != default:
+            raise ValueError(f"{name} does not apply to a waveform optimisation; got "
+                             f"{name}={value!r}")
+    if callable(objective):
+        raise ValueError("a waveform optimisation takes objective 'V', 'X' or 'eta'; got a "
+                         "callable")
+    given = dict(constraint=constraint, actuation=actuation, parity=parity,
+                 n_starts=n_starts, max_iterations=max_iterations)
+    return optimize_waveform(objective, case, harmonics=waveform, **kw,
                              **{k: v for k, v in given.items() if v is not None})
 
 

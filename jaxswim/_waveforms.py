@@ -1,0 +1,466 @@
+"""The field waveform as a design variable: optimal actuation under a peak or RMS bound.
+
+The drive is ``epsilon w(tau)`` with the ``K``-harmonic shape
+``w = sum_k a_k sin(k tau) + b_k cos(k tau)`` (:class:`~jaxswim.Waveform`). The design
+variables are the ``2K`` coefficients (``parity="odd"``: those of the odd harmonics only,
+which keeps the half-wave symmetry and so the collocation's half-period fast path), and,
+optionally, the body parameters of the family (those not in ``fix``, in log, within their
+bounds). The constraint bounds the applied drive by the sinusoid's (``docs/model.md``,
+"Waveform optimisation"):
+
+- ``"peak"``: ``max_tau |w(tau)| <= 1`` (the field direction never exceeds ``epsilon``;
+  for coils, ``|B_y| <= epsilon B0``);
+- ``"rms"``: ``sqrt(<w^2>) <= 1 / sqrt 2``, i.e. ``sum_k a_k^2 + b_k^2 <= 1``.
+
+Method: SLSQP (``scipy.optimize``, the sequential quadratic programme for smooth
+inequality constraints) on the objective ``-sign f / |f(start)|``, with its gradient from
+JAX (exact, by the implicit-function theorem for the full model). The RMS bound is one
+smooth constraint. The peak bound is imposed at ``G = 64 K`` equispaced phases
+(``1 - w(tau_g)^2 >= 0``); between them a ``K``-harmonic shape can exceed its samples
+slightly, so the returned waveform is divided by ``max(1, max_tau |w|)``, the peak found by
+Newton's method on ``w' = 0`` (:func:`~jaxswim._drive.peak`): the constraint holds on the
+waveform actually applied, to rounding, and the metrics are those of that waveform.
+
+Starts: the sinusoid ``w = sin tau``, the peak-normalised ``K``-harmonic square wave (for the
+peak bound), and random shapes scaled onto the bound (``n_starts`` in all). The best
+sinusoid under the same constraint and free parameters (the same method with ``K = 1``)
+is the reference of the reported ``gain``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import sys
+import time
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _config
+from ._batch import as_family
+from ._chain import Chain
+from ._collocation import Collocation, collocation_steady_state, waveform_nodes
+from ._design import Filament, PaperCase
+from ._drive import ACTUATIONS, Waveform, _check_harmonics, peak
+from ._leading_order import leading_order
+from ._metrics import RESULTS
+from ._model import CASES
+
+CONSTRAINTS = ("peak", "rms")
+PARITIES = ("all", "odd")
+OBJECTIVES = ("V", "X", "eta")
+#: value of the scaled objective where the steady state fails (SLSQP backtracks from it)
+_FAILED = 1e3
+
+
+def _selected(harmonics: int, parity: str) -> np.ndarray:
+    k = np.arange(1, harmonics + 1)
+    return k if parity == "all" else k[k % 2 == 1]
+
+
+def _shape(c, K, sel):
+    """Full ``(a, b)`` (K,) from the free coefficients ``c = (a_sel, b_sel)``."""
+    m = sel.size
+    a = jnp.zeros(K, c.dtype).at[sel - 1].set(c[:m])
+    b = jnp.zeros(K, c.dtype).at[sel - 1].set(c[m:2 * m])
+    return a, b
+
+
+def _with_drive(ch: Chain, a, b, actuation, half) -> Chain:
+    w = Waveform(a, b, actuation=actuation, half_wave=half)
+    return Chain(r=ch.r, l=ch.l, k=ch.k, h=ch.h, h_head=ch.h_head, gamma=ch.gamma, mu=ch.mu,
+                 B0=ch.B0, omega=ch.omega, epsilon=ch.epsilon, waveform=w)
+
+
+@functools.lru_cache(maxsize=32)
+def _build(family, model, n, K, sel_key, actuation, parity):
+    """The jitted value-and-gradient of the scaled objective (with the metrics as aux) for
+    one problem shape: one compilation serves the waveform, its sinusoid reference (the
+    other coefficients locked at zero) and the final evaluation."""
+    sel = np.asarray(sel_key)
+    m = 2 * sel.size
+    config = Collocation(n=max(int(n), 2))
+    half = parity == "odd"
+
+    def metrics(x, pfix, free, consts, case_id):
+        c, logp = x[:m], x[m:]
+        p = jnp.where(free, jnp.exp(logp), pfix)
+        q = dict(zip(family.design, p))
+        q.update(zip(family.constants, consts))
+        ch = (PaperCase.chain_of_case(case_id, q) if isinstance(family, PaperCase)
+              else family.chain(q))
+        a, b = _shape(c, K, sel)
+        ch = _with_drive(ch, a, b, actuation, half)
+        if model == "leading-order":
+            lo = leading_order(ch)
+            return dict(V=lo.V, X=lo.X, P=lo.P, eta=lo.eta, status=jnp.asarray(0, jnp.int32))
+        ss = collocation_steady_state(ch, config, throw=False)
+        return dict(V=ss.V, X=ss.X, P=ss.P, eta=ss.eta, status=ss.status)
+
+    def loss(x, pfix, free, consts, case_id, sign, index, scale):
+        mt = metrics(x, pfix, free, consts, case_id)
+        f = jnp.stack([sign * mt["V"], sign * mt["X"], mt["eta"]])[index]
+        ok = (mt["status"] == 0) & jnp.isfinite(f)
+        return jnp.where(ok, -f / scale, _FAILED), mt
+
+    return jax.jit(jax.value_and_grad(loss, has_aux=True))
+
+
+@dataclasses.dataclass(frozen=True)
+class WaveformResult:
+    """Result of a waveform optimisation (:func:`optimize` with ``waveform=K``).
+
+    - ``a, b``: the optimal shape's sine and cosine coefficients (K,), per unit
+      ``epsilon``: the applied drive is ``epsilon w(tau)`` (rad for ``"direction"``, ``B0``
+      for ``"coils"``); ``peak``, ``rms``: ``max |w|`` and ``sqrt(<w^2>)`` of that shape.
+    - ``design``: the body parameters (free or fixed), natural units of the family.
+    - ``value, V, X, P, eta``: the objective and the metrics of the applied waveform
+      (``epsilon**2`` coefficients for the leading order, values at ``epsilon`` for the
+      full model).
+    - ``sinusoid``: the best sinusoid under the same constraint and free parameters
+      (``value, V, X, P, eta`` and its ``design``); ``gain``: ``value / sinusoid value``.
+    - ``converged``: SLSQP reported success and the steady state converged;
+      ``message``: SLSQP's; ``status``, ``reason``: a :class:`~jaxswim.RESULTS` name and
+      message. ``iterations``, ``evaluations``: of the returned start.
+    - ``starts``: per-start ``value`` (nan where it failed), ``converged``, ``kind``.
+    """
+
+    objective: str
+    model: str
+    family: object
+    harmonics: int
+    constraint: str
+    actuation: str
+    parity: str
+    design: dict
+    fixed: dict
+    a: np.ndarray
+    b: np.ndarray
+    peak: float
+    rms: float
+    value: float
+    V: float
+    X: float
+    P: float
+    eta: float
+    sinusoid: dict | None
+    gain: float | None
+    converged: bool
+    status: str
+    reason: str
+    message: str
+    iterations: int
+    evaluations: int
+    starts: dict
+    epsilon: float | None
+    gamma: float
+    sign: float
+    method: str = "slsqp"
+
+    def __getattr__(self, name):
+        design = self.__dict__.get("design", {})
+        if name in design:
+            return design[name]
+        raise AttributeError(name)
+
+    @property
+    def waveform(self) -> Waveform:
+        """The optimal shape as a :class:`~jaxswim.Waveform` (apply it with the model's
+        ``epsilon``)."""
+        return Waveform(self.a, self.b, actuation=self.actuation)
+
+    def to_dict(self) -> dict:
+        """The CLI's JSON object: the optimiser's usual keys, then ``waveform``, ``sinusoid``
+        and ``gain``. ``waveform.a, b`` are the applied coefficients (``epsilon`` times the
+        shape: rad, or ``B0`` for coils) for the full model, the shape for the leading
+        order."""
+        fam = self.family
+        out = {"case": fam.case} if isinstance(fam, PaperCase) else {"links": fam.links}
+        out.update(objective=self.objective, model=self.model, **self.design)
+        out.update(value=self.value, V=self.V, X=self.X, P=self.P, eta=self.eta,
+                   iterations=self.iterations, converged=self.converged, status=self.status,
+                   reason=self.reason, method=self.method, evaluations=self.evaluations,
+                   epsilon=self.epsilon, gamma=self.gamma)
+        scale = 1.0 if self.epsilon is None else self.epsilon
+        out["waveform"] = {
+            "a": [scale * float(v) for v in self.a], "b": [scale * float(v) for v in self.b],
+            "harmonics": self.harmonics, "actuation": self.actuation,
+            "constraint": self.constraint, "parity": self.parity,
+            "peak": scale * self.peak, "rms": scale * self.rms,
+            "units": ("shape per unit epsilon" if self.epsilon is None else
+                      ("rad" if self.actuation == "direction" else "B0"))}
+        out["sinusoid"] = self.sinusoid
+        out["gain"] = self.gain
+        return out
+
+
+def _check_choice(name, value, options):
+    if value not in options:
+        raise ValueError(f"{name} must be one of {', '.join(options)}; got {name}={value!r}")
+    return value
+
+
+def _peak_matrix(K, sel, G):
+    """``E`` (G, 2m): ``w(tau_g) = E @ c`` at ``G`` equispaced phases."""
+    tau = 2 * math.pi * np.arange(G) / G
+    return np.concatenate([np.sin(np.outer(tau, sel)), np.cos(np.outer(tau, sel))], axis=1)
+
+
+def _onto_bound(c, K, sel, constraint):
+    """``c`` scaled so that the constraint is active (peak 1, or unit norm)."""
+    if constraint == "rms":
+        return c / np.linalg.norm(c)
+    m = sel.size
+    a, b = np.zeros(K), np.zeros(K)
+    a[sel - 1], b[sel - 1] = c[:m], c[m:]
+    return c / peak(a, b)
+
+
+def _feasible(c, K, sel, constraint):
+    """``c`` divided by ``max(1, size)``: the exact peak (Newton) or the norm."""
+    m = sel.size
+    a, b = np.zeros(K), np.zeros(K)
+    a[sel - 1], b[sel - 1] = c[:m], c[m:]
+    size = peak(a, b) if constraint == "peak" else float(np.linalg.norm(c))
+    return c / max(1.0, size)
+
+
+def _coefficient_starts(K, sel, constraint, n_starts, seed):
+    m = sel.size
+    starts, kinds = [], []
+    c = np.zeros(2 * m)
+    c[0] = 1.0  # sin(tau): k = 1 is always selected
+    starts.append(c)
+    kinds.append("sinusoid")
+    if K > 1 and len(starts) < n_starts:
+        sq = np.where(sel % 2 == 1, 4 / (math.pi * sel), 0.0)
+        starts.append(_onto_bound(np.concatenate([sq, np.zeros(m)]), K, sel, constraint))
+        kinds.append("square")
+    rng = np.random.default_rng(seed)
+    while len(starts) < n_starts:
+        c = rng.normal(size=2 * m) / np.sqrt(np.concatenate([sel, sel]))
+        starts.append(_onto_bound(c, K, sel, constraint))
+        kinds.append("random")
+    return starts, kinds
+
+
+def _run_slsqp(vg, args, x0, K, sel, constraint, llo, lhi, max_iterations, ftol, lock):
+    """SLSQP from ``x0`` (coefficients where ``lock`` held at zero); returns ``(x, scipy
+    result, evaluations)``."""
+    from scipy.optimize import minimize
+
+    m = 2 * sel.size
+    nx = x0.size
+    cache = {}
+
+    def evaluate(x):
+        key = x.tobytes()
+        if key not in cache:
+            (val, _), g = vg(jnp.asarray(x), *args)
+            cache.clear()
+            cache[key] = (float(val), np.asarray(g, float))
+            evaluate.count += 1
+        return cache[key]
+
+    evaluate.count = 0
+    if constraint == "peak":
+        E = _peak_matrix(K, sel, max(256, 64 * K))
+        cons = {"type": "ineq", "fun": lambda x: 1.0 - (E @ x[:m]) ** 2,
+                "jac": lambda x: np.concatenate(
+                    [-2 * (E @ x[:m])[:, None] * E, np.zeros((E.shape[0], nx - m))], axis=1)}
+    else:
+        cons = {"type": "ineq", "fun": lambda x: np.array([1.0 - x[:m] @ x[:m]]),
+                "jac": lambda x: np.concatenate([-2 * x[:m], np.zeros(nx - m)])[None]}
+    bounds = [(0.0, 0.0) if lk else (-2.0, 2.0) for lk in lock] + list(zip(llo, lhi))
+    # (fixed body parameters have lo = hi)
+    res = minimize(lambda x: evaluate(x)[0], x0, jac=lambda x: evaluate(x)[1],
+                   method="SLSQP", bounds=bounds, constraints=[cons],
+                   options=dict(maxiter=int(max_iterations), ftol=ftol))
+    return np.asarray(res.x, float), res, evaluate.count
+
+
+def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, constraint="peak",
+                      actuation="direction", parity="all", model="leading-order",
+                      epsilon=None, gamma=3.0, fix=None, bounds=None, constants=None,
+                      start=None, n_starts=4, seed=0, max_iterations=200, ftol=1e-12,
+                      sinusoid=True, progress: bool | Callable | None = None,
+                      throw=True) -> WaveformResult:
+    """Maximise ``objective`` over the field waveform (and any free body parameters).
+
+    Called by :func:`~jaxswim.optimize` when its ``waveform`` is given; see the module
+    docstring for the variables, the constraints and how they are enforced.
+
+    **Arguments:**
+
+    - ``objective``: ``'V'``, ``'X'`` or ``'eta'``; ``case``: ``'i'``, ``'ii'``, ``'iii'``,
+      or ``links=N`` for the ``N``-link filament.
+    - ``harmonics``: ``K >= 1``; ``constraint``: ``'peak'`` or ``'rms'``; ``actuation``:
+      ``'direction'`` or ``'coils'``; ``parity``: ``'all'`` harmonics (full-period
+      collocation) or ``'odd'`` only (half-wave symmetric, the half-period fast path).
+    - ``model``: ``'leading-order'`` or ``'full'`` (needs ``epsilon``).
+    - ``fix``: body parameters held fixed (the others are free, within ``bounds``, as in
+      :func:`~jaxswim.optimize`); ``constants``, ``gamma`` as there.
+    - ``start``: ``{name: value}`` start of the free body parameters (default: the best
+      sinusoid's design, from :func:`~jaxswim.optimize` with the same free parameters).
+    - ``n_starts`` (default 4): the sinusoid, the square wave (peak bound) and random
+      shapes (``seed``); ``max_iterations``, ``ftol``: SLSQP's.
+    - ``sinusoid``: also solve the ``K = 1`` problem for the reference ``gain`` (default).
+    - ``progress``: True for a line per start on stderr, or a callable
+      ``(start_index, n_starts, best_value)``; ``throw``: raise ``RuntimeError`` (result at
+      ``err.result``) when no start converged.
+
+    **Returns:** a :class:`WaveformResult`.
+    """
+    from ._optimize import _resolve_bounds, _sign, check_model, family_constants
+    from ._optimize import optimize as _optimize
+
+    _config.ensure_x64()
+    K = _check_harmonics(harmonics)
+    _check_choice("constraint", constraint, CONSTRAINTS)
+    _check_choice("actuation", actuation, ACTUATIONS)
+    _check_choice("parity", parity, PARITIES)
+    _check_choice("objective", objective, OBJECTIVES)
+    for k, v in (("n_starts", n_starts), ("max_iterations", max_iterations)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise ValueError(f"{k} must be a positive integer; got {k}={v!r}")
+    for k, v in (("sinusoid", sinusoid), ("throw", throw)):
+        if not isinstance(v, bool):
+            raise ValueError(f"{k} must be True or False; got {k}={v!r}")
+    if links is not None:
+        if not (isinstance(case, str) and case == "i"):
+            raise ValueError(f"give either links or case, not both; got links={links!r}, "
+                             f"case={case!r}")
+        family = Filament(links)
+    else:
+        family = as_family(case)
+    epsilon, n = check_model(model, epsilon)
+    if model == "full":
+        n = waveform_nodes(epsilon, K, actuation)  # the drive's peak is at most epsilon
+    for k, v in (("fix", fix), ("bounds", bounds), ("constants", constants)):
+        if v is not None and not isinstance(v, dict):
+            raise ValueError(f"{k} must be a dict; got {k}={v!r}")
+    fixed, lo, hi, _ = _resolve_bounds(dict(fix or {}), dict(bounds or {}), family)
+    consts, cvec = family_constants(family, constants, float(gamma), epsilon)
+    sign = _sign(family, cvec)
+    PARAMS = family.design
+    free = np.array([p not in fixed for p in PARAMS])
+    pfix = np.array([fixed.get(k, 1.0) for k in PARAMS])
+    case_id = CASES.index(family.case) if isinstance(family, PaperCase) else 0
+
+    # the free body parameters' start: given, or the best sinusoid's design
+    if free.any():
+        if start is not None:
+            if not isinstance(start, dict):
+                raise ValueError(f"start must be a dict of parameter values; got "
+                                 f"start={start!r}")
+            body = {k: float(start.get(k, family.reference[k])) for k in PARAMS}
+        else:
+            ref = _optimize(objective, family, model=model, epsilon=epsilon, gamma=gamma,
+                            fix=fix, bounds=bounds, constants=constants, throw=False)
+            body = dict(ref.design)
+        p0 = np.array([fixed.get(k, body[k]) for k in PARAMS])
+    else:
+        p0 = pfix
+    x_body = np.log(np.clip(p0, lo, hi))
+    llo, lhi = np.log(lo), np.log(hi)
+    index = OBJECTIVES.index(objective)
+    fam_key = PaperCase("i") if isinstance(family, PaperCase) else family
+    report = _reporter(progress)
+
+    sel = _selected(K, parity)
+    vg = _build(fam_key, model, n if model == "full" else 0, K, tuple(int(v) for v in sel),
+                actuation, parity)
+    base = (jnp.asarray(pfix), jnp.asarray(free), jnp.asarray(cvec),
+            jnp.asarray(case_id, jnp.int32), jnp.asarray(sign), jnp.asarray(index, jnp.int32))
+
+    def evaluate(x):
+        (_, mt), _ = vg(jnp.asarray(x), *base, jnp.asarray(1.0))
+        return {k: float(v) if k != "status" else int(v) for k, v in mt.items()}
+
+    def solve(n_starts_, label, sinusoid_only=False):
+        lock = np.zeros(2 * sel.size, bool)
+        if sinusoid_only:
+            lock[:] = True
+            lock[0] = lock[sel.size] = False  # a_1, b_1
+        cs, kinds = _coefficient_starts(K, sel, constraint, n_starts_, seed)
+        m0 = evaluate(np.concatenate([cs[0], x_body]))
+        f0 = {"V": sign * m0["V"], "X": sign * m0["X"], "eta": m0["eta"]}[objective]
+        if int(m0["status"]) != 0 or not math.isfinite(f0) or f0 == 0:
+            raise ValueError(f"the sinusoidal start has no valid steady state (status "
+                             f"{RESULTS.name(int(m0['status']))}, {objective} = {f0!r}) at "
+                             f"{dict(zip(PARAMS, p0))}")
+        args = base + (jnp.asarray(abs(f0)),)
+        runs = []
+        for i, c0 in enumerate(cs):
+            x, res, evals = _run_slsqp(vg, args, np.concatenate([c0, x_body]), K, sel,
+                                       constraint, llo, lhi, max_iterations, ftol, lock)
+            c = _feasible(x[:2 * sel.size], K, sel, constraint)
+            xf = np.concatenate([c, x[2 * sel.size:]])
+            mt = evaluate(xf)
+            value = {"V": sign * mt["V"], "X": sign * mt["X"], "eta": mt["eta"]}[objective]
+            ok = bool(res.success) and mt["status"] == 0 and math.isfinite(value)
+            runs.append(dict(x=xf, m=mt, value=value if mt["status"] == 0 else math.nan,
+                             converged=ok, res=res, evals=evals, kind=kinds[i]))
+            report(label, i, len(cs), max((r["value"] for r in runs
+                                           if math.isfinite(r["value"])), default=math.nan))
+        conv = [r for r in runs if r["converged"]]
+        pool = conv or [r for r in runs if math.isfinite(r["value"])]
+        if not pool:
+            raise RuntimeError(f"every start of the waveform optimisation failed (K={K}, "
+                               f"{constraint}, {model}): statuses "
+                               f"{[RESULTS.name(r['m']['status']) for r in runs]}")
+        return max(pool, key=lambda r: r["value"]), runs
+
+    msel = sel.size
+    sin_ref = None
+    if sinusoid:
+        best1, _ = solve(1, "sinusoid", sinusoid_only=True)
+        sin_ref = dict(value=best1["value"], V=best1["m"]["V"], X=best1["m"]["X"],
+                       P=best1["m"]["P"], eta=best1["m"]["eta"],
+                       converged=best1["converged"],
+                       design={k: float(v) for k, v in zip(
+                           PARAMS, np.where(free, np.exp(best1["x"][2 * msel:]), pfix))})
+    best, runs = solve(int(n_starts), f"K={K}")
+    a, b = np.zeros(K), np.zeros(K)
+    a[sel - 1], b[sel - 1] = best["x"][:msel], best["x"][msel:2 * msel]
+    design = {k: float(v) for k, v in zip(PARAMS, np.where(free, np.exp(best["x"][2 * msel:]),
+                                                         pfix))}
+    code = RESULTS.successful if best["converged"] else (
+        best["m"]["status"] if best["m"]["status"] != 0 else RESULTS.max_iterations)
+    result = WaveformResult(
+        objective=objective, model=model, family=family, harmonics=K, constraint=constraint,
+        actuation=actuation, parity=parity, design=design, fixed=fixed, a=a, b=b,
+        peak=peak(a, b), rms=float(math.sqrt(0.5 * (a @ a + b @ b))), value=best["value"],
+        V=best["m"]["V"], X=best["m"]["X"], P=best["m"]["P"], eta=best["m"]["eta"],
+        sinusoid=sin_ref, gain=(best["value"] / sin_ref["value"]) if sin_ref else None,
+        converged=best["converged"], status=RESULTS.name(code),
+        reason=RESULTS.message(code) if code else "", message=str(best["res"].message),
+        iterations=int(best["res"].nit), evaluations=int(best["evals"]),
+        starts=dict(value=np.array([r["value"] for r in runs]),
+                    converged=np.array([r["converged"] for r in runs]),
+                    kind=[r["kind"] for r in runs]),
+        epsilon=epsilon, gamma=float(gamma), sign=sign)
+    if throw and not result.converged:
+        err = RuntimeError(f"optimize did not converge: no start converged (best: SLSQP "
+                           f"{result.message!r}, status {result.status}); pass throw=False "
+                           "to get the result (also at err.result)")
+        err.result = result
+        raise err
+    return result
+
+
+def _reporter(progress):
+    if progress is None or progress is False:
+        return lambda *a: None
+    if callable(progress):
+        return lambda label, i, n, best: progress(i, n, best)
+    t0 = time.time()
+
+    def line(label, i, n, best):
+        print(f"optimize waveform ({label}): start {i + 1}/{n}, best {best:.6g}, "
+              f"{time.time() - t0:.1f} s", file=sys.stderr)
+    return line
