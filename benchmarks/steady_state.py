@@ -17,6 +17,9 @@ delta uniform in [0.5, 5]; numpy RNG with a fixed seed):
 5. Cost of ``value_and_grad`` in (omega, alpha, delta) over the value alone (V and eta).
 6. The stiff corner (omega = 5e-5, alpha = 1.9e-3, delta = 2.15, each perturbed by up to 1%).
 7. Floating-point operations per design from XLA's cost analysis, and the GFLOP/s achieved.
+8. ``--waveform`` (a separate run): the steady state of a K = 7 field waveform, on the full
+   period (even harmonics) and the half period (odd ones), next to the sinusoid's fast path,
+   and plain diffrax with the full-period drive (:func:`bench_waveform`).
 
 Results go to ``benchmarks/results/steady_state.json`` and, as a markdown table, to stdout
 and to ``benchmarks/README.md`` (between the ``steady_state`` markers).
@@ -620,6 +623,143 @@ def run(settings: dict) -> dict:
     return r
 
 
+# --------------------------------------------------------------------- 8. waveforms
+WAVE_BEGIN, WAVE_END = "<!-- waveform:begin -->", "<!-- waveform:end -->"
+
+
+def wave_drives() -> dict:
+    """The drives compared: the sinusoid (no waveform: the half-period fast path), the
+    K = 7 square-wave truncation (odd harmonics: half period) and a K = 7 shape with even
+    harmonics (full period), all of peak 1 (``epsilon`` is the peak)."""
+    k = np.arange(1, 8)
+    a, b = 1.0 / k, np.where(k % 2 == 0, 0.5 / k, 0.2 / k)
+    from jaxswim._drive import peak
+
+    p = peak(a, b)
+    return {"sinusoid": None, "K=7 odd (half period)": jaxswim.Waveform.square(7),
+            "K=7 all harmonics (full period)": jaxswim.Waveform(a / p, b / p)}
+
+
+def _wave_fn(w, n):
+    cfg = jaxswim.Collocation(n=n)
+
+    def one(omega, alpha, delta):
+        sw = jaxswim.Swimmer.nondimensional(CASE, omega, alpha, delta, GAMMA, EPSILON)
+        ss = jaxswim.steady_state(sw if w is None else sw.replace(waveform=w), cfg,
+                                  throw=False)
+        return ss.V, ss.P, ss.status
+    return jax.jit(jax.vmap(one))
+
+
+def bench_waveform(settings: dict) -> dict:
+    """designs/s of the steady state for the three drives of :func:`wave_drives` on the
+    same designs (timed in alternation), their accuracy against 16 more nodes and against
+    shooting, and plain diffrax (Tsit5, 30 periods from rest) with the full-period drive."""
+    from jaxswim._collocation import node_count, waveform_nodes
+
+    d = make_designs(settings["n_wave"])
+    args = [jnp.asarray(d[k]) for k in ("omega", "alpha", "delta")]
+    out = {}
+    fns = {}
+    for name, w in wave_drives().items():
+        n = jaxswim.default_nodes(EPSILON) if w is None else waveform_nodes(EPSILON, 7)
+        f = _wave_fn(w, n)
+        t0 = time.perf_counter()
+        jax.block_until_ready(f(*args))
+        compile_s = time.perf_counter() - t0
+        fns[name] = (lambda f=f: jax.block_until_ready(f(*args)))
+        V, P, st = map(np.asarray, f(*args))
+        Vr, _, str_ = map(np.asarray, _wave_fn(w, n + 16)(*args))
+        sw0 = jaxswim.Swimmer.nondimensional(CASE, d["omega"][0], d["alpha"][0], d["delta"][0],
+                                             GAMMA, EPSILON)
+        nodes = node_count((sw0 if w is None else sw0.replace(waveform=w)).chain(), n)
+        out[name] = dict(half_period_nodes=n, collocation_nodes=nodes,
+                         unknowns=nodes * 2, first_call_s=compile_s,
+                         status_counts=np.bincount(st, minlength=10).tolist(),
+                         V_rel_err_vs_n_plus_16=rel_err(V[st == 0], Vr[st == 0]),
+                         reference_status_counts=np.bincount(str_, minlength=10).tolist())
+        m = settings["n_wave_shooting"]
+        diffs = []
+        for j in range(m):
+            sw = jaxswim.Swimmer.nondimensional(CASE, d["omega"][j], d["alpha"][j],
+                                                d["delta"][j], GAMMA, EPSILON)
+            sh = jaxswim.shooting_steady_state(sw if w is None else sw.replace(waveform=w))
+            diffs.append(abs(float(sh.V) / V[j] - 1))
+        out[name]["shooting_max_rel_diff_V"] = max(diffs) if diffs else None
+    timed = interleaved_medians(fns, settings["repeats"])
+    for name, (t, times) in timed.items():
+        out[name].update(seconds=t, times=times, designs=int(d["omega"].size),
+                         designs_per_s=d["omega"].size / t)
+    sin = out["sinusoid"]["designs_per_s"]
+    for name in out:
+        out[name]["rate_over_sinusoid"] = out[name]["designs_per_s"] / sin
+
+    # the peer: plain diffrax with the full-period drive, as a naive user would write it
+    w = wave_drives()["K=7 all harmonics (full period)"]
+
+    def one(omega, alpha, delta):
+        sw = jaxswim.Swimmer.nondimensional(CASE, omega, alpha, delta, GAMMA, EPSILON)
+        sw = sw.replace(waveform=w)
+        T = 2 * jnp.pi / omega
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(jaxswim.vector_field), diffrax.Tsit5(), 0.0, PERIODS * T,
+            1e-3 * T, jnp.zeros(6), args=sw,
+            saveat=diffrax.SaveAt(ts=jnp.stack([(PERIODS - 1) * T, PERIODS * T])),
+            stepsize_controller=diffrax.PIDController(rtol=1e-9, atol=1e-12),
+            max_steps=1_000_000, throw=False)
+        return (sol.ys[1, 0] - sol.ys[0, 0]) / T
+
+    k = settings["n_diffrax"]
+    f = jax.jit(jax.vmap(one))
+    sub = [a[:k] for a in args]
+    jax.block_until_ready(f(*sub))
+    t, times = median_time(lambda: jax.block_until_ready(f(*sub)), settings["repeats_diffrax"])
+    Vd = np.asarray(f(*sub))
+    Vc = np.asarray(_wave_fn(w, waveform_nodes(EPSILON, 7) + 16)(*sub)[0])
+    out["diffrax Tsit5, K=7 all harmonics, 30 periods"] = dict(
+        designs=k, seconds=t, times=times, designs_per_s=k / t,
+        V_rel_err_vs_collocation=rel_err(Vd, Vc),
+        rate_over_sinusoid=(k / t) / sin)
+    return out
+
+
+def wave_markdown(r: dict) -> str:
+    full = r["waveform"]["K=7 all harmonics (full period)"]["designs_per_s"]
+    lines = ["| drive (case i, epsilon = 0.4 peak) | collocation nodes (unknowns) | designs/s "
+             "| rate / sinusoid | full-period K=7 rate / this | V rel. err. vs 16 more nodes "
+             "(max) | vs shooting (max) |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for name, v in r["waveform"].items():
+        nodes = (f"{v['collocation_nodes']} ({v['unknowns']})" if "collocation_nodes" in v
+                 else "-")
+        acc = (fmt(v["V_rel_err_vs_n_plus_16"]["max"]) if "V_rel_err_vs_n_plus_16" in v
+               else fmt(v["V_rel_err_vs_collocation"]["max"]) + " (vs collocation)")
+        sh = v.get("shooting_max_rel_diff_V")
+        lines.append(f"| {name} | {nodes} | {fmt(v['designs_per_s'])} | "
+                     f"{fmt(v['rate_over_sinusoid'])} | {fmt(full / v['designs_per_s'])} | "
+                     f"{acc} | {fmt(sh) if sh is not None else '-'} |")
+    m = r["machine"]
+    lines += ["", f"{r['waveform']['sinusoid']['designs']} designs of the box (diffrax: "
+              f"{r['settings']['n_diffrax']}), medians of {r['settings']['repeats']} repeats "
+              f"timed in alternation; {m['cpu_count']} CPU cores, jax {m['jax']} on "
+              f"{m['backend']}, load average at start {m['loadavg']}."]
+    return "\n".join(lines)
+
+
+def write_wave_readme(table: str) -> None:
+    block = f"{WAVE_BEGIN}\n{table}\n{WAVE_END}"
+    text = README.read_text()
+    if WAVE_BEGIN in text and WAVE_END in text:
+        head, rest = text.split(WAVE_BEGIN, 1)
+        text = head + block + rest.split(WAVE_END, 1)[1]
+    else:
+        text = (text.rstrip("\n") + "\n\n## Field waveforms (`steady_state.py --waveform`)\n\n"
+                "The steady state of a K = 7 drive against the sinusoid's fast path on the "
+                "same designs: the square-wave truncation (odd harmonics, half period) and a "
+                "shape with even harmonics (full period: twice the nodes, twice the unknowns "
+                "per node row, about 8 times the dense LU).\n\n" + block + "\n")
+    README.write_text(text)
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true",
@@ -627,7 +767,28 @@ def main(argv=None) -> None:
                         "and leaves README.md alone")
     p.add_argument("--output", type=Path, default=None, help="JSON results path")
     p.add_argument("--compile-probe", metavar="N,CHUNK,REPEATS", help=argparse.SUPPRESS)
+    p.add_argument("--waveform", action="store_true",
+                   help="only the field-waveform comparison (K = 7, full and half period, "
+                   "against the sinusoid); writes results/steady_state_waveform.json")
     args = p.parse_args(argv)
+    if args.waveform:
+        settings = dict(QUICK if args.quick else FULL, quick=args.quick,
+                        n_wave=64 if args.quick else 512,
+                        n_wave_shooting=1 if args.quick else 3)
+        r = dict(settings=settings, machine=machine_info(),
+                 source=source_info(Path(jaxswim.__file__).parent))
+        t0 = time.perf_counter()
+        r["waveform"] = bench_waveform(settings)
+        r["total_runtime_s"] = time.perf_counter() - t0
+        table = wave_markdown(r)
+        print(table)
+        out = args.output or RESULTS.with_name("steady_state_waveform" +
+                                               ("_quick" if args.quick else "") + ".json")
+        out.write_text(json.dumps(_jsonable(r), indent=2) + "\n")
+        log(f"wrote {out}")
+        if not args.quick:
+            write_wave_readme(table)
+        return
 
     if args.compile_probe:  # internal: run in a fresh interpreter by bench_compile
         n, chunk, reps = map(int, args.compile_probe.split(","))

@@ -9,7 +9,7 @@ sinusoid's), with the body fixed (``jaxswim.optimize(..., waveform=K)``; ``docs/
 - the 16-link filament with a cargo, Sp = 3, Mn = 2, delta = 10.
 
 1. ``waveforms.csv``: the gain V_waveform / V_best sinusoid for K = 1, 3, 7, 15 (K = 1 is the
-   sinusoid itself, gain 1 by construction), leading order and full model at epsilon = 0.3,
+   sinusoid itself, the reference of the K = 3 run, gain 1 by construction), leading order and full model at epsilon = 0.3,
    0.6, 1.0, under each bound. Case (i) frees every harmonic (full-period collocation); the
    filament's full model frees the odd harmonics only (the half-period fast path: its
    full-period Jacobian at K = 15 is 2040-square). Rows are appended as they finish and a
@@ -84,9 +84,21 @@ def table(path, ks, epsilons):
                 for constraint in ("peak", "rms"):
                     for K in ks:
                         key = (system, "" if eps is None else repr(eps), constraint, K)
-                        if key in done:
+                        if key in done or K == 1:
                             continue
                         r, sec = run_one(system, eps, constraint, K)
+                        if 1 in ks and (*key[:3], 1) not in done:
+                            # K = 1 is the sinusoid reference of the same problem
+                            s = r.sinusoid
+                            w.writerow(dict(
+                                system=system, model=r.model, epsilon=key[1],
+                                constraint=constraint, K=1, parity=r.parity, V=s["V"],
+                                V_sinusoid=s["V"], gain=1.0,
+                                peak=math.hypot(s["a"], s["b"]),
+                                rms=math.hypot(s["a"], s["b"]) / math.sqrt(2),
+                                converged=s["converged"], iterations="", evaluations="",
+                                seconds="", a=f"{s['a']:.6g}", b=f"{s['b']:.6g}"))
+                            done.add((*key[:3], 1))
                         w.writerow(dict(
                             system=system, model=r.model, epsilon=key[1],
                             constraint=constraint, K=K, parity=r.parity, V=r.V,

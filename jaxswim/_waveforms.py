@@ -422,6 +422,7 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         sin_ref = dict(value=best1["value"], V=best1["m"]["V"], X=best1["m"]["X"],
                        P=best1["m"]["P"], eta=best1["m"]["eta"],
                        converged=best1["converged"],
+                       a=float(best1["x"][0]), b=float(best1["x"][msel]),
                        design={k: float(v) for k, v in zip(
                            PARAMS, np.where(free, np.exp(best1["x"][2 * msel:]), pfix))})
     best, runs = solve(int(n_starts), f"K={K}")

@@ -59,7 +59,8 @@ def test_sinusoid_waveform_reproduces_the_sinusoid():
 def test_half_wave_decided_from_the_coefficients():
     assert ODD.half_wave and not EVEN.half_wave
     assert js.Waveform.sinusoid().half_wave and js.Waveform.square(7).half_wave
-    assert js.steady_state(SW.replace(waveform=ODD)).method == "collocation(n=20)"
+    n = js.Collocation().nodes_for(0.4, ODD)
+    assert js.steady_state(SW.replace(waveform=ODD)).method == f"collocation(n={n})"
     assert js.steady_state(SW.replace(waveform=EVEN)).method.endswith("full period)")
 
 
