@@ -126,7 +126,9 @@ class WaveformResult:
     - ``converged``: SLSQP reported success and the steady state converged;
       ``message``: SLSQP's; ``status``, ``reason``: a :class:`~jaxswim.RESULTS` name and
       message. ``iterations``, ``evaluations``: of the returned start.
-    - ``starts``: per-start ``value`` (nan where it failed), ``converged``, ``kind``.
+    - ``starts``: per-start ``value`` (nan where it failed), ``converged``, ``kind``. A
+      ``KeyboardInterrupt`` during a start after the first returns the finished starts'
+      best (with a line on stderr) instead of losing them.
     """
 
     objective: str
@@ -315,7 +317,8 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
 
     **Returns:** a :class:`WaveformResult`.
     """
-    from ._optimize import _resolve_bounds, _sign, check_model, family_constants
+    from ._optimize import (_check_names, _positive_finite, _resolve_bounds, _sign,
+                            check_model, family_constants)
     from ._optimize import optimize as _optimize
 
     _config.ensure_x64()
@@ -357,7 +360,9 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
             if not isinstance(start, dict):
                 raise ValueError(f"start must be a dict of parameter values; got "
                                  f"start={start!r}")
-            body = {k: float(start.get(k, family.reference[k])) for k in PARAMS}
+            _check_names("start", start, PARAMS)
+            body = {k: _positive_finite(f"start[{k!r}]", start.get(k, family.reference[k]))
+                    for k in PARAMS}
         else:
             ref = _optimize(objective, family, model=model, epsilon=epsilon, gamma=gamma,
                             fix=fix, bounds=bounds, constants=constants, throw=False)
@@ -396,8 +401,16 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         args = base + (jnp.asarray(abs(f0)),)
         runs = []
         for i, c0 in enumerate(cs):
-            x, res, evals = _run_slsqp(vg, args, np.concatenate([c0, x_body]), K, sel,
-                                       constraint, llo, lhi, max_iterations, ftol, lock)
+            try:
+                x, res, evals = _run_slsqp(vg, args, np.concatenate([c0, x_body]), K, sel,
+                                           constraint, llo, lhi, max_iterations, ftol, lock)
+            except KeyboardInterrupt:
+                if not runs:
+                    raise
+                # keep what the finished starts computed
+                print(f"optimize waveform ({label}): interrupted; returning the best of the "
+                      f"{len(runs)} finished start(s) of {len(cs)}", file=sys.stderr)
+                break
             c = _feasible(x[:2 * sel.size], K, sel, constraint)
             xf = np.concatenate([c, x[2 * sel.size:]])
             mt = evaluate(xf)

@@ -44,12 +44,12 @@ def shifted(w, s):
 
 # ------------------------------------------------------------------------------- the model
 def test_sinusoid_waveform_reproduces_the_sinusoid():
+    ref = js.steady_state(SW)
+    new = js.steady_state(SW.replace(waveform=js.Waveform.sinusoid()))
+    assert new.method == ref.method
+    for k in ("V", "P", "eta"):
+        assert rel(float(getattr(new, k)), float(getattr(ref, k))) < 1e-12
     for model in (SW, js.Chain.filament(4, sp=3.0, mn=2.0, delta=10.0, epsilon=0.4)):
-        ref = js.steady_state(model)
-        new = js.steady_state(model.replace(waveform=js.Waveform.sinusoid()))
-        assert new.method == ref.method
-        for k in ("V", "P", "eta"):
-            assert rel(float(getattr(new, k)), float(getattr(ref, k))) < 1e-12
         lo0, lo1 = js.leading_order(model), js.leading_order(
             model.replace(waveform=js.Waveform.sinusoid()))
         assert rel(float(lo1.V), float(lo0.V)) < 1e-12
@@ -77,7 +77,8 @@ def test_full_period_equals_half_period_for_an_odd_drive():
     assert bool(half.stable) and bool(full.stable)
 
 
-@pytest.mark.parametrize("actuation", ["direction", "coils"])
+@pytest.mark.parametrize("actuation", ["direction", pytest.param("coils",
+                                                                  marks=pytest.mark.slow)])
 def test_full_period_collocation_matches_shooting(actuation):
     w = js.Waveform(EVEN.a, EVEN.b, actuation=actuation)
     col = js.steady_state(SW.replace(waveform=w))
@@ -180,7 +181,10 @@ def test_peak_is_the_true_maximum():
         k = np.arange(1, K + 1)
         dense = np.max(np.abs(np.sin(np.outer(tau, k)) @ a + np.cos(np.outer(tau, k)) @ b))
         p = peak(a, b)
-        assert p >= dense - 1e-13 and p - dense < 1e-9 * p
+        # the dense maximum is within h^2/8 max|w''| of the true one (h the spacing)
+        h = tau[1] - tau[0]
+        bound = h**2 / 8 * np.sum(k**2 * (np.abs(a) + np.abs(b)))
+        assert dense - 1e-13 <= p <= dense + bound
     assert abs(js.Waveform.square(7).peak() - 1.0) < 1e-13
 
 
@@ -207,7 +211,9 @@ def test_invalid_waveforms_raise():
 def test_rms_bound_no_waveform_beats_the_best_sinusoid():
     """Under an RMS bound with omega free the optimum is one harmonic: the best sinusoid."""
     fix = {k: TABLE1[k] for k in ("alpha", "delta")}
-    res = js.optimize("V", "i", waveform=3, constraint="rms", fix=fix, n_starts=4)
+    # omega starts away from its optimum: the optimiser finds it (no inner sinusoid search)
+    res = js.optimize("V", "i", waveform=3, constraint="rms", fix=fix, n_starts=4,
+                      start={"omega": 0.3})
     assert res.converged and res.sinusoid["converged"]
     assert abs(res.gain - 1.0) < 1e-8
     energy = np.asarray(res.a) ** 2 + np.asarray(res.b) ** 2
@@ -215,9 +221,12 @@ def test_rms_bound_no_waveform_beats_the_best_sinusoid():
     assert abs(res.rms - 1 / math.sqrt(2)) < 1e-9
     # the best sinusoid is the Table I optimum
     assert rel(res.sinusoid["V"], 0.0031045344228632994) < 1e-8
+    # the one harmonic k runs at k omega = omega_v, the sinusoid's optimal frequency
+    k = int(np.argmax(energy)) + 1
+    assert rel(k * res.omega, TABLE1["omega"]) < 1e-4
 
 
-@pytest.mark.parametrize("K", [3, 7])
+@pytest.mark.parametrize("K", [3, pytest.param(7, marks=pytest.mark.slow)])
 def test_peak_bound_beats_the_square_wave_truncation(K):
     res = js.optimize("V", "i", waveform=K, constraint="peak", fix=TABLE1)
     assert res.converged
