@@ -775,6 +775,8 @@ def main(argv=None) -> None:
         settings = dict(QUICK if args.quick else FULL, quick=args.quick,
                         n_wave=64 if args.quick else 512,
                         n_wave_shooting=1 if args.quick else 3)
+        if not args.quick:  # diffrax at ~2 designs/s: 16 designs, 3 repeats
+            settings.update(n_diffrax=16, repeats=5, repeats_diffrax=3)
         r = dict(settings=settings, machine=machine_info(),
                  source=source_info(Path(jaxswim.__file__).parent))
         t0 = time.perf_counter()

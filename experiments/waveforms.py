@@ -40,7 +40,8 @@ CASE_I = dict(omega=0.571261193460283, alpha=10.878908122644802, delta=1.7016782
 FILAMENT = dict(sp=3.0, mn=2.0, delta=10.0)
 KS = (1, 3, 7, 15)
 EPSILONS = (None, 0.3, 0.6, 1.0)  # None: the leading order
-FIELDS = ("system", "model", "epsilon", "constraint", "K", "parity", "V", "V_sinusoid",
+FIELDS = ("system", "model", "epsilon", "constraint", "K", "parity", "starts", "V",
+          "V_sinusoid",
           "gain", "peak", "rms", "converged", "iterations", "evaluations", "seconds", "a", "b")
 
 
@@ -52,13 +53,19 @@ def parity_of(system, eps):
     return "odd" if (system == "filament16" and eps is not None) else "all"
 
 
+def starts_of(system, eps, K):
+    """4 starts (sinusoid, square wave, 2 random), but 2 (no random) for the filament's full
+    model at K = 15: there each SLSQP run from a random shape took over 10 minutes."""
+    return 2 if (system == "filament16" and eps is not None and K == 15) else 4
+
+
 def run_one(system, eps, constraint, K):
     import jaxswim as js
 
     spec = dict(systems()[system])
     kw = dict(model="leading-order" if eps is None else "full", epsilon=eps,
               waveform=K, constraint=constraint, parity=parity_of(system, eps),
-              fix=spec.pop("fix"), throw=False)
+              fix=spec.pop("fix"), throw=False, n_starts=starts_of(system, eps, K))
     if "links" in spec:
         kw["links"] = spec["links"]
     else:
@@ -92,7 +99,8 @@ def table(path, ks, epsilons):
                             s = r.sinusoid
                             w.writerow(dict(
                                 system=system, model=r.model, epsilon=key[1],
-                                constraint=constraint, K=1, parity=r.parity, V=s["V"],
+                                constraint=constraint, K=1, parity=r.parity, starts=1,
+                                V=s["V"],
                                 V_sinusoid=s["V"], gain=1.0,
                                 peak=math.hypot(s["a"], s["b"]),
                                 rms=math.hypot(s["a"], s["b"]) / math.sqrt(2),
@@ -101,7 +109,8 @@ def table(path, ks, epsilons):
                             done.add((*key[:3], 1))
                         w.writerow(dict(
                             system=system, model=r.model, epsilon=key[1],
-                            constraint=constraint, K=K, parity=r.parity, V=r.V,
+                            constraint=constraint, K=K, parity=r.parity,
+                            starts=starts_of(system, eps, K), V=r.V,
                             V_sinusoid=r.sinusoid["V"], gain=r.gain, peak=r.peak, rms=r.rms,
                             converged=r.converged, iterations=r.iterations,
                             evaluations=r.evaluations, seconds=round(sec, 1),

@@ -17,6 +17,11 @@ orbit solves them; the cost is the same for every design (stiffness does not mat
 of 1e5 time units cost what periods of 10 do), which ``vmap`` rewards. Means of the joint's
 x-velocity and of the field's power over the nodes are spectrally accurate.
 
+A drive with even harmonics (a :class:`~jaxswim.Waveform`, ``docs/model.md``, "Field
+waveforms") breaks the half-wave symmetry: then the full period is solved, on ``2m`` nodes
+``tau_j = 2 pi j / 2m`` with the differentiation matrix of all harmonics
+(:func:`half_wave`, :func:`full_differentiation_matrix`), and ``method`` says so.
+
 Derivatives use the implicit-function theorem, exactly to every order: the orbit is a
 ``custom_jvp`` function of the design whose tangent ``-J^-1 dR/dp`` is itself differentiable
 (:func:`_implicit_orbit`), so ``jax.grad``, ``jax.jacfwd``, ``jax.hessian`` and ``vmap`` all

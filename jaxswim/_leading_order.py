@@ -13,6 +13,10 @@ With ``z = (a, psi)``, ``a = (theta, phi_1..phi_N)`` the chain's angles, and the
   This holds for every magnetisation, and a test checks both facts; it also keeps ``alpha = 0``
   (where ``J`` is singular) well defined.
 
+A :class:`~jaxswim.Waveform` drive ``w = Re sum_k s_hat_k e^{i k tau}`` adds one such term
+per harmonic (products of different harmonics average to zero), so that
+``V_2 = sum_k (a_k^2 + b_k^2) V_1(k omega)`` (``docs/model.md``, "Field waveforms").
+
 No hand algebra: ``J, g`` and the Hessians are jax derivatives of the same force balance that
 the time-domain and collocation engines use. The results are the coefficients of
 ``epsilon**2`` in the swimmer's own units.

@@ -263,8 +263,13 @@ def _run_slsqp(vg, args, x0, K, sel, constraint, llo, lhi, max_iterations, ftol,
         key = x.tobytes()
         if key not in cache:
             (val, _), g = vg(jnp.asarray(x), *args)
+            val, g = float(val), np.asarray(g, float)
+            if not (math.isfinite(val) and val < _FAILED and np.all(np.isfinite(g))):
+                # a failed steady state: a large value with no slope (its gradient would be
+                # NaN), from which SLSQP's line search backs off
+                val, g = _FAILED, np.zeros_like(g)
             cache.clear()
-            cache[key] = (float(val), np.asarray(g, float))
+            cache[key] = (val, g)
             evaluate.count += 1
         return cache[key]
 
