@@ -86,42 +86,44 @@ def table(path, ks, epsilons):
         w = csv.DictWriter(f, FIELDS)
         if new:
             w.writeheader()
-        for system in systems():
-            for eps in epsilons:
-                for constraint in ("peak", "rms"):
-                    for K in ks:
-                        key = (system, "" if eps is None else repr(eps), constraint, K)
-                        if key in done or K == 1:
-                            continue
-                        r, sec = run_one(system, eps, constraint, K)
-                        if 1 in ks and (*key[:3], 1) not in done:
-                            # K = 1 is the sinusoid reference of the same problem
-                            s = r.sinusoid
-                            w.writerow(dict(
-                                system=system, model=r.model, epsilon=key[1],
-                                constraint=constraint, K=1, parity=r.parity, starts=1,
-                                V=s["V"],
-                                V_sinusoid=s["V"], gain=1.0,
-                                peak=math.hypot(s["a"], s["b"]),
-                                rms=math.hypot(s["a"], s["b"]) / math.sqrt(2),
-                                converged=s["converged"], iterations="", evaluations="",
-                                seconds="", a=f"{s['a']:.6g}", b=f"{s['b']:.6g}"))
-                            done.add((*key[:3], 1))
-                        w.writerow(dict(
-                            system=system, model=r.model, epsilon=key[1],
-                            constraint=constraint, K=K, parity=r.parity,
-                            starts=starts_of(system, eps, K), V=r.V,
-                            V_sinusoid=r.sinusoid["V"], gain=r.gain, peak=r.peak, rms=r.rms,
-                            converged=r.converged, iterations=r.iterations,
-                            evaluations=r.evaluations, seconds=round(sec, 1),
-                            a=" ".join(f"{v:.6g}" for v in r.a),
-                            b=" ".join(f"{v:.6g}" for v in r.b)))
-                        f.flush()
-                        print(f"  {system:<10} {r.model:<13} eps={key[1] or '-':<4} "
-                              f"{constraint:<4} K={K:<2}: gain {r.gain:.4f} (V {r.V:.5g}, "
-                              f"sinusoid {r.sinusoid['V']:.5g}), peak {r.peak:.6f}, "
-                              f"{'converged' if r.converged else 'NOT converged'}, "
-                              f"{sec:.0f} s", flush=True)
+        order = [(system, eps, constraint, K) for system in systems() for eps in epsilons
+                 for constraint in ("peak", "rms") for K in ks]
+        # the slowest rows (the filament's full model at K = 15 under the peak bound) last
+        order.sort(key=lambda t: t[0] == "filament16" and t[1] is not None and t[3] == 15
+                   and t[2] == "peak")
+        for system, eps, constraint, K in order:
+            key = (system, "" if eps is None else repr(eps), constraint, K)
+            if key in done or K == 1:
+                continue
+            r, sec = run_one(system, eps, constraint, K)
+            if 1 in ks and (*key[:3], 1) not in done:
+                # K = 1 is the sinusoid reference of the same problem
+                s = r.sinusoid
+                w.writerow(dict(
+                    system=system, model=r.model, epsilon=key[1],
+                    constraint=constraint, K=1, parity=r.parity, starts=1,
+                    V=s["V"],
+                    V_sinusoid=s["V"], gain=1.0,
+                    peak=math.hypot(s["a"], s["b"]),
+                    rms=math.hypot(s["a"], s["b"]) / math.sqrt(2),
+                    converged=s["converged"], iterations="", evaluations="",
+                    seconds="", a=f"{s['a']:.6g}", b=f"{s['b']:.6g}"))
+                done.add((*key[:3], 1))
+            w.writerow(dict(
+                system=system, model=r.model, epsilon=key[1],
+                constraint=constraint, K=K, parity=r.parity,
+                starts=starts_of(system, eps, K), V=r.V,
+                V_sinusoid=r.sinusoid["V"], gain=r.gain, peak=r.peak, rms=r.rms,
+                converged=r.converged, iterations=r.iterations,
+                evaluations=r.evaluations, seconds=round(sec, 1),
+                a=" ".join(f"{v:.6g}" for v in r.a),
+                b=" ".join(f"{v:.6g}" for v in r.b)))
+            f.flush()
+            print(f"  {system:<10} {r.model:<13} eps={key[1] or '-':<4} "
+                  f"{constraint:<4} K={K:<2}: gain {r.gain:.4f} (V {r.V:.5g}, "
+                  f"sinusoid {r.sinusoid['V']:.5g}), peak {r.peak:.6f}, "
+                  f"{'converged' if r.converged else 'NOT converged'}, "
+                  f"{sec:.0f} s", flush=True)
 
 
 def orbit_full_period(model, n):

@@ -527,9 +527,10 @@ def _optimize_waveform(args):
           f"{family.describe()}, {out['model']} model:")
     for k in family.design:
         print(f"  {k:<6}{_fmt(out[k])}{' (fixed)' if k in res.fixed else ''}")
-    print(f"metrics ({units}):  {'waveform':>14}{'sinusoid':>14}")
+    print(f"metrics ({units}):")
+    print(f"  {'':<6}{'waveform':>13}{'sinusoid':>13}")
     for k in ("V", "X", "P", "eta"):
-        print(f"  {k:<6}{'':<13}{_fmt(out[k])}{_fmt(res.sinusoid[k])}")
+        print(f"  {k:<6}{_fmt(out[k])}{_fmt(res.sinusoid[k])}")
     print(f"gain: {res.gain:.6g} ({out['objective']} waveform / best sinusoid)")
     print(f"waveform psi(tau) = sum_k a_k sin(k tau) + b_k cos(k tau) ({w['units']}); peak "
           f"{w['peak']:.6g}, rms {w['rms']:.6g}:")
