@@ -18,9 +18,10 @@ sinusoid's), with the body fixed (``jaxswim.optimize(..., waveform=K)``; ``docs/
    (peak bound, full model, epsilon = 0.6, K = 3, 7, 15), and the strokes they produce
    (case (i): the joint angle phi; the filament: the last link's angle).
 
-    python experiments/waveforms.py [--out DIR] [--quick]
+    python experiments/waveforms.py [--out DIR] [--quick] [--figure-only]
 
-``--quick`` (K = 1, 3; epsilon = 0.3) is a smoke test.
+``--quick`` (K = 1, 3; epsilon = 0.3) is a smoke test; ``--figure-only`` draws the figure
+from the rows already in ``waveforms.csv``.
 """
 
 from __future__ import annotations
@@ -88,9 +89,9 @@ def table(path, ks, epsilons):
             w.writeheader()
         order = [(system, eps, constraint, K) for system in systems() for eps in epsilons
                  for constraint in ("peak", "rms") for K in ks]
-        # the slowest rows (the filament's full model at K = 15 under the peak bound) last
-        order.sort(key=lambda t: t[0] == "filament16" and t[1] is not None and t[3] == 15
-                   and t[2] == "peak")
+        # the slowest rows (the filament's full model at K = 15) last, the peak bound last
+        order.sort(key=lambda t: (t[0] == "filament16" and t[1] is not None and t[3] == 15,
+                                  t[2] == "peak"))
         for system, eps, constraint, K in order:
             key = (system, "" if eps is None else repr(eps), constraint, K)
             if key in done or K == 1:
@@ -185,8 +186,9 @@ def run(args):
     os.makedirs(args.out, exist_ok=True)
     ks, epsilons = ((1, 3), (None, 0.3)) if args.quick else (KS, EPSILONS)
     path = os.path.join(args.out, "waveforms.csv")
-    print("gain of the optimal waveform over the best sinusoid:")
-    table(path, ks, epsilons)
+    if not args.figure_only:
+        print("gain of the optimal waveform over the best sinusoid:")
+        table(path, ks, epsilons)
     with open(path) as f:
         rows = list(csv.DictReader(f))
     if not args.quick:
@@ -195,5 +197,7 @@ def run(args):
 
 
 if __name__ == "__main__":
-    script_main(run, __doc__, extra=(("--quick", dict(action="store_true",
-                                                      help="a smoke test (K = 1, 3)")),))
+    script_main(run, __doc__, extra=(
+        ("--quick", dict(action="store_true", help="a smoke test (K = 1, 3)")),
+        ("--figure-only", dict(action="store_true",
+                               help="only draw waveforms.png from the rows of waveforms.csv"))))
