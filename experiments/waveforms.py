@@ -12,8 +12,9 @@ sinusoid's), with the body fixed (``jaxswim.optimize(..., waveform=K)``; ``docs/
    sinusoid itself, the reference of the K = 3 run, gain 1 by construction), leading order and full model at epsilon = 0.3,
    0.6, 1.0, under each bound. Case (i) frees every harmonic (full-period collocation); the
    filament's full model frees the odd harmonics only (the half-period fast path: its
-   full-period Jacobian at K = 15 is 2040-square). Rows are appended as they finish and a
-   rerun skips those present: an interrupted run loses nothing.
+   full-period Jacobian at K = 15 is 2040-square); at K = 15 it runs 2 starts and comes
+   last (each optimisation took over 10 minutes on 2 cores). Rows are appended as they
+   finish and a rerun skips those present: an interrupted run loses nothing.
 2. ``waveforms.png``: the optimal waveforms psi(tau) over one period next to the sinusoid
    (peak bound, full model, epsilon = 0.6, K = 3, 7, 15), and the strokes they produce
    (case (i): the joint angle phi; the filament: the last link's angle).
@@ -161,6 +162,11 @@ def figure(path, rows, eps=0.6):
                                np.array(r["a"].split(), float), np.array(r["b"].split(), float),
                                float(r["gain"])))
         for label, a, b, _ in curves:
+            # a time shift changes nothing: draw each with its fundamental a pure sine
+            phi = math.atan2(b[0], a[0])
+            k = np.arange(1, a.size + 1)
+            c, sn = np.cos(-k * phi), np.sin(-k * phi)
+            a, b = a * c - b * sn, a * sn + b * c
             w = js.Waveform(a, b)
             axes[i, 0].plot(tau, eps * np.asarray(w(tau)), label=label)
             model = base.replace(waveform=w)
