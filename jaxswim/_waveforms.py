@@ -126,6 +126,7 @@ class WaveformResult:
     - ``converged``: SLSQP reported success and the steady state converged;
       ``message``: SLSQP's; ``status``, ``reason``: a :class:`~jaxswim.RESULTS` name and
       message. ``iterations``, ``evaluations``: of the returned start.
+    - ``at_bound``: free body parameters that end within 1e-9 (in log) of a bound.
     - ``starts``: per-start ``value`` (nan where it failed), ``converged``, ``kind``. A
       ``KeyboardInterrupt`` during a start after the first returns the finished starts'
       best (with a line on stderr) instead of losing them.
@@ -161,6 +162,7 @@ class WaveformResult:
     epsilon: float | None
     gamma: float
     sign: float
+    at_bound: list = dataclasses.field(default_factory=list)
     method: str = "slsqp"
 
     def __getattr__(self, name):
@@ -184,7 +186,8 @@ class WaveformResult:
         out = {"case": fam.case} if isinstance(fam, PaperCase) else {"links": fam.links}
         out.update(objective=self.objective, model=self.model, **self.design)
         out.update(value=self.value, V=self.V, X=self.X, P=self.P, eta=self.eta,
-                   iterations=self.iterations, converged=self.converged, status=self.status,
+                   iterations=self.iterations, converged=self.converged,
+                   at_bound=self.at_bound, status=self.status,
                    reason=self.reason, method=self.method, evaluations=self.evaluations,
                    epsilon=self.epsilon, gamma=self.gamma)
         scale = 1.0 if self.epsilon is None else self.epsilon
@@ -448,6 +451,9 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
     a[sel - 1], b[sel - 1] = best["x"][:msel], best["x"][msel:2 * msel]
     design = {k: float(v) for k, v in zip(PARAMS, np.where(free, np.exp(best["x"][2 * msel:]),
                                                          pfix))}
+    xb = best["x"][2 * msel:]
+    at_bound = [k for j, k in enumerate(PARAMS) if free[j] and (
+        abs(xb[j] - llo[j]) < 1e-9 or abs(xb[j] - lhi[j]) < 1e-9)]
     code = RESULTS.successful if best["converged"] else (
         best["m"]["status"] if best["m"]["status"] != 0 else RESULTS.max_iterations)
     result = WaveformResult(
@@ -462,7 +468,7 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         starts=dict(value=np.array([r["value"] for r in runs]),
                     converged=np.array([r["converged"] for r in runs]),
                     kind=[r["kind"] for r in runs]),
-        epsilon=epsilon, gamma=float(gamma), sign=sign)
+        epsilon=epsilon, gamma=float(gamma), sign=sign, at_bound=at_bound)
     if throw and not result.converged:
         err = RuntimeError(f"optimize did not converge: no start converged (best: SLSQP "
                            f"{result.message!r}, status {result.status}); pass throw=False "
