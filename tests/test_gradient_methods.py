@@ -54,6 +54,9 @@ def test_case_traced_swimmer_equals_the_preset():
     for i, case in enumerate(js.CASES):
         a, b = _swimmer(i, p), js.Swimmer.nondimensional(case, *p)
         for field in b.__dataclass_fields__:
+            if getattr(b, field) is None:  # the optional waveform: the sinusoid in both
+                assert getattr(a, field) is None
+                continue
             np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=1e-15)
 
 
