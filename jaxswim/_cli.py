@@ -483,6 +483,18 @@ def _parse_assignments(flag, items, split_range, names=("omega", "alpha", "delta
     return out
 
 
+def _checked_output(args, res, why):
+    """``res.to_dict()`` of a profile or waveform optimisation, after the ``--throw`` and
+    finite-value checks."""
+    out = res.to_dict()
+    if args.throw and not res.converged:
+        raise RuntimeError(f"optimize did not converge: {why}")
+    for k in ("value", "V", "X", "P", "eta", "gain"):
+        if not math.isfinite(out[k]):
+            raise RuntimeError(f"optimizer produced non-finite {k}")
+    return out
+
+
 def _optimize_waveform(args):
     import jaxswim as js
 
@@ -510,12 +522,7 @@ def _optimize_waveform(args):
                       constraint=args.constraint, actuation=args.actuation,
                       parity=args.parity, progress=sys.stderr.isatty() and not args.json,
                       throw=False)
-    out = res.to_dict()
-    if args.throw and not res.converged:
-        raise RuntimeError(f"optimize did not converge: {res.status}: {res.message}")
-    for k in ("value", "V", "X", "P", "eta", "gain"):
-        if not math.isfinite(out[k]):
-            raise RuntimeError(f"optimizer produced non-finite {k}")
+    out = _checked_output(args, res, f"{res.status}: {res.message}")
     if args.json:
         print(json.dumps(out))
         return 0
@@ -567,13 +574,8 @@ def _optimize_profiles(args):
                       gamma=args.gamma, bounds_ratio=ratio,
                       n_starts=1 if args.starts is None else args.starts, seed=args.seed,
                       progress=sys.stderr.isatty() and not args.json, throw=False)
-    out = res.to_dict()
-    if args.throw and not res.converged:
-        raise RuntimeError(f"optimize did not converge: {res.status}: {res.reason} "
-                           f"(|grad| {res.grad_norm:.1e} after {res.iterations} iterations)")
-    for k in ("value", "V", "X", "P", "eta", "gain"):
-        if not math.isfinite(out[k]):
-            raise RuntimeError(f"optimizer produced non-finite {k}")
+    out = _checked_output(args, res, f"{res.status}: {res.reason} (|grad| "
+                          f"{res.grad_norm:.1e} after {res.iterations} iterations)")
     if args.json:
         print(json.dumps(out))
         return 0

@@ -65,6 +65,15 @@ START_BOX = PaperCase.start_box
 _AT_BOUND_TOL = 1e-9  # |log p - log bound| below which a parameter is "at" the bound
 
 
+def design_by_name(self, name):
+    """``__getattr__`` of the optimisers' results: the optimal design's parameters by name
+    (``res.omega``, ``res.sp``, ...)."""
+    design = self.__dict__.get("design", {})
+    if name in design:
+        return design[name]
+    raise AttributeError(name)
+
+
 @dataclasses.dataclass(frozen=True)
 class OptimizeResult:
     """Result of :func:`optimize`.
@@ -141,12 +150,7 @@ class OptimizeResult:
     reason: str = ""
     method: str = "lbfgs"
 
-    def __getattr__(self, name):
-        # the optimal design's parameters by name: res.omega, res.sp, ...
-        design = self.__dict__.get("design", {})
-        if name in design:
-            return design[name]
-        raise AttributeError(name)
+    __getattr__ = design_by_name
 
     def to_dict(self) -> dict:
         """The CLI's JSON object (stable keys first, extras after)."""

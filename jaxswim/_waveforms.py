@@ -166,10 +166,9 @@ class WaveformResult:
     method: str = "slsqp"
 
     def __getattr__(self, name):
-        design = self.__dict__.get("design", {})
-        if name in design:
-            return design[name]
-        raise AttributeError(name)
+        from ._optimize import design_by_name
+
+        return design_by_name(self, name)
 
     @property
     def waveform(self) -> Waveform:
