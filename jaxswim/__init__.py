@@ -8,6 +8,8 @@ from . import _config  # noqa: F401  (must come first: enables float64)
 from . import _closed_form as closed_form  # noqa: F401  (public module)
 from ._chain import Chain as Chain
 from ._drive import Waveform as Waveform
+from ._hydro import Hydrodynamics as Hydrodynamics
+from ._hydro import KINDS as HYDRODYNAMICS
 from ._drive import ACTUATIONS as ACTUATIONS
 from ._batch import nondimensional_metrics as nondimensional_metrics
 from ._batch import steady_state_batch as steady_state_batch

@@ -26,6 +26,7 @@ import numpy as np
 
 from . import _config  # noqa: F401  (switches on float64)
 from ._drive import Waveform, check_waveform
+from ._hydro import Hydrodynamics, as_hydrodynamics
 from ._model import _is_concrete, _real, _show, check_epsilon, check_value
 
 
@@ -74,6 +75,11 @@ class Chain(eqx.Module):
     - ``waveform``: ``None`` (the sinusoid ``psi = epsilon sin(omega t)``) or a
       :class:`~jaxswim.Waveform`: the drive is ``epsilon`` times its shape (a direction
       [rad] or a coil field [``B0``]).
+    - ``hydrodynamics``: the drag model (static), ``"rft"`` (default: resistive-force
+      theory), ``"interacting"`` (a bead model with the Rotne-Prager-Yamakawa mobility: the
+      cargo and the tail see each other's flow) or ``"beads"`` (the same beads, no
+      interaction between bodies), or a :class:`~jaxswim.Hydrodynamics` with the
+      resolution (``jaxswim/_hydro.py``).
 
     Generalised coordinates ``q = (x, y, theta, phi_1, .., phi_N)`` (``N + 3``): joint 0,
     the cargo's orientation and the joint angles. Construction checks every concrete value
@@ -91,6 +97,8 @@ class Chain(eqx.Module):
     omega: jax.Array = eqx.field(converter=_real("omega"))
     epsilon: jax.Array = eqx.field(converter=_real("epsilon"))
     waveform: Waveform | None = None
+    hydrodynamics: Hydrodynamics = eqx.field(static=True, default=Hydrodynamics(),
+                                             converter=as_hydrodynamics)
 
     def __check_init__(self):
         _config.ensure_x64()

@@ -14,6 +14,7 @@ import os
 import sys
 
 import numpy as np
+from ._hydro import DEFAULT_BEADS, KINDS as HYDRODYNAMICS
 
 
 # Fig. 2(a) of the paper: the default design of `jaxswim simulate`.
@@ -37,6 +38,15 @@ def _build_parser():
                    "$JAXSWIM_CACHE_DIR, else ~/.cache/jaxswim/jax)")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
+    def hydro(sp):
+        sp.add_argument("--hydrodynamics", default="rft", metavar="rft|interacting|beads",
+                        help="drag model: resistive-force theory (rft, default), the bead "
+                        "model with cargo-tail interaction (interacting), or the same beads "
+                        "without it (beads)")
+        sp.add_argument("--beads", type=int, default=None,
+                        help="spheres per link of the bead models (default "
+                        f"{DEFAULT_BEADS})")
+
     def design(sp, need_eps):
         sp.add_argument("--case", default=FIG2A["case"], help="i, ii or iii (default i)")
         sp.add_argument("--omega", type=float, default=FIG2A["omega"],
@@ -50,6 +60,7 @@ def _build_parser():
             sp.add_argument("--epsilon", type=float, default=FIG2A["epsilon"],
                             help="field amplitude [rad] (default 0.4)")
         sp.add_argument("--json", action="store_true", help="print JSON")
+        hydro(sp)
 
     lo = sub.add_parser("leading-order", help="epsilon^2 coefficients of V, X, P, eta")
     design(lo, need_eps=False)
@@ -160,6 +171,7 @@ def _build_parser():
     op.add_argument("--epsilon", type=float, default=None,
                     help="field amplitude [rad]; required with --model full, only then")
     op.add_argument("--gamma", type=float, default=3.0, help="slenderness (default 3)")
+    hydro(op)
     op.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
                     help="hold a parameter fixed, e.g. --fix alpha=10.88 (repeatable)")
     op.add_argument("--bounds", action="append", default=[], metavar="NAME=LO:HI",
@@ -203,10 +215,11 @@ def _leading(args):
     import jaxswim as js
 
     sw = js.Swimmer.nondimensional(args.case, args.omega, args.alpha, args.delta, args.gamma)
+    sw = sw.replace(hydrodynamics=_hydrodynamics(args))
     lo = js.leading_order(sw)
     out = {"case": js._model.canonical_case(args.case), "omega": args.omega,
            "alpha": args.alpha, "delta": args.delta, "gamma": args.gamma,
-           "V": float(lo.V), "X": float(lo.X), "P": float(lo.P), "eta": float(lo.eta)}
+           "hydrodynamics": _hydro_json(sw.hydrodynamics), "V": float(lo.V), "X": float(lo.X), "P": float(lo.P), "eta": float(lo.eta)}
     _check_finite(out)
     if args.json:
         print(json.dumps(out))
@@ -225,7 +238,7 @@ def _simulate(args):
 
     case = js._model.canonical_case(args.case)
     sw = js.Swimmer.nondimensional(case, args.omega, args.alpha, args.delta, args.gamma,
-                                   args.epsilon)
+                                   args.epsilon).replace(hydrodynamics=_hydrodynamics(args))
     if args.max_steps is not None:
         if args.engine != "shooting":
             raise ValueError(f"--max-steps applies only to --engine shooting; got "
@@ -249,7 +262,8 @@ def _simulate(args):
               f"V = {earlier['V']:.6g}) is not reached from rest; reporting the attractor "
               "reached from rest", file=sys.stderr)
     out = {"case": case, "omega": args.omega, "alpha": args.alpha, "delta": args.delta,
-           "gamma": args.gamma, "epsilon": args.epsilon, "V": float(ss.V), "X": float(ss.X),
+           "gamma": args.gamma, "epsilon": args.epsilon,
+           "hydrodynamics": _hydro_json(sw.hydrodynamics), "V": float(ss.V), "X": float(ss.X),
            "P": float(ss.P), "eta": float(ss.eta),
            "V_error": None if ss.V_error is None else float(ss.V_error),
            "status": ss.status_name(), "reason": ss.reason(), "engine": ss.method,
@@ -298,17 +312,40 @@ def _simulate(args):
     return 0
 
 
+def _hydrodynamics(args):
+    """The drag model of ``--hydrodynamics`` and ``--beads`` (RFT where the command has
+    neither flag)."""
+    from ._hydro import Hydrodynamics, as_hydrodynamics
+
+    kind = getattr(args, "hydrodynamics", "rft")
+    beads = getattr(args, "beads", None)
+    if kind not in HYDRODYNAMICS:
+        raise ValueError("--hydrodynamics must be one of " + ", ".join(HYDRODYNAMICS)
+                         + f"; got --hydrodynamics={kind}")
+    if beads is not None and kind == "rft":
+        raise ValueError(f"--beads applies only to --hydrodynamics interacting or beads; got "
+                         f"--beads={beads}")
+    if beads is not None and beads < 1:
+        raise ValueError(f"--beads must be >= 1; got --beads={beads}")
+    return as_hydrodynamics(Hydrodynamics(kind) if beads is None else Hydrodynamics(kind, beads))
+
+
+def _hydro_json(hyd):
+    return {"kind": hyd.kind, "beads": None if hyd.kind == "rft" else hyd.beads}
+
+
 def _family(args):
     """The model family of ``--case`` (a paper case, default i) or ``--links N`` (the
-    filament); both at once is refused."""
+    filament), with the drag model of ``--hydrodynamics``; both at once is refused."""
     from ._design import Filament, PaperCase
 
+    hyd = _hydrodynamics(args)
     if args.links is None:
-        return PaperCase("i" if args.case is None else args.case)
+        return PaperCase("i" if args.case is None else args.case, hyd)
     if args.case is not None:
         raise ValueError(f"--case applies to the paper's swimmer, not to --links; got "
                          f"--case={args.case}")
-    return Filament(args.links)
+    return Filament(args.links, hyd)
 
 
 def _sweep_family(args):

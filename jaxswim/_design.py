@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from ._chain import Chain, check_links, filament_chain
+from ._hydro import Hydrodynamics, as_hydrodynamics
 from ._model import (CASES, EPSILON_MAX, EPSILON_RULE, RANGES, canonical_case,
                      preset_swimmer)
 
@@ -142,6 +143,7 @@ class PaperCase(Family):
     """The paper's swimmer (Gutman & Or 2016) in the normalised units of ``case``."""
 
     case: str = "i"
+    hydrodynamics: Hydrodynamics = Hydrodynamics()
     params = ("omega", "alpha", "delta", "gamma", "epsilon")
     design = ("omega", "alpha", "delta")
     defaults = {"gamma": 3.0, "epsilon": 0.0}
@@ -157,16 +159,17 @@ class PaperCase(Family):
 
     def __post_init__(self):
         object.__setattr__(self, "case", canonical_case(self.case))
+        object.__setattr__(self, "hydrodynamics", as_hydrodynamics(self.hydrodynamics))
 
     def chain(self, p):
-        return self.chain_of_case(CASES.index(self.case), p)
+        return self.chain_of_case(CASES.index(self.case), p, self.hydrodynamics)
 
     @staticmethod
-    def chain_of_case(case_index, p):
+    def chain_of_case(case_index, p, hydrodynamics=Hydrodynamics()):
         """The chain of case ``case_index`` (0, 1, 2; may be traced, so that one compilation
-        serves all three cases) at parameters ``p``."""
+        serves all three cases) at parameters ``p``, with the drag model ``hydrodynamics``."""
         return preset_swimmer(case_index, p["omega"], p["alpha"], p["delta"], p["gamma"],
-                              p["epsilon"]).chain()
+                              p["epsilon"]).chain().replace(hydrodynamics=hydrodynamics)
 
     @property
     def label(self):
@@ -181,6 +184,7 @@ class Filament(Family):
     """The uniform magnetic filament of ``links`` links with a cargo (or none: ``delta=inf``)."""
 
     links: int = 16
+    hydrodynamics: Hydrodynamics = Hydrodynamics()
     params = ("sp", "mn", "delta", "mh", "kappa0", "gamma", "epsilon")
     design = ("sp", "mn", "delta")
     defaults = {"mh": 0.0, "kappa0": 2.0, "gamma": 3.0, "epsilon": 0.0}
@@ -195,10 +199,12 @@ class Filament(Family):
 
     def __post_init__(self):
         object.__setattr__(self, "links", check_links(self.links))
+        object.__setattr__(self, "hydrodynamics", as_hydrodynamics(self.hydrodynamics))
 
     def chain(self, p):
         return filament_chain(self.links, p["sp"], p["mn"], p["delta"], p["mh"], p["kappa0"],
-                              p["gamma"], p["epsilon"])
+                              p["gamma"], p["epsilon"]).replace(
+                                  hydrodynamics=self.hydrodynamics)
 
     def _extra_rules(self, arrays, reason, n):
         d = np.broadcast_to(np.asarray(arrays["delta"], float), (n,))

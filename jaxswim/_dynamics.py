@@ -38,6 +38,7 @@ import jax.numpy as jnp
 from . import _config
 from ._chain import Chain, as_chain
 from ._drive import shape_values
+from ._hydro import bead_drag
 from ._linalg import solve2
 
 
@@ -129,6 +130,10 @@ class _Bodies:
         self.v_c = xd + thd * _perp(self.r_c)
         self.f_c = -6 * math.pi * ch.mu * ch.r * self.v_c
         self.M_c = -8 * math.pi * ch.mu * ch.r**3 * thd
+        if ch.hydrodynamics.kind != "rft":  # the bead model (jaxswim/_hydro.py)
+            self.f, self.M, self.f_c, self.M_c = bead_drag(
+                ch, ch.hydrodynamics, start, t_hat, n_hat, centre, betad, xd, self.r_c,
+                self.v_c, thd)
         self.beta, self.betad, self.v, self.start, self.centre = beta, betad, v, start, centre
         self.th, self.thd = th, thd
 

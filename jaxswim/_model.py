@@ -35,6 +35,7 @@ import numpy as np
 
 from . import _config  # noqa: F401  (switches on float64)
 from ._drive import Waveform, check_waveform  # noqa: F401
+from ._hydro import Hydrodynamics, as_hydrodynamics
 
 CASES = ("i", "ii", "iii")
 _CASE_ALIASES = {
@@ -159,6 +160,8 @@ class Swimmer(eqx.Module):
     - ``epsilon``: angular amplitude of the field oscillation [rad], finite.
     - ``waveform``: ``None`` (the sinusoid) or a :class:`~jaxswim.Waveform`, whose shape
       ``epsilon`` scales (``jaxswim/_drive.py``).
+    - ``hydrodynamics``: the drag model (static): ``"rft"`` (default), ``"interacting"``,
+      ``"beads"`` or a :class:`~jaxswim.Hydrodynamics` (see :class:`~jaxswim.Chain`).
 
     Construction checks every concrete value and raises ``ValueError`` naming the parameter.
     At least one of the two moments must be non-zero.
@@ -175,6 +178,8 @@ class Swimmer(eqx.Module):
     omega: jax.Array = eqx.field(converter=_real("omega"))
     epsilon: jax.Array = eqx.field(converter=_real("epsilon"))
     waveform: "Waveform | None" = None
+    hydrodynamics: Hydrodynamics = eqx.field(static=True, default=Hydrodynamics(),
+                                             converter=as_hydrodynamics)
 
     def __check_init__(self):
         _config.ensure_x64()
@@ -257,7 +262,8 @@ class Swimmer(eqx.Module):
         one = lambda x: x[..., None]  # noqa: E731
         return Chain(r=self.r, l=one(self.l), k=one(self.k), h=one(self.h_tail),
                      h_head=self.h_head, gamma=self.gamma, mu=self.mu, B0=self.B0,
-                     omega=self.omega, epsilon=self.epsilon, waveform=self.waveform)
+                     omega=self.omega, epsilon=self.epsilon, waveform=self.waveform,
+                     hydrodynamics=self.hydrodynamics)
 
     def replace(self, **changes) -> "Swimmer":
         """A copy with some fields changed (validated again)."""

@@ -259,8 +259,8 @@ def _metrics_fn(family, model, n):
     def metrics(p, consts, case_id):
         q = dict(zip(family.design, p))
         q.update(zip(family.constants, consts))
-        ch = (PaperCase.chain_of_case(case_id, q) if isinstance(family, PaperCase)
-              else family.chain(q))
+        ch = (PaperCase.chain_of_case(case_id, q, family.hydrodynamics)
+              if isinstance(family, PaperCase) else family.chain(q))
         if model == "leading-order":
             lo = leading_order(ch)
             V, X, P, eta = lo.V, lo.X, lo.P, lo.eta
@@ -695,7 +695,8 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
 
     # one compilation for the built-in objectives and for the paper's three cases
     key = objective if callable(objective) else "built-in"
-    fam_key = PaperCase("i") if isinstance(family, PaperCase) else family
+    fam_key = (PaperCase("i", family.hydrodynamics) if isinstance(family, PaperCase)
+               else family)
     init, run, vg = _build(key, fam_key, model, n, use_log, int(memory_size), method)
     pfix = np.array([fixed.get(k, 1.0) for k in PARAMS])
     index = OBJECTIVES.index(objective) if not callable(objective) else 0

@@ -91,7 +91,8 @@ def _build(family, model, n, K, sel_key, actuation, parity):
         p = jnp.where(free, jnp.exp(logp), pfix)
         q = dict(zip(family.design, p))
         q.update(zip(family.constants, consts))
-        ch = (PaperCase.chain_of_case(case_id, q) if isinstance(family, PaperCase)
+        ch = (PaperCase.chain_of_case(case_id, q, family.hydrodynamics)
+              if isinstance(family, PaperCase)
               else family.chain(q))
         a, b = _shape(c, K, sel)
         ch = _with_drive(ch, a, b, actuation, half)
@@ -380,7 +381,8 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
     x_body = np.log(np.clip(p0, lo, hi))
     llo, lhi = np.log(lo), np.log(hi)
     index = OBJECTIVES.index(objective)
-    fam_key = PaperCase("i") if isinstance(family, PaperCase) else family
+    fam_key = (PaperCase("i", family.hydrodynamics) if isinstance(family, PaperCase)
+               else family)
     report = _reporter(progress)
 
     sel = _selected(K, parity)

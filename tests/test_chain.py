@@ -196,7 +196,8 @@ def _check_against_shooting(ch, config=None, **shooting):
                                                                  getattr(sh, key))
 
 
-@pytest.mark.parametrize("eps", [0.3, pytest.param(0.8, marks=pytest.mark.slow)])
+@pytest.mark.slow  # collocation vs shooting runs in CI in tests/test_steady_state.py
+@pytest.mark.parametrize("eps", [0.3, 0.8])
 def test_collocation_matches_shooting(eps):
     # The design is not stiff, so an explicit solver serves: Dopri5 runs this in ~2 s of CPU
     # against ~10 s for the default Kvaerno5 (whose runs are the slow test below); the
@@ -233,6 +234,7 @@ def _order(N, d):
     return -np.polyfit(np.log(N), np.log(np.abs(d)), 1)[0]
 
 
+@pytest.mark.slow
 def test_leading_order_converges_in_N():
     t = time.perf_counter()
     js.leading_order(js.Chain.filament(64, *FIL)).V.block_until_ready()
@@ -421,6 +423,7 @@ def test_fourier_and_dense_newton_solvers_agree(n, eps):
         assert ss[0].status_name() == ss[1].status_name() == "converged"
 
 
+@pytest.mark.slow
 def test_fourier_solver_gradients_equal_dense_in_both_modes():
     ch = random_chain(4, np.random.default_rng(7), epsilon=0.4)
 

@@ -51,6 +51,7 @@ def test_fig2a_png(tmp_path):
     assert (data["status"] == 0).all()
 
 
+@pytest.mark.slow
 def test_fig2b_png_via_script_run(capsys, tmp_path):
     pytest.importorskip("matplotlib")
     rc = experiment("fig2b").run(argparse.Namespace(out=str(tmp_path)))
@@ -66,6 +67,7 @@ def test_stroke_png(tmp_path):
     assert is_png(path)
 
 
+@pytest.mark.slow
 def test_swimmer_json_keys(capsys):
     rc, out, err = run(capsys, "swimmer", "walker", "--json")
     assert rc == 0, err

@@ -34,7 +34,7 @@ def central(fn, x, rel_step=1e-4):
     return np.stack(cols, axis=-1)
 
 
-@pytest.mark.parametrize("case", js.CASES)
+@pytest.mark.parametrize("case", [js.CASES[0]] + [pytest.param(c, marks=pytest.mark.slow) for c in js.CASES[1:]])
 @pytest.mark.parametrize("eps", [0.3, pytest.param(0.8, marks=pytest.mark.slow)])
 def test_hessian_equals_differences_of_the_exact_gradient(case, eps):
     f = metrics(case, eps)
@@ -49,6 +49,7 @@ def test_hessian_equals_differences_of_the_exact_gradient(case, eps):
         np.testing.assert_allclose(H[k], H[k].T, rtol=1e-9, atol=1e-12 * np.abs(H[k]).max())
 
 
+@pytest.mark.slow
 def test_forward_over_reverse_equals_reverse_over_forward_and_third_derivative():
     f = metrics("i", 0.3)
     x = jnp.asarray(POINT["i"])
@@ -78,7 +79,7 @@ def test_second_derivative_of_the_issue_example():
 STIFF = (5e-5, 1.9e-3, 2.15)  # Table I's efficiency optimum: periods of 1.3e5 t_m
 
 
-@pytest.mark.parametrize("case", js.CASES)
+@pytest.mark.parametrize("case", [js.CASES[0]] + [pytest.param(c, marks=pytest.mark.slow) for c in js.CASES[1:]])
 def test_hessian_at_the_stiff_corner(case):
     """The stiff corner (omega = 5e-5, alpha = 1.9e-3: periods 1e5 times the relaxation
     time), where the orbit's dependence on omega and alpha is nearly singular."""

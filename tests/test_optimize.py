@@ -251,6 +251,7 @@ def test_cli_reproduce_bad_out(capsys, tmp_path):
     assert rc == 2 and "--out" in err
 
 
+@pytest.mark.slow
 def test_design_tolerance_from_the_exact_hessian_matches_direct_evaluation():
     # case (i) speed optimum, full model: each tolerance is the relative change that alone
     # costs 1% of V; a direct evaluation there loses 1% within 10% (the quadratic model's
@@ -314,6 +315,7 @@ def test_bad_method_or_throw(kwargs, match):
 
 
 # ----------------------------------------------------------------------- Newton's method
+@pytest.mark.slow
 def test_newton_agrees_with_lbfgs_and_converges_faster():
     """The projected Newton method on the exact Hessian reaches the same full-model optimum
     as L-BFGS from the same starts, in fewer iterations."""

@@ -46,6 +46,7 @@ def test_tottori_reports_missing_inputs():
     assert "unavailable" in _predict.format_prediction(pred)
 
 
+@pytest.mark.slow
 def test_walker_prediction_leading_order():
     pred = js.predict("walker")
     out = pred.as_json()

@@ -182,6 +182,7 @@ def test_one_link_attachment_is_the_paper_alpha_optimum():
     assert r.at_bound == [] and r.converged
 
 
+@pytest.mark.slow
 def test_full_model_optimum_tends_to_leading_order():
     """N = 4, magnetisation free (an interior optimum): the full model's optimal profile at epsilon tends to the
     leading order's, and V(eps) / eps^2 to its V, both at the rate eps^2."""

@@ -83,6 +83,7 @@ def test_sweep_counts_every_reason(tmp_path):
     assert open(tmp_path / "t.csv").read() == open(out).read()  # written before raising
 
 
+@pytest.mark.slow
 def test_shooting_reports_an_integrator_failure():
     sw = js.Swimmer.nondimensional("i", 0.5, 10.0, 2.0, 3.0, 0.4)
     ss = js.shooting_steady_state(sw, max_steps=4, newton_iterations=1, throw=False)
@@ -176,6 +177,7 @@ def test_stiff_corner_against_shooting():
     assert abs(float(col.V) - float(sh.V)) <= float(col.V_error) + float(sh.V_error)
 
 
+@pytest.mark.slow
 def test_shooting_error_estimate_on_a_resolved_design():
     sw = js.Swimmer.nondimensional("i", 0.5, 10.0, 2.0, 3.0, 0.4)
     sh, col = js.shooting_steady_state(sw), js.steady_state(sw)

@@ -36,6 +36,7 @@ def test_collocation_multipliers_equal_shooting_monodromy():
     assert js.steady_state(sw).floquet is None  # only on request
 
 
+@pytest.mark.slow
 def test_unstable_orbit_is_flagged_and_the_attractor_reported(capsys):
     sw = js.Swimmer.nondimensional("i", *FIG2A, 3.0, 3.0)
     sym = js.steady_state(sw, stability=True, throw=False)

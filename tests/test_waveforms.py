@@ -112,7 +112,8 @@ def test_a_time_shift_changes_nothing():
 @pytest.mark.parametrize("model", [
     js.Swimmer.nondimensional("i", 0.5, 10.0, 2.0),
     js.Swimmer.nondimensional("iii", 0.05, 0.7, 1.5),
-    js.Chain.filament(3, sp=3.0, mn=2.0, delta=10.0)], ids=["i", "iii", "filament3"])
+    pytest.param(js.Chain.filament(3, sp=3.0, mn=2.0, delta=10.0), marks=pytest.mark.slow)],
+    ids=["i", "iii", "filament3"])
 def test_leading_order_is_a_sum_over_harmonics(model):
     """V_2 = sum_k (a_k^2 + b_k^2) V_1(k omega), the same for P (issue 12's identity)."""
     w = js.Waveform([0.7, -0.4, 0.3, 0.2], [0.1, 0.5, 0.0, -0.3])
@@ -267,7 +268,15 @@ def _cli(*args):
                           text=True, timeout=600)
 
 
-def test_cli_waveform_json_and_errors():
+def test_cli_waveform_errors_exit_2_with_one_line():
+    for bad in (["--waveform", "0"], ["--waveform", "3", "--constraint", "max"],
+                ["--waveform", "3", "--actuation", "x"], ["--constraint", "peak"]):
+        r = _cli("optimize", "--case", "i", *bad)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+@pytest.mark.slow
+def test_cli_waveform_json():
     fix = [f"--fix={k}={v!r}" for k, v in TABLE1.items()]
     r = _cli("optimize", "--case", "i", "--waveform", "3", "--constraint", "rms", *fix,
              "--json")
@@ -277,7 +286,3 @@ def test_cli_waveform_json_and_errors():
         assert key in out
     assert len(out["waveform"]["a"]) == len(out["waveform"]["b"]) == 3
     assert abs(out["gain"] - 1.0) < 1e-8 and "V" in out["sinusoid"]
-    for bad in (["--waveform", "0"], ["--waveform", "3", "--constraint", "max"],
-                ["--waveform", "3", "--actuation", "x"], ["--constraint", "peak"]):
-        r = _cli("optimize", "--case", "i", *bad)
-        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr

@@ -1,0 +1,205 @@
+"""Hydrodynamics of the chain: resistive-force theory, or a bead model with the generalised
+Rotne-Prager-Yamakawa mobility (``docs/model.md``, "Hydrodynamic interaction").
+
+Three drag models, chosen by :class:`Hydrodynamics` (static: one compilation each):
+
+- ``"rft"`` (default): resistive-force theory for the links and Stokes drag for the cargo;
+  each body feels only its own motion (the paper's model).
+- ``"interacting"``: the cargo is one sphere of radius ``r``, each link a row of ``beads``
+  spheres of radius ``a = L exp(-gamma)`` (``L`` the tail length, so ``gamma = log(L/a)``
+  as in RFT), spread evenly along it (:func:`bead_arclength`; they overlap where closer
+  than ``2 a``). All spheres interact through the generalised Rotne-Prager-Yamakawa
+  mobility for spheres of different radii, overlapping or not, with translation-rotation
+  coupling (Wajnryb et al. 2013; Zuk et al. 2014). Every sphere moves with its body; the
+  forces follow from ``F = -M^-1 U`` and act on the bodies as a force and a torque each.
+- ``"beads"``: the same discretisation with every mobility block between two different
+  bodies removed, so each body feels only its own motion; ``"interacting"`` minus
+  ``"beads"`` is the effect of the interaction alone.
+
+Motion is planar (centres in ``z = 0``, forces in the plane, torques about ``z``): by the
+reflection symmetry ``z -> -z`` the in-plane block of the 3D mobility is exact, so each
+sphere carries ``(u_x, u_y, omega_z)`` and the grand mobility is ``3 n``-square.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import jax.scipy.linalg as jsl
+import numpy as np
+
+KINDS = ("rft", "beads", "interacting")
+DEFAULT_BEADS = 16
+
+
+class Hydrodynamics(NamedTuple):
+    """The drag model of a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (module
+    docstring). ``kind``: ``"rft"``, ``"beads"`` or ``"interacting"``; ``beads``: spheres
+    per link (an int ``>= 1``; unused by ``"rft"``). Hashable and static: it selects the
+    code path at trace time, so a batch shares one drag model."""
+
+    kind: str = "rft"
+    beads: int = DEFAULT_BEADS
+
+    def __repr__(self):
+        return ("Hydrodynamics('rft')" if self.kind == "rft"
+                else f"Hydrodynamics({self.kind!r}, beads={self.beads})")
+
+
+def as_hydrodynamics(value) -> Hydrodynamics:
+    """``value`` as a checked :class:`Hydrodynamics`: one already, a kind name, or ``None``
+    (RFT). ``ValueError`` names a bad kind or resolution."""
+    if value is None:
+        return Hydrodynamics()
+    if isinstance(value, str):
+        value = Hydrodynamics(value)
+    if not isinstance(value, Hydrodynamics):
+        raise ValueError("hydrodynamics must be one of " + ", ".join(map(repr, KINDS))
+                         + f" or a jaxswim.Hydrodynamics; got hydrodynamics={value!r}")
+    if value.kind not in KINDS:
+        raise ValueError("hydrodynamics must be one of " + ", ".join(map(repr, KINDS))
+                         + f"; got hydrodynamics={value.kind!r}")
+    beads = value.beads
+    if isinstance(beads, (bool, np.bool_)) or not isinstance(beads, (int, np.integer)):
+        raise ValueError(f"beads must be a positive integer (spheres per link); got "
+                         f"beads={beads!r}")
+    if not 1 <= int(beads) <= 512:
+        raise ValueError(f"beads must be between 1 and 512 (spheres per link); got "
+                         f"beads={beads!r}")
+    return Hydrodynamics(value.kind, int(beads))
+
+
+def bead_radius(ch):
+    """Radius ``a = L exp(-gamma)`` of the tail's spheres (``L`` the tail length)."""
+    return jnp.sum(ch.l, axis=-1) * jnp.exp(-ch.gamma)
+
+
+def _perp(v):
+    return jnp.stack([-v[..., 1], v[..., 0]], axis=-1)
+
+
+def pair_coefficients(R, ai, aj):
+    """Scalar coefficients of the generalised RPY mobility of sphere ``i`` (radius ``ai``)
+    and sphere ``j`` (radius ``aj``) at centre distance ``R > 0`` (arrays broadcast), for
+    ``mu = 1``: ``(tI, tR, rI, c)`` with
+
+    - translation: ``u_i = (tI I + tR rr^T) F_j``, ``r = (x_i - x_j) / R``;
+    - rotation about z: ``omega_i = rI T_j``;
+    - coupling: ``u_i = c T_j perp(r)``, ``perp(r) = (-r_y, r_x)`` (asymmetric in radii:
+      ``aj`` is the sphere that carries the torque).
+
+    Three branches (Zuk et al. 2014): apart (``R >= ai + aj``, the Rotne-Prager-Yamakawa
+    tensor), overlapping (``|ai - aj| < R < ai + aj``) and one inside the other. Continuous
+    across both boundaries.
+    """
+    s2 = ai**2 + aj**2
+    far = (1 / (8 * math.pi * R) * (1 + s2 / (3 * R**2)),
+           1 / (8 * math.pi * R) * (1 - s2 / R**2),
+           -1 / (16 * math.pi * R**3),
+           1 / (8 * math.pi * R**2))
+    d = ai - aj
+    close_t = 1 / (6 * math.pi * ai * aj * 32 * R**3)
+    close_r = 1 / (8 * math.pi * ai**3 * aj**3 * 64 * R**3)
+    cA = (5 * R**6 - 27 * R**4 * s2 + 32 * R**3 * (ai**3 + aj**3)
+          - 9 * R**2 * (ai**2 - aj**2) ** 2 - d**4 * (ai**2 + 4 * ai * aj + aj**2))
+    close = (close_t * (16 * R**3 * (ai + aj) - (d**2 + 3 * R**2) ** 2),
+             close_t * 3 * (d**2 - R**2) ** 2,
+             close_r * cA,
+             (aj - ai + R) ** 2 * (ai**2 + 2 * ai * (aj + R) - 3 * (aj - R) ** 2)
+             / (16 * math.pi * aj**3 * ai * 8 * R**2))
+    big = jnp.maximum(ai, aj)
+    inside = (1 / (6 * math.pi * big), jnp.zeros_like(R), 1 / (8 * math.pi * big**3),
+              jnp.zeros_like(R))
+    apart = R >= ai + aj
+    within = R <= jnp.abs(d)
+    return tuple(jnp.where(apart, f, jnp.where(within, i, c))
+                 for f, c, i in zip(far, close, inside))
+
+
+def grand_mobility(x, a, body, interacting: bool, mu):
+    """The planar grand mobility ``M`` (3n, 3n) of ``n`` spheres: centres ``x`` (n, 2),
+    radii ``a`` (n,), ``body`` (n,) the index of the body each belongs to (static numpy).
+    Order ``(u_x, u_y, omega_z)`` per sphere; ``M (F_x, F_y, T_z) = (u_x, u_y, omega_z)``.
+    Without ``interacting``, blocks between spheres of different bodies are zero."""
+    n = x.shape[0]
+    eye = jnp.eye(n, dtype=x.dtype)
+    d = x[:, None, :] - x[None, :, :]
+    R = jnp.sqrt(jnp.sum(d**2, axis=-1) + eye)  # 1 on the diagonal: no 0/0 in gradients
+    rhat = d / R[..., None]
+    tI, tR, rI, c = pair_coefficients(R, a[:, None], a[None, :])
+    # self terms
+    tI = jnp.where(eye > 0, 1 / (6 * math.pi * a)[:, None], tI)
+    tR = jnp.where(eye > 0, 0.0, tR)
+    rI = jnp.where(eye > 0, 1 / (8 * math.pi * a**3)[:, None], rI)
+    c = jnp.where(eye > 0, 0.0, c)
+    if not interacting:
+        same = jnp.asarray(body[:, None] == body[None, :], x.dtype)
+        tI, tR, rI, c = tI * same, tR * same, rI * same, c * same
+    tt = tI[..., None, None] * jnp.eye(2) + tR[..., None, None] * rhat[..., :, None] * rhat[
+        ..., None, :]
+    ut = c[..., None] * _perp(rhat)  # u_i from T_j (n, n, 2)
+    top = jnp.concatenate([tt, ut[..., None]], axis=-1)  # (n, n, 2, 3)
+    bottom = jnp.concatenate([jnp.swapaxes(ut, 0, 1)[..., None, :], rI[..., None, None]],
+                             axis=-1)  # omega_i from F_j: (u_j from T_i)^T
+    blocks = jnp.concatenate([top, bottom], axis=-2)  # (n, n, 3, 3)
+    return jnp.transpose(blocks, (0, 2, 1, 3)).reshape(3 * n, 3 * n) / mu
+
+
+def bead_layout(links: int, beads: int):
+    """Static bookkeeping of the tail's spheres: ``link`` (links * beads,), the link each
+    belongs to, and ``index`` (links * beads,), its place ``0..beads-1`` along the link."""
+    return np.repeat(np.arange(links), beads), np.tile(np.arange(beads), links)
+
+
+def bead_arclength(l, a, beads: int):
+    """Arc length of each sphere's centre along its link (..., beads): spread evenly over
+    ``[c, l - c]`` with ``c = min(a, l / 4)``, so a link at least ``4 a`` long ends flush
+    with its end spheres' surfaces at both joints, and ``c`` (hence the shape that the
+    spheres resolve) does not depend on ``beads``; one sphere sits at the link's centre."""
+    l = jnp.asarray(l)[..., None]
+    if beads == 1:
+        return 0.5 * l
+    c = jnp.minimum(a, 0.25 * l)
+    return c + (l - 2 * c) * (np.arange(beads) / (beads - 1))
+
+
+def bead_drag(ch, hyd: Hydrodynamics, start, t_hat, n_hat, centre, betad, xd, r_c, v_c, thd):
+    """Forces and torques of the bead model on each body (module docstring).
+
+    Arguments are the chain's kinematics relative to joint 0 (``_dynamics._Bodies``):
+    link ``start``, ``t_hat``, ``n_hat``, ``centre`` (N, 2), angular rates ``betad`` (N,),
+    joint 0's velocity ``xd`` (2,), cargo centre ``r_c``, velocity ``v_c`` (2,) and rate
+    ``thd``. Returns ``(f (N, 2), M (N,) about each link's centre, f_c (2,), M_c)``.
+    With ``r = 0`` (no cargo) the cargo sphere is removed (zero force and torque).
+    """
+    N = ch.l.shape[0]
+    link, index = bead_layout(N, hyd.beads)
+    a = bead_radius(ch)
+    s = bead_arclength(ch.l, a, hyd.beads)[link, index]
+    xb = start[link] + s[:, None] * t_hat[link]
+    dseg = ch.l[:, None] * betad[:, None] * n_hat
+    before = jnp.cumsum(dseg, axis=0) - dseg
+    ub = xd + before[link] + (s * betad[link])[:, None] * n_hat[link]
+    has_cargo = ch.r > 0
+    r = jnp.where(has_cargo, ch.r, a)  # a stand-in radius keeps the algebra finite at r = 0
+    x = jnp.concatenate([r_c[None], xb], axis=0)
+    radii = jnp.concatenate([r[None], jnp.full((xb.shape[0],), a)])
+    body = np.concatenate([[-1], link])
+    M = grand_mobility(x, radii, body, hyd.kind == "interacting", ch.mu)
+    # no cargo: decouple the stand-in sphere and drop its force
+    keep = jnp.where(has_cargo, 1.0, 0.0)
+    cargo_rows = jnp.asarray(np.arange(3 * x.shape[0]) < 3)
+    mask = jnp.where(cargo_rows[:, None] ^ cargo_rows[None, :], keep, 1.0)
+    M = M * mask
+    U = jnp.concatenate([jnp.concatenate([v_c, thd[None]]),
+                         jnp.concatenate([ub, betad[link][:, None]], axis=1).reshape(-1)])
+    W = -jsl.cho_solve(jsl.cho_factor(M, lower=True), U).reshape(-1, 3)  # M is SPD
+    f_c, M_c = keep * W[0, :2], keep * W[0, 2]
+    F, T = W[1:, :2], W[1:, 2]
+    arm = xb - centre[link]
+    torque = T + arm[:, 0] * F[:, 1] - arm[:, 1] * F[:, 0]
+    f = jnp.zeros((N, 2), F.dtype).at[link].add(F)
+    Mz = jnp.zeros((N,), F.dtype).at[link].add(torque)
+    return f, Mz, f_c, M_c

@@ -1,0 +1,233 @@
+"""The bead model of the hydrodynamics (jaxswim/_hydro.py; docs/model.md, "Hydrodynamic
+interaction"): Stokes' law, reciprocity and dissipation, the bead row's convergence, the
+far-cargo limit, invariances, the power balance and the small-amplitude limit."""
+
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxswim as js
+from jaxswim import _hydro as H
+from jaxswim._dynamics import _Bodies
+
+FIG2A = (0.5, 10.0, 2.0, 3.0)
+INTERACTING = js.Hydrodynamics("interacting", 8)
+BEADS = js.Hydrodynamics("beads", 8)
+
+
+def rel(a, b):
+    return abs(float(a) - float(b)) / abs(float(b))
+
+
+def resistance(model, q):
+    """Generalised resistance ``R`` (N+3, N+3) from the drag's power bilinear form
+    ``-sum_bodies f(u) . v(w)``: symmetric by Lorentz reciprocity, positive definite by
+    dissipation (not so by construction: the forces come from a linear solve)."""
+    ch = model if isinstance(model, js.Chain) else model.chain()
+    d = q.shape[0]
+
+    def form(u, w):
+        F, K = _Bodies(ch, q, u), _Bodies(ch, q, w)
+        return -(jnp.sum(F.f * K.v) + jnp.sum(F.M * K.betad) + jnp.dot(F.f_c, K.v_c)
+                 + F.M_c * K.thd)
+
+    eye = jnp.eye(d)
+    return np.asarray(jax.vmap(lambda u: jax.vmap(lambda w: form(u, w))(eye))(eye))
+
+
+def row(m, aspect):
+    """Drag per length of a straight row of ``m`` spheres spanning length 1 with radius
+    ``1 / aspect``: (parallel, perpendicular, rotation / L^3)."""
+    a = 1.0 / aspect
+    s = np.asarray(H.bead_arclength(1.0, a, m)) - 0.5
+    x = np.stack([s, 0 * s], 1)
+    M = np.asarray(H.grand_mobility(jnp.asarray(x), jnp.full(m, a), np.zeros(m, int), True,
+                                    1.0))
+    K = np.zeros((3 * m, 3))
+    K[0::3, 0] = 1
+    K[1::3, 1] = 1
+    K[1::3, 2] = s
+    K[2::3, 2] = 1
+    R = K.T @ np.linalg.solve(M, K)
+    return R[0, 0], R[1, 1], R[2, 2]
+
+
+# ------------------------------------------------------------------ 1. one sphere, pairs
+def test_single_sphere_has_stokes_drag_exactly():
+    for a, mu in ((0.7, 2.0), (3.0, 0.1)):
+        M = H.grand_mobility(jnp.zeros((1, 2)), jnp.array([a]), np.array([0]), True, mu)
+        np.testing.assert_allclose(np.linalg.inv(np.asarray(M)),
+                                   np.diag([6 * math.pi * mu * a] * 2
+                                           + [8 * math.pi * mu * a**3]), rtol=1e-14)
+
+
+def test_pair_mobility_is_continuous_across_its_branches():
+    ai, aj = 0.7, 0.3
+    for R0 in (ai + aj, ai - aj):  # touching; the small sphere just inside the big one
+        lo = np.array(H.pair_coefficients(jnp.array(R0 * (1 - 1e-9)), ai, aj))
+        hi = np.array(H.pair_coefficients(jnp.array(R0 * (1 + 1e-9)), ai, aj))
+        np.testing.assert_allclose(lo, hi, rtol=1e-7, atol=1e-8)
+    # equal radii, overlapping: the classical RPY values (Rotne & Prager 1969)
+    a, R = 1.0, 1.2
+    tI, tR, _, _ = map(float, H.pair_coefficients(jnp.array(R), a, a))
+    assert tI == pytest.approx((1 - 9 * R / (32 * a)) / (6 * math.pi * a), rel=1e-14)
+    assert tR == pytest.approx((3 * R / (32 * a)) / (6 * math.pi * a), rel=1e-14)
+
+
+def test_grand_mobility_is_symmetric_positive_definite_for_any_configuration():
+    rng = np.random.default_rng(0)
+    for trial in range(20):
+        n = rng.integers(2, 9)
+        a = rng.uniform(0.05, 1.0, n)
+        x = rng.normal(size=(n, 2)) * rng.choice([0.2, 1.0, 5.0])  # apart, overlapping,
+        M = np.asarray(H.grand_mobility(jnp.asarray(x), jnp.asarray(a),  # nested
+                                        np.arange(n), True, 1.3))
+        assert np.abs(M - M.T).max() < 1e-13 * np.abs(M).max()
+        assert np.linalg.eigvalsh(M).min() > 0, trial
+
+
+# ------------------------------------------------------------------ 2. reciprocity
+@pytest.mark.parametrize("hyd", ["interacting", "beads"])
+def test_generalised_resistance_is_symmetric_positive_definite(hyd):
+    rng = np.random.default_rng(3)
+    sw = js.Swimmer.nondimensional("i", *FIG2A).replace(hydrodynamics=js.Hydrodynamics(hyd, 8))
+    ch = js.Chain.filament(3, 3.0, 2.0, 1.5).replace(hydrodynamics=js.Hydrodynamics(hyd, 4))
+    for model, d in ((sw, 4), (ch, 6)):
+        for phi in (0.0, 1.0, 2.5, 3.1):  # 3.1: the tail folded back onto the cargo
+            q = np.concatenate([rng.normal(size=3), rng.uniform(-phi, phi, d - 3)])
+            q[3] = phi
+            R = resistance(model, jnp.asarray(q))
+            assert np.abs(R - R.T).max() < 1e-12 * np.abs(R).max(), (phi, R)
+            assert np.linalg.eigvalsh(R).min() > 0, (phi, np.linalg.eigvalsh(R))
+
+
+# ------------------------------------------------------------------ 3. the bead row
+def test_bead_row_converges_in_the_resolution_at_second_order():
+    ms = np.array([9, 17, 33, 65])
+    ref = np.array(row(257, 20.0))
+    errs = np.array([np.abs(np.array(row(m, 20.0)) - ref) / ref for m in ms])
+    h = 1.0 / (ms - 1)
+    for k, name in enumerate(("parallel", "perpendicular", "rotation")):
+        order = np.polyfit(np.log(h[1:]), np.log(errs[1:, k]), 1)[0]
+        print(f"{name}: errors {errs[:, k]}, fitted order {order:.2f}")
+        assert 1.7 < order < 2.6, (name, order, errs[:, k])
+
+
+def test_bead_row_anisotropy_tends_to_two_as_the_row_gets_long():
+    # drag per length c = 2 pi mu / gamma_eff (parallel): gamma_eff - log(L/a) stays bounded
+    # while log(L/a) grows, and the ratio perpendicular / parallel climbs towards 2
+    ratios, offsets = [], []
+    aspects = (10.0, 30.0, 100.0, 300.0)
+    for aspect in aspects:
+        m = int(2 * aspect) + 1  # spacing a/2
+        par, perp, _ = row(m, aspect)
+        ratios.append(perp / par)
+        offsets.append(2 * math.pi / par - math.log(aspect))
+    print("ratios", ratios, "gamma_eff - log(L/a)", offsets)
+    assert np.all(np.diff(ratios) > 0) and 1.6 < ratios[-1] < 2
+    assert np.ptp(offsets) < 0.5  # gamma_eff = log(L/a) + O(1)
+    # slender-body theory: 2 - ratio ~ 1 / log(L/a)
+    logs = np.log(aspects)
+    slope = np.polyfit(np.log(logs), np.log(2 - np.array(ratios)), 1)[0]
+    assert -1.6 < slope < -0.7, slope
+
+
+# ------------------------------------------------------------------ 4. far cargo, symmetries
+def test_interaction_vanishes_with_the_cargo_at_the_rate_of_its_stokeslet():
+    # a small cargo (r -> 0, tail fixed) disturbs the tail's flow by its Stokeslet,
+    # ~ 6 pi mu r U / distance: the tail's rows of A differ from the non-interacting
+    # variant's by O(r)
+    q = jnp.array([0.0, 0.0, 0.3, 0.8])
+    base = js.Swimmer(r=1.0, l=3.0, gamma=3.0, mu=1.0, k=1.0, h_tail=1.0, h_head=0.0,
+                      B0=1.0, omega=1.0, epsilon=0.0)
+    rs = np.array([0.04, 0.02, 0.01, 0.005])
+    gaps = []
+    for r in rs:
+        Ri = resistance(base.replace(r=r, hydrodynamics=INTERACTING), q)
+        Rb = resistance(base.replace(r=r, hydrodynamics=BEADS), q)
+        gaps.append(np.abs(Ri - Rb).max() / np.abs(Rb).max())
+    rate = np.polyfit(np.log(rs), np.log(gaps), 1)[0]
+    print("gaps", gaps, "rate", rate)
+    assert abs(rate - 1) < 0.1, (rate, gaps)
+
+
+def test_rates_are_translation_rotation_and_reflection_invariant():
+    rng = np.random.default_rng(11)
+    ch = js.Chain.filament(3, 3.0, 2.0, 1.5, mh=0.5).replace(hydrodynamics=INTERACTING)
+    for _ in range(3):
+        q = rng.normal(size=6)
+        p = rng.uniform(-1, 1)
+        beta = rng.uniform(-math.pi, math.pi)
+        qd = np.asarray(js.rates(ch, q, p))
+        shift = np.array([rng.uniform(-5, 5), rng.uniform(-5, 5), beta, 0, 0, 0])
+        qd2 = np.asarray(js.rates(ch, q + shift, p + beta))
+        R = np.array([[np.cos(beta), -np.sin(beta)], [np.sin(beta), np.cos(beta)]])
+        scale = np.abs(qd).max()
+        np.testing.assert_allclose(qd2[:2], R @ qd[:2], atol=1e-12 * scale)
+        np.testing.assert_allclose(qd2[2:], qd[2:], atol=1e-12 * scale)
+        qm = np.asarray(js.rates(ch, -q, -p))  # y -> -y
+        np.testing.assert_allclose(qm[0], qd[0], atol=1e-12 * scale)
+        np.testing.assert_allclose(qm[1:], -qd[1:], atol=1e-12 * scale)
+
+
+# ------------------------------------------------------------------ 5. the orbit
+def test_steady_state_power_balance_and_the_small_amplitude_limit():
+    sw = js.Swimmer.nondimensional("i", *FIG2A).replace(hydrodynamics=INTERACTING)
+    config = js.Collocation(n=16)  # one compilation for every amplitude
+    lo = js.leading_order(sw)
+    assert rel(lo.P, lo.P_dissipation) < 1e-10
+    eps = np.array([0.05, 0.1, 0.2])
+    gaps = []
+    for e in eps:
+        ss = js.steady_state(sw.replace(epsilon=e), config)
+        assert ss.status_name() == "converged"
+        assert rel(ss.P, ss.P_dissipation) < 1e-10
+        gaps.append(rel(ss.V, e**2 * lo.V))
+    slope = np.polyfit(np.log(eps), np.log(gaps), 1)[0]
+    print("V/eps^2 - V_lo gaps", gaps, "slope", slope)
+    assert abs(slope - 2) < 0.2, (slope, gaps)
+    # the interaction is not small for a cargo as large as the tail (delta = 2)
+    base = js.steady_state(sw.replace(epsilon=0.2, hydrodynamics=BEADS), config)
+    assert rel(ss.V, base.V) > 0.05
+
+
+# ------------------------------------------------------------------ 6. bad input
+@pytest.mark.parametrize("value,needle", [
+    ("stokesian", "hydrodynamics"), (3, "hydrodynamics"),
+    (js.Hydrodynamics("interacting", 0), "beads"),
+    (js.Hydrodynamics("interacting", 2.5), "beads"),
+    (js.Hydrodynamics("interacting", True), "beads"),
+])
+def test_bad_hydrodynamics_is_refused(value, needle):
+    with pytest.raises(ValueError, match=needle):
+        js.Swimmer.nondimensional("i", *FIG2A).replace(hydrodynamics=value)
+    with pytest.raises(ValueError, match=needle):
+        js.Chain.filament(2, 3.0, 2.0, 1.5).replace(hydrodynamics=value)
+
+
+def test_default_is_rft_and_names_are_accepted():
+    sw = js.Swimmer.nondimensional("i", *FIG2A)
+    assert sw.hydrodynamics == js.Hydrodynamics("rft")
+    assert sw.replace(hydrodynamics="interacting").chain().hydrodynamics.kind == "interacting"
+    assert js.HYDRODYNAMICS == ("rft", "beads", "interacting")
+
+
+def test_cli_simulate_with_interaction_and_bad_flags(capsys):
+    from jaxswim._cli import main
+
+    rc = main(["simulate", "--hydrodynamics", "interacting", "--beads", "8", "--epsilon",
+               "0.2", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["hydrodynamics"] == {"kind": "interacting", "beads": 8}
+    sw = js.Swimmer.nondimensional("i", *FIG2A, 0.2).replace(hydrodynamics=INTERACTING)
+    assert out["V"] == pytest.approx(float(js.steady_state(sw).V), rel=1e-10)
+    for bad, needle in ((["--hydrodynamics", "stokes"], "--hydrodynamics"),
+                        (["--beads", "4"], "--beads"),
+                        (["--hydrodynamics", "beads", "--beads", "0"], "--beads")):
+        assert main(["simulate", *bad]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and needle in err[0], err
