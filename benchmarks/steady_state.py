@@ -17,6 +17,12 @@ delta uniform in [0.5, 5]; numpy RNG with a fixed seed):
 5. Cost of ``value_and_grad`` in (omega, alpha, delta) over the value alone (V and eta).
 6. The stiff corner (omega = 5e-5, alpha = 1.9e-3, delta = 2.15, each perturbed by up to 1%).
 7. Floating-point operations per design from XLA's cost analysis, and the GFLOP/s achieved.
+9. ``--hydrodynamics`` (a separate run): the steady state with the bead models
+   (``interacting`` and ``beads``, 4 to 12 spheres per link) next to RFT on the same
+   case-(i) designs, their V against 24 spheres per link (the digits converged at each
+   resolution), and a 16-link filament (:func:`bench_hydro`). Run it pinned to one core
+   (``taskset -c 0``): on two threads XLA's CPU runtime deadlocked on the bead model with
+   16 or more spheres per link (README, "Hydrodynamic interaction").
 8. ``--waveform`` (a separate run): the steady state of a K = 7 field waveform, on the full
    period (even harmonics) and the half period (odd ones), next to the sinusoid's fast path,
    and plain diffrax with the full-period drive (:func:`bench_waveform`).
@@ -723,6 +729,96 @@ def bench_waveform(settings: dict) -> dict:
     return out
 
 
+HYDRO_BEADS = (4, 8, 12)
+
+
+def _hydro_fn(hyd, n):
+    cfg = jaxswim.Collocation(n=n)
+
+    def one(omega, alpha, delta):
+        sw = jaxswim.Swimmer.nondimensional(CASE, omega, alpha, delta, GAMMA, EPSILON)
+        ss = jaxswim.steady_state(sw.replace(hydrodynamics=hyd), cfg, throw=False)
+        return ss.V, ss.P, ss.status
+    return jax.jit(jax.vmap(one))
+
+
+def _filament_fn(hyd, n):
+    cfg = jaxswim.Collocation(n=n)
+
+    def one(sp):
+        ch = jaxswim.Chain.filament(16, sp, 2.0, 10.0, epsilon=0.3).replace(hydrodynamics=hyd)
+        ss = jaxswim.steady_state(ch, cfg, throw=False)
+        return ss.V, ss.P, ss.status
+    return jax.jit(jax.vmap(one))
+
+
+def bench_hydro(settings: dict) -> dict:
+    """designs/s of the steady state with each drag model on the same designs (timed in
+    alternation), and the relative error of V against 24 spheres per link."""
+    H = jaxswim.Hydrodynamics
+    d = make_designs(settings["n_hydro"])
+    args = [jnp.asarray(d[k]) for k in ("omega", "alpha", "delta")]
+    n = jaxswim.default_nodes(EPSILON)
+    models = {"rft": H("rft")}
+    for kind in ("interacting", "beads"):
+        for m in HYDRO_BEADS:
+            models[f"{kind}, {m} per link"] = H(kind, m)
+    out, fns = {}, {}
+    refs = {kind: np.asarray(_hydro_fn(H(kind, 24), n)(*args)[0])
+            for kind in ("interacting", "beads")}
+    for name, hyd in models.items():
+        f = _hydro_fn(hyd, n)
+        t0 = time.perf_counter()
+        V, P, st = map(np.asarray, jax.block_until_ready(f(*args)))
+        out[name] = dict(first_call_s=time.perf_counter() - t0, nodes=n,
+                         status_counts=np.bincount(st, minlength=10).tolist())
+        if hyd.kind != "rft":
+            ok = st == 0
+            ok &= np.isfinite(refs[hyd.kind])
+            out[name]["V_rel_err_vs_24_per_link"] = (rel_err(V[ok], refs[hyd.kind][ok])
+                                                     if ok.any() else None)
+        fns[name] = (lambda f=f: jax.block_until_ready(f(*args)))
+    timed = interleaved_medians(fns, settings["repeats"])
+    for name, (t, times) in timed.items():
+        out[name].update(seconds=t, times=times, designs=int(d["omega"].size),
+                         designs_per_s=d["omega"].size / t)
+    # the 16-link filament (Sp from 1.5 to 6, Mn 2, delta 10, epsilon 0.3)
+    sp = jnp.asarray(np.geomspace(1.5, 6.0, settings["n_hydro_filament"]))
+    for name, hyd in (("filament 16 links, rft", H("rft")),
+                      ("filament 16 links, interacting, 1 per link", H("interacting", 1)),
+                      ("filament 16 links, interacting, 2 per link", H("interacting", 2))):
+        f = _filament_fn(hyd, 12)
+        t0 = time.perf_counter()
+        V, P, st = map(np.asarray, jax.block_until_ready(f(sp)))
+        first = time.perf_counter() - t0
+        t, times = median_time(lambda f=f: jax.block_until_ready(f(sp)),
+                               settings["repeats_diffrax"])
+        out[name] = dict(first_call_s=first, seconds=t, times=times, designs=int(sp.size),
+                         designs_per_s=sp.size / t, nodes=12,
+                         status_counts=np.bincount(st, minlength=10).tolist())
+    return out
+
+
+def hydro_markdown(r: dict) -> str:
+    lines = ["| drag model (case i, epsilon = 0.4) | designs/s | rate / RFT | V rel. err. vs 24 "
+             "per link (median, max) | status counts |", "|---|---:|---:|---:|---|"]
+    rft = r["hydro"]["rft"]["designs_per_s"]
+    for name, v in r["hydro"].items():
+        e = v.get("V_rel_err_vs_24_per_link")
+        acc = f"{fmt(e['median'])}, {fmt(e['max'])}" if e else "-"
+        base = rft if not name.startswith("filament") else \
+            r["hydro"]["filament 16 links, rft"]["designs_per_s"]
+        lines.append(f"| {name} | {fmt(v['designs_per_s'])} | {fmt(v['designs_per_s'] / base)}"
+                     f" | {acc} | {v['status_counts'][:5]} |")
+    m = r["machine"]
+    lines += ["", f"{r['settings']['n_hydro']} designs of the box, medians of "
+              f"{r['settings']['repeats']} repeats timed in alternation; the filament rows: "
+              f"{r['settings']['n_hydro_filament']} designs, Sp 1.5 to 6, Mn 2, delta 10, "
+              f"epsilon 0.3, its own RFT the base; {m['cpu_count']} CPU cores, jax {m['jax']} "
+              f"on {m['backend']}, load average at start {m['loadavg']}."]
+    return "\n".join(lines)
+
+
 def wave_markdown(r: dict) -> str:
     full = r["waveform"]["K=7 all harmonics (full period)"]["designs_per_s"]
     lines = ["| drive (case i, epsilon = 0.4 peak) | collocation nodes (unknowns) | designs/s "
@@ -770,7 +866,27 @@ def main(argv=None) -> None:
     p.add_argument("--waveform", action="store_true",
                    help="only the field-waveform comparison (K = 7, full and half period, "
                    "against the sinusoid); writes results/steady_state_waveform.json")
+    p.add_argument("--hydrodynamics", action="store_true",
+                   help="only the drag-model comparison (RFT, beads, interacting); writes "
+                   "results/steady_state_hydrodynamics.json")
     args = p.parse_args(argv)
+    if args.hydrodynamics:
+        settings = dict(QUICK if args.quick else FULL, quick=args.quick,
+                        n_hydro=16 if args.quick else 64,
+                        n_hydro_filament=4 if args.quick else 16)
+        settings.update(repeats=3)
+        r = dict(settings=settings, machine=machine_info(),
+                 source=source_info(Path(jaxswim.__file__).parent))
+        t0 = time.perf_counter()
+        r["hydro"] = bench_hydro(settings)
+        r["total_runtime_s"] = time.perf_counter() - t0
+        table = hydro_markdown(r)
+        print(table)
+        out = args.output or RESULTS.with_name("steady_state_hydrodynamics" +
+                                               ("_quick" if args.quick else "") + ".json")
+        out.write_text(json.dumps(_jsonable(r), indent=2) + "\n")
+        log(f"wrote {out}")
+        return
     if args.waveform:
         settings = dict(QUICK if args.quick else FULL, quick=args.quick,
                         n_wave=64 if args.quick else 512,

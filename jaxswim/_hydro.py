@@ -31,7 +31,7 @@ import jax.scipy.linalg as jsl
 import numpy as np
 
 KINDS = ("rft", "beads", "interacting")
-DEFAULT_BEADS = 16
+DEFAULT_BEADS = 12
 
 
 class Hydrodynamics(NamedTuple):
