@@ -289,7 +289,8 @@ def _simulate(args):
     e2 = args.epsilon**2
     print(f"steady state, case ({case}): omega={args.omega:g} alpha={args.alpha:g} "
           f"delta={args.delta:g} gamma={args.gamma:g} epsilon={args.epsilon:g}")
-    print(f"engine {ss.method}, status {out['status']} (residual {float(ss.residual):.1e})")
+    print(f"engine {ss.method}, drag {sw.hydrodynamics!r}, status {out['status']} "
+          f"(residual {float(ss.residual):.1e})")
     if out["stable"] is not None:
         print(f"orbit {'stable' if out['stable'] else 'UNSTABLE'} (largest Floquet multiplier "
               f"|mu| = {out['floquet_radius']:.4g})")
