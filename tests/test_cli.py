@@ -22,7 +22,8 @@ from jaxswim._cli import main
 cf = js.closed_form
 EPS = 0.2  # small enough for one shared collocation compilation (and close to eq. 12)
 DESIGN = dict(omega=0.5, alpha=10.0, delta=2.0, gamma=3.0)
-KEYS_LO = {"case", "omega", "alpha", "delta", "gamma", "V", "X", "P", "eta"}
+KEYS_LO = {"case", "omega", "alpha", "delta", "gamma", "hydrodynamics", "V", "X", "P",
+           "eta"}
 KEYS_SIM = KEYS_LO | {"epsilon", "status", "reason", "engine", "stable", "floquet_radius",
                       "V_error"}
 
@@ -51,7 +52,7 @@ def test_leading_order_json_equals_closed_form(capsys, w, a, d, g):
     assert rc == 0, err
     res = json.loads(out)
     assert set(res) == KEYS_LO
-    assert res["case"] == "i"
+    assert res["case"] == "i" and res["hydrodynamics"] == {"kind": "rft", "beads": None}
     assert (res["omega"], res["alpha"], res["delta"], res["gamma"]) == (w, a, d, g)
     for k, f in (("V", cf.speed), ("X", cf.displacement), ("P", cf.power),
                  ("eta", cf.efficiency)):

@@ -57,6 +57,9 @@ def test_case_traced_swimmer_equals_the_preset():
             if getattr(b, field) is None:  # the optional waveform: the sinusoid in both
                 assert getattr(a, field) is None
                 continue
+            if field == "hydrodynamics":  # static: the drag model, RFT in both
+                assert getattr(a, field) == getattr(b, field) == js.Hydrodynamics("rft")
+                continue
             np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=1e-15)
 
 
