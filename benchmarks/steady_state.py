@@ -856,6 +856,23 @@ def write_wave_readme(table: str) -> None:
     README.write_text(text)
 
 
+def _separate_run(key, stem, bench, markdown_fn, settings, args, readme=None) -> None:
+    """One of the separate comparisons (``--waveform``, ``--hydrodynamics``): run ``bench``,
+    print its table, write ``results/<stem>[_quick].json`` and, on a full run, ``readme``."""
+    r = dict(settings=settings, machine=machine_info(),
+             source=source_info(Path(jaxswim.__file__).parent))
+    t0 = time.perf_counter()
+    r[key] = bench(settings)
+    r["total_runtime_s"] = time.perf_counter() - t0
+    table = markdown_fn(r)
+    print(table)
+    out = args.output or RESULTS.with_name(stem + ("_quick" if args.quick else "") + ".json")
+    out.write_text(json.dumps(_jsonable(r), indent=2) + "\n")
+    log(f"wrote {out}")
+    if readme is not None and not args.quick:
+        readme(table)
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true",
@@ -875,17 +892,8 @@ def main(argv=None) -> None:
                         n_hydro=16 if args.quick else 64,
                         n_hydro_filament=4 if args.quick else 16)
         settings.update(repeats=3)
-        r = dict(settings=settings, machine=machine_info(),
-                 source=source_info(Path(jaxswim.__file__).parent))
-        t0 = time.perf_counter()
-        r["hydro"] = bench_hydro(settings)
-        r["total_runtime_s"] = time.perf_counter() - t0
-        table = hydro_markdown(r)
-        print(table)
-        out = args.output or RESULTS.with_name("steady_state_hydrodynamics" +
-                                               ("_quick" if args.quick else "") + ".json")
-        out.write_text(json.dumps(_jsonable(r), indent=2) + "\n")
-        log(f"wrote {out}")
+        _separate_run("hydro", "steady_state_hydrodynamics", bench_hydro, hydro_markdown,
+                      settings, args)
         return
     if args.waveform:
         settings = dict(QUICK if args.quick else FULL, quick=args.quick,
@@ -893,19 +901,8 @@ def main(argv=None) -> None:
                         n_wave_shooting=1 if args.quick else 3)
         if not args.quick:  # diffrax at ~2 designs/s: 16 designs, 3 repeats
             settings.update(n_diffrax=16, repeats=5, repeats_diffrax=3)
-        r = dict(settings=settings, machine=machine_info(),
-                 source=source_info(Path(jaxswim.__file__).parent))
-        t0 = time.perf_counter()
-        r["waveform"] = bench_waveform(settings)
-        r["total_runtime_s"] = time.perf_counter() - t0
-        table = wave_markdown(r)
-        print(table)
-        out = args.output or RESULTS.with_name("steady_state_waveform" +
-                                               ("_quick" if args.quick else "") + ".json")
-        out.write_text(json.dumps(_jsonable(r), indent=2) + "\n")
-        log(f"wrote {out}")
-        if not args.quick:
-            write_wave_readme(table)
+        _separate_run("waveform", "steady_state_waveform", bench_waveform, wave_markdown,
+                      settings, args, write_wave_readme)
         return
 
     if args.compile_probe:  # internal: run in a fresh interpreter by bench_compile

@@ -118,19 +118,20 @@ class _Bodies:
         centre = start + 0.5 * seg
         dseg = ch.l[:, None] * betad[:, None] * n_hat  # d/dt of each segment
         v = xd + _exclusive_cumsum(dseg) + 0.5 * dseg  # centre velocities (N, 2)
-        c_t = 2 * math.pi * ch.mu / ch.gamma
-        c_n = 2 * c_t
-        vt = jnp.sum(v * t_hat, axis=-1)
-        vn = jnp.sum(v * n_hat, axis=-1)
-        self.f = -(c_t * ch.l * vt)[:, None] * t_hat - (c_n * ch.l * vn)[:, None] * n_hat
-        self.M = -c_n * ch.l**3 / 12 * betad
         # cargo
         e = jnp.stack([jnp.cos(th), jnp.sin(th)])
         self.r_c = -ch.r * e  # joint 0 -> cargo centre
         self.v_c = xd + thd * _perp(self.r_c)
-        self.f_c = -6 * math.pi * ch.mu * ch.r * self.v_c
-        self.M_c = -8 * math.pi * ch.mu * ch.r**3 * thd
-        if ch.hydrodynamics.kind != "rft":  # the bead model (jaxswim/_hydro.py)
+        if ch.hydrodynamics.kind == "rft":
+            c_t = 2 * math.pi * ch.mu / ch.gamma
+            c_n = 2 * c_t
+            vt = jnp.sum(v * t_hat, axis=-1)
+            vn = jnp.sum(v * n_hat, axis=-1)
+            self.f = -(c_t * ch.l * vt)[:, None] * t_hat - (c_n * ch.l * vn)[:, None] * n_hat
+            self.M = -c_n * ch.l**3 / 12 * betad
+            self.f_c = -6 * math.pi * ch.mu * ch.r * self.v_c
+            self.M_c = -8 * math.pi * ch.mu * ch.r**3 * thd
+        else:  # the bead model (jaxswim/_hydro.py)
             self.f, self.M, self.f_c, self.M_c = bead_drag(
                 ch, ch.hydrodynamics, start, t_hat, n_hat, centre, betad, xd, self.r_c,
                 self.v_c, thd)
