@@ -13,9 +13,17 @@ interaction; ``beads`` against ``rft`` is the change of drag model.
    coefficient V/epsilon^2 of case (i) against delta at its Table I speed optimum's
    (omega_v, alpha_v) = (0.5713, 10.88), for the three models.
 
+3. ``hydrodynamics_table1.csv``: Table I's case (i) speed optimum (omega_v, alpha_v,
+   delta_v, V/epsilon^2 at leading order, 8 starts) for each drag model and resolution.
+4. ``hydrodynamics_table2.csv``: the Table II predictions (leading order) of the five
+   swimmers, RFT beside the interacting model (``--beads`` spheres per link).
+5. ``hydrodynamics_filament.csv`` and ``hydrodynamics_filament.png``: the Dreyfus-type
+   16-link filament (Mn = 2, delta = 10): leading-order V per epsilon^2 against Sp, RFT
+   beside the bead models (``FILAMENT_BEADS`` spheres per link).
+
 Rows are appended as they finish and a rerun skips those present.
 
-    python experiments/hydrodynamics.py [--out DIR] [--beads M] [--quick]
+    python experiments/hydrodynamics.py [--out DIR] [--beads M] [--quick] [--only PART]
 """
 
 from __future__ import annotations
@@ -32,6 +40,11 @@ from _script import script_main  # noqa: E402
 
 FIG2A = (0.5, 10.0, 2.0, 3.0)
 TABLE1_V = (0.5713, 10.88)  # case (i) speed optimum's omega_v, alpha_v (RFT, Table I)
+#: Table I rows: (drag model, spheres per link)
+TABLE1_MODELS = (("rft", 0), ("beads", 12), ("interacting", 8), ("interacting", 12),
+                 ("interacting", 16))
+FILAMENT_LINKS, FILAMENT_BEADS = 16, 2
+PARTS = ("resolution", "delta", "table1", "table2", "filament")
 
 
 def _done(path, key):
@@ -92,33 +105,116 @@ def delta_curve(js, out, beads, deltas):
                                delta=repr(float(d)), V=repr(float(vi)), P=repr(float(pi))))
 
 
-def figure(out):
+def table1(js, out, models):
+    path = os.path.join(out, "hydrodynamics_table1.csv")
+    done = _done(path, ("hydrodynamics", "beads"))
+    for kind, m in models:
+        if (kind, str(m)) in done:
+            continue
+        t = time.perf_counter()
+        fam = js.PaperCase("i", js.Hydrodynamics(kind, m) if m else kind)
+        r = js.optimize("V", fam, throw=False)
+        row = dict(hydrodynamics=kind, beads=m, omega_v=repr(float(r.omega)),
+                   alpha_v=repr(float(r.alpha)), delta_v=repr(float(r.delta)),
+                   V=repr(float(r.V)), converged=bool(r.converged),
+                   at_bound=" ".join(r.at_bound), seconds=f"{time.perf_counter() - t:.1f}")
+        print(row, flush=True)
+        _append(path, row)
+
+
+def table2(js, out, beads):
+    from jaxswim import _predict
+
+    path = os.path.join(out, "hydrodynamics_table2.csv")
+    done = _done(path, ("hydrodynamics", "name"))
+    for kind in ("rft", "interacting"):
+        hyd = js.Hydrodynamics(kind, beads)
+        for name in _predict.PRESETS:
+            if (kind, name) in done:
+                continue
+            t = time.perf_counter()
+            p = _predict.predict(name, "leading-order", hydrodynamics=hyd)
+            row = dict(hydrodynamics=kind, beads=beads if kind != "rft" else "", name=name,
+                       V_alpha_um_s=_um(p.V_alpha), delta_opt=_g(p.delta_opt),
+                       V_alpha_delta_um_s=_um(p.V_alpha_delta),
+                       measured_V_um_s=_um(p.measured_V),
+                       note=p.unavailable or "; ".join(p.flags),
+                       seconds=f"{time.perf_counter() - t:.1f}")
+            print(row, flush=True)
+            _append(path, row)
+
+
+def _um(v):
+    return "" if v is None else repr(float(v) * 1e6)
+
+
+def _g(v):
+    return "" if v is None else repr(float(v))
+
+
+def filament(js, out, sps):
+    import jax
+
+    path = os.path.join(out, "hydrodynamics_filament.csv")
+    done = _done(path, ("hydrodynamics",))
+    for kind in ("rft", "beads", "interacting"):
+        if (kind,) in done:
+            continue
+        hyd = js.Hydrodynamics(kind, FILAMENT_BEADS)
+        f = jax.jit(jax.vmap(lambda s: js.leading_order(js.Chain.filament(
+            FILAMENT_LINKS, s, 2.0, 10.0).replace(hydrodynamics=hyd)).V))
+        t = time.perf_counter()
+        v = np.asarray(f(np.asarray(sps)))
+        print(f"filament {kind}: {time.perf_counter() - t:.1f} s", flush=True)
+        for s_, vi in zip(sps, v):
+            _append(path, dict(hydrodynamics=kind,
+                               beads=FILAMENT_BEADS if kind != "rft" else "",
+                               sp=repr(float(s_)), V=repr(float(vi))))
+
+
+_STYLE = {"rft": ("k-", "resistive-force theory (paper)"),
+          "beads": ("C0--", "bead model, no interaction"),
+          "interacting": ("C3-", "bead model, cargo-tail interaction")}
+
+
+def _plot(out, stem, x, xlabel, ylabel, title):
+    """``stem.png`` from ``stem.csv``: V against column ``x`` (log axis), one line per drag
+    model."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = list(csv.DictReader(open(os.path.join(out, "hydrodynamics_delta.csv"))))
+    rows = list(csv.DictReader(open(os.path.join(out, stem + ".csv"))))
     fig, ax = plt.subplots(figsize=(6, 4))
-    style = {"rft": ("k-", "resistive-force theory (paper)"),
-             "beads": ("C0--", "bead model, no interaction"),
-             "interacting": ("C3-", "bead model, cargo-tail interaction")}
-    for kind, (ls, label) in style.items():
+    for kind, (ls, label) in _STYLE.items():
         sel = [r for r in rows if r["hydrodynamics"] == kind]
         if not sel:
             continue
-        d = np.array([float(r["delta"]) for r in sel])
+        d = np.array([float(r[x]) for r in sel])
         v = np.array([float(r["V"]) for r in sel])
         i = np.argsort(d)
         ax.plot(d[i], v[i], ls, label=label)
     ax.set_xscale("log")
     ax.axhline(0, color="0.7", lw=0.5)
-    ax.set_xlabel(r"$\delta = l / r$")
-    ax.set_ylabel(r"$V / \varepsilon^2$ (case i units)")
-    ax.set_title(r"case (i), $\omega = 0.5713$, $\alpha = 10.88$, leading order")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "hydrodynamics_delta.png"), dpi=120)
+    fig.savefig(os.path.join(out, stem + ".png"), dpi=120)
+
+
+def figure(out):
+    _plot(out, "hydrodynamics_delta", "delta", r"$\delta = l / r$",
+          r"$V / \varepsilon^2$ (case i units)",
+          r"case (i), $\omega = 0.5713$, $\alpha = 10.88$, leading order")
+
+
+def filament_figure(out):
+    _plot(out, "hydrodynamics_filament", "sp", "Sp", r"$V / (L \omega \varepsilon^2)$",
+          f"{FILAMENT_LINKS}-link filament, Mn = 2, $\\delta$ = 10, leading order "
+          f"({FILAMENT_BEADS} spheres per link)")
 
 
 def run(args):
@@ -129,9 +225,23 @@ def run(args):
     os.makedirs(args.out, exist_ok=True)
     beads_list = (4, 8) if args.quick else (4, 8, 12, 16, 24, 32)
     deltas = np.geomspace(0.3, 30.0, 7 if args.quick else 25)
-    resolution(js, args.out, beads_list)
-    delta_curve(js, args.out, args.beads, deltas)
-    figure(args.out)
+    parts = PARTS if args.only is None else tuple(args.only.split(","))
+    bad = [p for p in parts if p not in PARTS]
+    if bad:
+        raise ValueError(f"--only must name parts among {', '.join(PARTS)}; got "
+                         f"--only={args.only}")
+    if "resolution" in parts:
+        resolution(js, args.out, beads_list)
+    if "delta" in parts:
+        delta_curve(js, args.out, args.beads, deltas)
+        figure(args.out)
+    if "table1" in parts:
+        table1(js, args.out, TABLE1_MODELS[:3] if args.quick else TABLE1_MODELS)
+    if "table2" in parts:
+        table2(js, args.out, args.beads)
+    if "filament" in parts:
+        filament(js, args.out, np.geomspace(0.5, 12.0, 6 if args.quick else 25))
+        filament_figure(args.out)
     return 0
 
 
@@ -141,4 +251,6 @@ if __name__ == "__main__":
                                                     "(default 12)")),
         ("--quick", dict(action="store_true", help="a smoke test: fewer resolutions and "
                                                    "deltas")),
+        ("--only", dict(default=None, help="comma-separated parts to run, among "
+                                           + ", ".join(PARTS) + " (default: all)")),
     ))

@@ -110,6 +110,10 @@ class Chain(eqx.Module):
         if n < 1:
             raise ValueError("a chain needs at least one link; got l of shape "
                              f"{self.l.shape}")
+        if self.hydrodynamics.table and n != 1:
+            raise ValueError(f"a tabulated drag (Hydrodynamics(table=...)) needs the two-body "
+                             f"swimmer (one link); got table={self.hydrodynamics.table} for "
+                             f"a chain of {n} links")
         for name in ("k", "h"):
             shape = getattr(self, name).shape
             if shape[-1:] != (n,):
@@ -220,6 +224,44 @@ def filament_chain(n: int, sp, mn, delta, mh, kappa0, gamma, epsilon) -> Chain:
     return Chain(r=1.0 / delta, l=l * ones, k=k, h=h, h_head=mh * A, gamma=gamma,
                  mu=gamma / (4 * math.pi), B0=jnp.ones_like(sp), omega=jnp.ones_like(sp),
                  epsilon=epsilon)
+
+
+class TabulatedChain(Chain):
+    """Internal: a two-body :class:`Chain` carrying its tabulated drag
+    (:func:`jaxswim._hydro.resistance_table`), made by :func:`tabulate` from the chain's
+    own fields inside a computation, so that derivatives reach the table. Never returned
+    to users; :meth:`replace` tabulates again."""
+
+    drag_table: jax.Array = None
+
+    def replace(self, **changes) -> "Chain":
+        fields = {f: getattr(self, f) for f in Chain.__dataclass_fields__}
+        fields.update(changes)
+        return tabulate(Chain(**fields))
+
+
+def tabulate(ch: Chain) -> Chain:
+    """``ch`` with its drag tabulated when ``ch.hydrodynamics.table > 0`` (the two-body
+    swimmer only: ``ValueError`` otherwise, at trace time); ``ch`` itself otherwise."""
+    from ._hydro import resistance_table
+
+    if isinstance(ch, TabulatedChain) or ch.hydrodynamics.table == 0:
+        return ch
+    if ch.links != 1:
+        raise ValueError(f"a tabulated drag (Hydrodynamics(table=...)) needs the two-body "
+                         f"swimmer (one link); got a chain of {ch.links} links")
+    fields = {f: getattr(ch, f) for f in Chain.__dataclass_fields__}
+    return TabulatedChain(**fields, drag_table=resistance_table(ch))
+
+
+def outside_table(ch: Chain, A):
+    """Whether the orbit's bends (angles ``A`` (n, 2) at the nodes) leave a tabulated
+    drag's range (``False`` without a table)."""
+    from ._hydro import TABLE_RANGE
+
+    if getattr(ch, "drag_table", None) is None:
+        return False
+    return ~(jnp.max(jnp.abs(A[:, 1])) <= TABLE_RANGE)
 
 
 def as_chain(model) -> Chain:

@@ -46,6 +46,10 @@ def _build_parser():
         sp.add_argument("--beads", type=int, default=None,
                         help="spheres per link of the bead models (default "
                         f"{DEFAULT_BEADS})")
+        sp.add_argument("--table", type=int, default=None,
+                        help="two-body bead models: tabulate the drag at this many "
+                        "Chebyshev nodes in the bend (default: no table, the drag "
+                        "evaluated directly)")
 
     def design(sp, need_eps):
         sp.add_argument("--case", default=FIG2A["case"], help="i, ii or iii (default i)")
@@ -125,6 +129,7 @@ def _build_parser():
     sw.add_argument("--process-id", type=int, default=0)
     sw.add_argument("--throw", action="store_true",
                     help="exit with code 1 (after writing --out) when any design failed")
+    hydro(sw)
     sw.add_argument("--stability", action="store_true",
                     help="check each orbit's Floquet multipliers: an unstable orbit gets status "
                     "'unstable' (default: off; 'converged' then means the orbit solves the "
@@ -328,11 +333,18 @@ def _hydrodynamics(args):
                          f"--beads={beads}")
     if beads is not None and beads < 1:
         raise ValueError(f"--beads must be >= 1; got --beads={beads}")
-    return as_hydrodynamics(Hydrodynamics(kind) if beads is None else Hydrodynamics(kind, beads))
+    table = getattr(args, "table", None)
+    if table is not None and (kind == "rft" or not 1 <= table <= 256):
+        raise ValueError("--table applies only to --hydrodynamics interacting or beads, "
+                         f"with 1 to 256 nodes; got --table={table}")
+    return as_hydrodynamics(Hydrodynamics(kind, DEFAULT_BEADS if beads is None else beads,
+                                          table or 0))
 
 
 def _hydro_json(hyd):
-    return {"kind": hyd.kind, "beads": None if hyd.kind == "rft" else hyd.beads}
+    if hyd.kind == "rft":
+        return {"kind": "rft", "beads": None}
+    return {"kind": hyd.kind, "beads": hyd.beads, **({"table": hyd.table} if hyd.table else {})}
 
 
 def _family(args):

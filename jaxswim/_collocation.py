@@ -45,7 +45,7 @@ import jax.scipy.linalg  # noqa: F401
 import numpy as np
 
 from . import _config
-from ._chain import Chain, as_chain, single_design
+from ._chain import Chain, as_chain, outside_table, single_design, tabulate
 from ._dynamics import (_state, angle_rates_and_jacobian, dissipation, drive, magnetic_power,
                         rates, rates_given_angle_rates)
 from ._leading_order import first_order_orbit
@@ -466,6 +466,7 @@ def periodic_orbit(model, n: int, *, tol=1e-10, max_iterations=30,
 
 @eqx.filter_jit
 def _periodic_orbit(sw: Chain, n: int, *, tol, max_iterations, solver):
+    sw = tabulate(sw)  # the drag's table, once per design (Hydrodynamics(table=...))
     if not half_wave(sw) and isinstance(solver, FourierSolve):
         raise ValueError("FourierSolve supports half-wave symmetric drives only (odd "
                          "harmonics); this waveform has even harmonics: use DenseSolve()")
@@ -596,6 +597,7 @@ def collocation_steady_state(model, config: Collocation | None = None, *,
 @eqx.filter_jit
 def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool,
                      stability: bool = False) -> SteadyState:
+    design, sw = sw, tabulate(sw)
     tau, A, res, _, tail = _periodic_orbit(sw, n, tol=config.tol,
                                            max_iterations=config.max_iterations,
                                            solver=config.solver_for(sw.links))
@@ -619,8 +621,9 @@ def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool,
                          not_converged=~(res <= config.tol),
                          under_resolved=~(tail <= config.tail_tol),
                          imprecise=~(V_error <= config.precision_tol * jnp.abs(means[0])),
-                         unstable=unstable)
-    ss = make_steady_state(sw, V=means[0], P=means[1], P_dissipation=means[2],
+                         unstable=unstable,
+                         outside_table=outside_table(sw, A))
+    ss = make_steady_state(design, V=means[0], P=means[1], P_dissipation=means[2],
                            residual=res, status=status,
                            method=f"collocation(n={n})" if half_wave(sw) else
                            f"collocation(n={n}, full period)",

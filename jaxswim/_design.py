@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from ._chain import Chain, check_links, filament_chain
-from ._hydro import Hydrodynamics, as_hydrodynamics
+from ._hydro import Hydrodynamics, as_hydrodynamics, hydro_label
 from ._model import (CASES, EPSILON_MAX, EPSILON_RULE, RANGES, canonical_case,
                      preset_swimmer)
 
@@ -173,7 +173,7 @@ class PaperCase(Family):
 
     @property
     def label(self):
-        return {"case": self.case}
+        return {"case": self.case, **hydro_label(self.hydrodynamics)}
 
     def describe(self):
         return f"case ({self.case})"
@@ -217,7 +217,7 @@ class Filament(Family):
 
     @property
     def label(self):
-        return {"links": self.links}
+        return {"links": self.links, **hydro_label(self.hydrodynamics)}
 
     def describe(self):
         return f"the {self.links}-link filament"

@@ -38,7 +38,7 @@ import jax.numpy as jnp
 from . import _config
 from ._chain import Chain, as_chain
 from ._drive import shape_values
-from ._hydro import bead_drag
+from ._hydro import bead_drag, tabulated_drag
 from ._linalg import solve2
 
 
@@ -131,6 +131,9 @@ class _Bodies:
             self.M = -c_n * ch.l**3 / 12 * betad
             self.f_c = -6 * math.pi * ch.mu * ch.r * self.v_c
             self.M_c = -8 * math.pi * ch.mu * ch.r**3 * thd
+        elif getattr(ch, "drag_table", None) is not None:  # tabulated (jaxswim/_hydro.py)
+            self.f, self.M, self.f_c, self.M_c = tabulated_drag(
+                ch.drag_table, ch, th, phi[0], self.v_c, thd, v, betad)
         else:  # the bead model (jaxswim/_hydro.py)
             self.f, self.M, self.f_c, self.M_c = bead_drag(
                 ch, ch.hydrodynamics, start, t_hat, n_hat, centre, betad, xd, self.r_c,

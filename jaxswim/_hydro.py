@@ -32,20 +32,33 @@ import numpy as np
 
 KINDS = ("rft", "beads", "interacting")
 DEFAULT_BEADS = 12
+#: the tabulated drag covers bends ``|phi| <= TABLE_RANGE`` (the link tangent to the cargo)
+TABLE_RANGE = 0.5 * math.pi
 
 
 class Hydrodynamics(NamedTuple):
     """The drag model of a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (module
     docstring). ``kind``: ``"rft"``, ``"beads"`` or ``"interacting"``; ``beads``: spheres
     per link (an int ``>= 1``; unused by ``"rft"``). Hashable and static: it selects the
-    code path at trace time, so a batch shares one drag model."""
+    code path at trace time, so a batch shares one drag model.
+
+    ``table``: ``0`` (default) evaluates the bead model's mobility at every configuration;
+    ``n > 0`` (two-body swimmer only) tabulates the bodies' resistance once per design at
+    ``n`` Chebyshev nodes in the bend ``phi`` over ``|phi| <= TABLE_RANGE`` (pi/2) and
+    interpolates it (:func:`resistance_table`; ``docs/model.md``, "Tabulated drag"). The
+    collocation steady state (``steady_state``, batches, sweeps, full-model optimisation)
+    uses the table; ``leading_order``, ``simulate`` and shooting evaluate directly. An
+    orbit that bends past the range gets status ``outside_table``."""
 
     kind: str = "rft"
     beads: int = DEFAULT_BEADS
+    table: int = 0
 
     def __repr__(self):
-        return ("Hydrodynamics('rft')" if self.kind == "rft"
-                else f"Hydrodynamics({self.kind!r}, beads={self.beads})")
+        if self.kind == "rft":
+            return "Hydrodynamics('rft')"
+        tab = f", table={self.table}" if self.table else ""
+        return f"Hydrodynamics({self.kind!r}, beads={self.beads}{tab})"
 
 
 def as_hydrodynamics(value) -> Hydrodynamics:
@@ -68,7 +81,26 @@ def as_hydrodynamics(value) -> Hydrodynamics:
     if not 1 <= int(beads) <= 512:
         raise ValueError(f"beads must be between 1 and 512 (spheres per link); got "
                          f"beads={beads!r}")
-    return Hydrodynamics(value.kind, int(beads))
+    table = value.table
+    if isinstance(table, (bool, np.bool_)) or not isinstance(table, (int, np.integer)) or not (
+            0 <= int(table) <= 256):
+        raise ValueError(f"table must be an integer from 0 (no table) to 256 (Chebyshev nodes "
+                         f"in phi); got table={table!r}")
+    if value.kind == "rft" and table:
+        raise ValueError(f"table applies to the bead models ('beads', 'interacting'), not to "
+                         f"'rft'; got table={table!r}")
+    return Hydrodynamics(value.kind, int(beads), int(table))
+
+
+def hydro_label(hyd: Hydrodynamics) -> dict:
+    """What names a non-RFT drag model in files (sweep columns and manifests):
+    ``{"hydrodynamics": "interacting:12"}`` (kind and spheres per link), or ``{}`` for RFT,
+    so that RFT files are as they were before the bead model existed."""
+    hyd = as_hydrodynamics(hyd)
+    if hyd.kind == "rft":
+        return {}
+    tab = f":table{hyd.table}" if hyd.table else ""
+    return {"hydrodynamics": f"{hyd.kind}:{hyd.beads}{tab}"}
 
 
 def bead_radius(ch):
@@ -203,3 +235,76 @@ def bead_drag(ch, hyd: Hydrodynamics, start, t_hat, n_hat, centre, betad, xd, r_
     f = jnp.zeros((N, 2), F.dtype).at[link].add(F)
     Mz = jnp.zeros((N,), F.dtype).at[link].add(torque)
     return f, Mz, f_c, M_c
+
+
+# ------------------------------------------------------------------------ tabulated drag
+def frame_resistance(ch, phi):
+    """The two-body swimmer's resistance ``R`` (6, 6) in the cargo's frame (``theta = 0``)
+    at bend ``phi``: ``(f_c, M_c, f, M) = -R (v_c, theta', v, beta')``, with ``f_c, M_c``
+    the cargo's force and torque about its centre, ``f, M`` the link's about its centre
+    and ``v_c, v`` the centres' velocities. ``R = K^T M^-1 K`` with ``K`` the rigid-body
+    map from these six rates to the spheres' ``(u_x, u_y, omega_z)``: the same forces as
+    :func:`bead_drag`. Symmetric positive definite (power)."""
+    hyd = ch.hydrodynamics
+    a = bead_radius(ch)
+    s = bead_arclength(ch.l[0], a, hyd.beads)  # (m,)
+    t_hat = jnp.stack([jnp.cos(phi), jnp.sin(phi)])
+    n_hat = _perp(t_hat)
+    xb = s[:, None] * t_hat
+    has_cargo = ch.r > 0
+    r = jnp.where(has_cargo, ch.r, a)
+    x = jnp.concatenate([jnp.stack([-ch.r, jnp.zeros_like(ch.r)])[None], xb], axis=0)
+    m = hyd.beads
+    radii = jnp.concatenate([r[None], jnp.full((m,), a)])
+    M = grand_mobility(x, radii, np.concatenate([[-1], np.zeros(m, int)]),
+                       hyd.kind == "interacting", ch.mu)
+    keep = jnp.where(has_cargo, 1.0, 0.0)
+    cargo_rows = jnp.asarray(np.arange(3 * (m + 1)) < 3)
+    M = M * jnp.where(cargo_rows[:, None] ^ cargo_rows[None, :], keep, 1.0)
+    arm = s - 0.5 * ch.l[0]
+    zero, one = jnp.zeros((m,)), jnp.ones((m,))
+    tail = jnp.stack([jnp.stack([zero, zero, zero, one, zero, arm * n_hat[0]], -1),
+                      jnp.stack([zero, zero, zero, zero, one, arm * n_hat[1]], -1),
+                      jnp.stack([zero, zero, zero, zero, zero, one], -1)], axis=1)
+    K = jnp.concatenate([keep * jnp.eye(3, 6), tail.reshape(3 * m, 6)], axis=0)
+    return K.T @ jsl.cho_solve(jsl.cho_factor(M, lower=True), K)
+
+
+def _chebyshev(x, n: int):
+    """``T_0(x) .. T_{n-1}(x)`` (n,) by the three-term recurrence."""
+    T = [jnp.ones_like(x), x]
+    for _ in range(n - 2):
+        T.append(2 * x * T[-1] - T[-2])
+    return jnp.stack(T[:n])
+
+
+def resistance_table(ch):
+    """Chebyshev coefficients (n, 6, 6) of :func:`frame_resistance` over
+    ``|phi| <= TABLE_RANGE``: interpolation at the ``n = table`` Chebyshev points
+    ``phi_j = TABLE_RANGE cos(pi (j + 1/2) / n)`` (``docs/model.md``, "Tabulated drag")."""
+    import jax
+
+    n = ch.hydrodynamics.table
+    x = np.cos(np.pi * (np.arange(n) + 0.5) / n)  # x[n - 1 - j] = -x[j]
+    # the reflection y -> -y maps phi to -phi: R(-phi) = S R(phi) S, so only the nodes with
+    # phi >= 0 are computed (the middle one, phi = 0, too for odd n)
+    half = (n + 1) // 2
+    computed = jax.vmap(lambda p: frame_resistance(ch, p))(jnp.asarray(TABLE_RANGE * x[:half]))
+    S = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
+    mirrored = (S[:, None] * S[None, :]) * computed[: n - half][::-1]
+    values = jnp.concatenate([computed, mirrored], axis=0)
+    T = np.cos(np.outer(np.arange(n), np.arccos(x))) * (2.0 / n)
+    T[0] *= 0.5
+    return jnp.einsum("kj,jab->kab", T, values)
+
+
+def tabulated_drag(C, ch, th, phi, v_c, thd, v, betad):
+    """Forces of the tabulated model (:func:`bead_drag`'s outputs for ``N = 1``) from the
+    coefficients ``C`` of :func:`resistance_table`: the cargo-frame resistance at ``phi``,
+    applied to the velocities turned into that frame and the forces turned back."""
+    R = jnp.tensordot(_chebyshev(phi / TABLE_RANGE, C.shape[0]), C, axes=1)
+    c, s = jnp.cos(th), jnp.sin(th)
+    rot = jnp.array([[c, -s], [s, c]])
+    U = jnp.concatenate([rot.T @ v_c, thd[None], rot.T @ v[0], betad])
+    W = -R @ U
+    return (rot @ W[3:5])[None], W[5:], rot @ W[:2], W[2]

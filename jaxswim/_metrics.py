@@ -38,7 +38,10 @@ class RESULTS:
       is not the orbit a swimmer settles on;
     - ``imprecise`` (9, ``"imprecise"``): the orbit is solved, but ``V``'s error estimate
       ``V_error`` exceeds ``precision_tol`` of ``|V|``: the mean speed is lost to round-off
-      (stiff, slow designs whose speed is many orders below their oscillation).
+      (stiff, slow designs whose speed is many orders below their oscillation);
+    - ``outside_table`` (10, ``"outside_table"``): the orbit bends past ``|phi| <= pi/2``,
+      the range of a tabulated drag (``Hydrodynamics(table=...)``), where the table does
+      not hold.
     """
 
     successful = 0
@@ -51,10 +54,11 @@ class RESULTS:
     line_search_failed = 7
     unstable = 8
     imprecise = 9
+    outside_table = 10
 
     _names = ("converged", "not_converged", "invalid", "under_resolved", "nonfinite",
               "max_iterations", "integrator_failed", "line_search_failed", "unstable",
-              "imprecise")
+              "imprecise", "outside_table")
     _messages = (
         "",
         "Newton's method did not converge (its error estimate stayed above tol within "
@@ -73,6 +77,8 @@ class RESULTS:
         "V is not resolved: its error estimate V_error (two independent evaluations of the "
         "mean and the orbit's error) exceeds precision_tol of |V|, so V is round-off, not a "
         "result; report |V| < V_error",
+        "the orbit bends past the tabulated drag's range |phi| <= pi/2 "
+        "(Hydrodynamics(table=...)); use table=0 (the drag evaluated directly)",
     )
 
     @classmethod
@@ -106,13 +112,14 @@ STATUS_NAMES = {c: RESULTS.name(c) for c in RESULTS.codes()}
 
 
 def status_code(*, nonfinite, not_converged, under_resolved=False, integrator_failed=False,
-                unstable=False, imprecise=False):
+                unstable=False, imprecise=False, outside_table=False):
     """The :class:`RESULTS` code of one result from its failure tests (traced booleans), the
     most basic failure first: non-finite, integrator, Newton, resolution, precision, then
     stability (multipliers that overflow, as in the stiffest corner where ``V`` is round-off
     anyway, do not hide the precision failure)."""
     code = jnp.where(unstable, RESULTS.unstable, RESULTS.successful)
-    for test, c in ((imprecise, RESULTS.imprecise),
+    for test, c in ((outside_table, RESULTS.outside_table),
+                    (imprecise, RESULTS.imprecise),
                     (under_resolved, RESULTS.tail_under_resolved),
                     (not_converged, RESULTS.newton_not_converged),
                     (integrator_failed, RESULTS.integrator_failed),

@@ -79,7 +79,8 @@ class Prediction:
                 "missing": list(self.missing)}
 
 
-def _optimum(sw: PhysicalSwimmer, model, fix_delta, n_starts):
+def _optimum(sw: PhysicalSwimmer, model, fix_delta, n_starts, hydrodynamics=None):
+    from ._design import PaperCase
     from ._optimize import optimize
 
     fix = {"omega": sw.omega}
@@ -89,14 +90,16 @@ def _optimum(sw: PhysicalSwimmer, model, fix_delta, n_starts):
     else:
         bounds["delta"] = DELTA_BOUNDS
     eps = sw.epsilon if model == "full" else None
-    res = optimize("V", sw.case, model=model, epsilon=eps, gamma=sw.gamma, fix=fix,
-                   bounds=bounds, n_starts=n_starts)
+    res = optimize("V", PaperCase(sw.case, hydrodynamics), model=model, epsilon=eps,
+                   gamma=sw.gamma, fix=fix, bounds=bounds, n_starts=n_starts)
     return res
 
 
-def predict(p, model="leading-order", *, n_starts=6) -> Prediction:
+def predict(p, model="leading-order", *, n_starts=6, hydrodynamics=None) -> Prediction:
     """Table II predictions of the preset or user swimmer ``p`` (a :class:`Preset`, a preset
-    name, or a :class:`PhysicalSwimmer`) with ``model`` ``'leading-order'`` or ``'full'``."""
+    name, or a :class:`PhysicalSwimmer`) with ``model`` ``'leading-order'`` or ``'full'``,
+    and the drag model ``hydrodynamics`` (default RFT, the paper's; a
+    :class:`~jaxswim.Hydrodynamics` or its kind name)."""
     if isinstance(p, str):
         p = preset(p)
     elif isinstance(p, PhysicalSwimmer):
@@ -115,8 +118,8 @@ def predict(p, model="leading-order", *, n_starts=6) -> Prediction:
                           claims=tuple((t, None) for t, _ in p.claims), **base)
     e2 = model == "leading-order"
     flags = []
-    ra = _optimum(sw, model, True, n_starts)
-    rd = _optimum(sw, model, False, n_starts)
+    ra = _optimum(sw, model, True, n_starts, hydrodynamics)
+    rd = _optimum(sw, model, False, n_starts, hydrodynamics)
     for tag, r in (("alpha-optimum", ra), ("alpha,delta-optimum", rd)):
         if not r.converged:
             flags.append(f"{tag} not converged")
@@ -134,13 +137,14 @@ def predict(p, model="leading-order", *, n_starts=6) -> Prediction:
     return dataclasses.replace(pred, claims=claims)
 
 
-def table2(model="leading-order", names=None, *, n_starts=6, progress=None) -> list:
+def table2(model="leading-order", names=None, *, n_starts=6, progress=None,
+           hydrodynamics=None) -> list:
     """:func:`predict` for every preset (or ``names``), in Table II's order."""
     out = []
     for key in (names or list(PRESETS)):
         if progress:
             progress(f"{key} ({model})")
-        out.append(predict(key, model, n_starts=n_starts))
+        out.append(predict(key, model, n_starts=n_starts, hydrodynamics=hydrodynamics))
     return out
 
 

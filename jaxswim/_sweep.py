@@ -611,11 +611,11 @@ def _write_table(out, family, pieces):
     """Write the output from ``pieces`` (an iterator of ``(designs, results)`` per chunk, in
     order), one chunk in memory at a time; atomically (temporary file, then rename)."""
     COLUMNS = columns(family)
-    (label, value), = family.label.items()
+    labels = family.label
 
     def table(original, res):
         m = next(iter(original.values())).size
-        cols = {label: np.full(m, value, dtype=object)}
+        cols = {k: np.full(m, v, dtype=object) for k, v in labels.items()}
         cols.update(original)
         for k in METRICS:
             cols[k] = res[k]
@@ -636,7 +636,7 @@ def _write_table(out, family, pieces):
                     writer = pq.ParquetWriter(f, t.schema)
                 writer.write_table(t)
             if writer is None:  # no designs: an empty table with the columns
-                t = pa.table({c: pa.array([], pa.string() if c in (label, "status")
+                t = pa.table({c: pa.array([], pa.string() if c in labels or c == "status"
                                           else pa.float64()) for c in COLUMNS})
                 writer = pq.ParquetWriter(f, t.schema)
                 writer.write_table(t)
@@ -649,8 +649,10 @@ def _write_table(out, family, pieces):
         f.write((",".join(COLUMNS) + "\n").encode())
         for original, res in pieces:
             cols = table(original, res)
-            num = np.stack([np.asarray(cols[c], dtype=float) for c in COLUMNS[1:-1]], axis=1)
-            lines = [",".join([str(value)] + [repr(float(v)) for v in row] + [st])
+            num = np.stack([np.asarray(cols[c], dtype=float) for c in COLUMNS[len(labels):-1]],
+                           axis=1)
+            head = [str(v) for v in labels.values()]
+            lines = [",".join(head + [repr(float(v)) for v in row] + [st])
                      for row, st in zip(num, cols["status"])]
             if lines:
                 f.write(("\n".join(lines) + "\n").encode())

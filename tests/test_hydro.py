@@ -201,6 +201,9 @@ def test_steady_state_power_balance_and_the_small_amplitude_limit():
     (js.Hydrodynamics("interacting", 0), "beads"),
     (js.Hydrodynamics("interacting", 2.5), "beads"),
     (js.Hydrodynamics("interacting", True), "beads"),
+    (js.Hydrodynamics("interacting", 4, -1), "table"),
+    (js.Hydrodynamics("interacting", 4, 2.0), "table"),
+    (js.Hydrodynamics("rft", 12, 16), "table"),
 ])
 def test_bad_hydrodynamics_is_refused(value, needle):
     with pytest.raises(ValueError, match=needle):
@@ -227,7 +230,98 @@ def test_cli_simulate_with_interaction_and_bad_flags(capsys):
     assert out["V"] == pytest.approx(float(js.steady_state(sw).V), rel=1e-10)
     for bad, needle in ((["--hydrodynamics", "stokes"], "--hydrodynamics"),
                         (["--beads", "4"], "--beads"),
-                        (["--hydrodynamics", "beads", "--beads", "0"], "--beads")):
+                        (["--hydrodynamics", "beads", "--beads", "0"], "--beads"),
+                        (["--table", "16"], "--table"),
+                        (["--hydrodynamics", "beads", "--table", "0"], "--table")):
         assert main(["simulate", *bad]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and needle in err[0], err
+
+
+# ------------------------------------------------------------------ 7. the tabulated drag
+def test_table_interpolates_the_resistance_and_equals_the_direct_forces():
+    """The cargo-frame resistance of the two-body swimmer against its Chebyshev table over
+    |phi| <= pi/2. With 4 spheres per link the resistance is smooth there and the error
+    falls spectrally with the node count n, to round-off at 32 (with more spheres, those
+    that start to overlap the cargo inside the range are C^1 kinks and the rate is algebraic:
+    docs/model.md, "Tabulated drag"). The table's forces are the direct model's
+    (K^T M^-1 K against bead_drag)."""
+    from jaxswim._chain import as_chain, tabulate
+
+    base = as_chain(js.Swimmer.nondimensional("i", *FIG2A))
+    phis = np.linspace(-H.TABLE_RANGE, H.TABLE_RANGE, 61)
+    ch = base.replace(hydrodynamics=js.Hydrodynamics("interacting", 4, 8))
+    ref = np.asarray(jax.vmap(lambda p: H.frame_resistance(ch, p))(jnp.asarray(phis)))
+    scale = np.abs(ref).max()
+    errs = []
+    for n in (8, 16, 32, 64):
+        C = tabulate(ch.replace(hydrodynamics=js.Hydrodynamics("interacting", 4, n))).drag_table
+        app = np.asarray(jax.vmap(lambda p: jnp.tensordot(H._chebyshev(p / H.TABLE_RANGE, n),
+                                                          C, 1))(jnp.asarray(phis)))
+        errs.append(np.abs(app - ref).max() / scale)
+    print("table interpolation errors at n = 8, 16, 32, 64:", errs)
+    assert errs[1] < 1e-3 * errs[0] and errs[2] < 1e-3 * errs[1] and max(errs[2:]) < 1e-12
+    # the table's forces are the direct model's: same generalised balance at a bent state
+    q = jnp.array([0.1, -0.2, 0.3, 0.6])
+    qd = jnp.array([0.3, -0.1, 0.5, -0.8])
+    tab = tabulate(ch.replace(hydrodynamics=js.Hydrodynamics("interacting", 4, 64)))
+    for name in ("f", "M", "f_c", "M_c"):
+        a, b = getattr(_Bodies(tab, q, qd), name), getattr(_Bodies(ch, q, qd), name)
+        assert np.allclose(a, b, rtol=0, atol=1e-5 * np.abs(b).max()), name
+
+
+def test_tabulated_steady_state_and_gradient_equal_the_direct_ones():
+    """V, P and dV/dalpha of the collocation steady state with the table (32 nodes) against
+    the drag evaluated at every node (4 spheres per link, Fig. 2(a)'s design, eps 0.4)."""
+    def run(hyd):
+        def V(alpha):
+            sw = js.Swimmer.nondimensional("i", 0.5, alpha, 2.0, 3.0, 0.4)
+            ss = js.steady_state(sw.replace(hydrodynamics=hyd))
+            return ss.V, (ss.P, ss.status)
+        (v, (p, st)), g = jax.value_and_grad(V, has_aux=True)(10.0)
+        return float(v), float(p), int(st), float(g)
+
+    direct = run(js.Hydrodynamics("interacting", 4))
+    table = run(js.Hydrodynamics("interacting", 4, 32))
+    print("direct", direct, "table", table)
+    assert direct[2] == table[2] == 0
+    for i in (0, 1, 3):
+        assert rel(table[i], direct[i]) < 1e-4, i
+
+
+def test_an_orbit_past_the_table_range_is_reported(monkeypatch):
+    """A bend beyond the table's range gets status 'outside_table' (never a silent result):
+    shown by shrinking the range below the orbit's amplitude at eps = 0.4."""
+    monkeypatch.setattr(H, "TABLE_RANGE", 0.05)
+    sw = js.Swimmer.nondimensional("i", *FIG2A, 0.4).replace(
+        hydrodynamics=js.Hydrodynamics("beads", 3, 7))  # shape not used elsewhere: new trace
+    ss = js.steady_state(sw, throw=False)
+    assert ss.status_name() == "outside_table"
+    with pytest.raises(Exception, match="tabulated drag"):
+        js.steady_state(sw)
+
+
+def test_table_needs_the_two_body_swimmer():
+    with pytest.raises(ValueError, match="two-body"):
+        js.Chain.filament(2, 3.0, 2.0, 1.5).replace(
+            hydrodynamics=js.Hydrodynamics("interacting", 4, 16))
+
+
+def test_sweep_names_its_drag_model_and_resume_refuses_another(tmp_path, capsys):
+    """A sweep with --hydrodynamics writes the model in a column (and its manifest), equals
+    the steady state design by design, and --resume with another drag model is refused."""
+    from jaxswim._cli import main
+
+    out = str(tmp_path / "s.csv")
+    args = ["sweep", "--omega", "0.3:0.6:2", "--alpha", "10:10:1", "--delta", "2:2:1",
+            "--epsilon", "0.4", "--out", out]
+    assert main(args + ["--hydrodynamics", "interacting", "--beads", "4"]) == 0
+    rows = list(__import__("csv").DictReader(open(out)))
+    assert [r["hydrodynamics"] for r in rows] == ["interacting:4"] * 2
+    for r in rows:
+        sw = js.Swimmer.nondimensional("i", float(r["omega"]), 10.0, 2.0, 3.0, 0.4)
+        ss = js.steady_state(sw.replace(hydrodynamics=js.Hydrodynamics("interacting", 4)))
+        assert float(r["V"]) == pytest.approx(float(ss.V), rel=1e-9)
+    capsys.readouterr()
+    assert main(args + ["--resume", "--hydrodynamics", "beads", "--beads", "4"]) == 2
+    assert "--resume refused" in capsys.readouterr().err
