@@ -730,6 +730,9 @@ def bench_waveform(settings: dict) -> dict:
 
 
 HYDRO_BEADS = (4, 8, 12)
+#: tabulated drags timed: (kind, spheres per link, Chebyshev nodes)
+HYDRO_TABLES = (("interacting", 4, 16), ("interacting", 12, 16), ("interacting", 12, 32),
+                ("beads", 12, 32))
 
 
 def _hydro_fn(hyd, n):
@@ -763,7 +766,9 @@ def bench_hydro(settings: dict) -> dict:
     for kind in ("interacting", "beads"):
         for m in HYDRO_BEADS:
             models[f"{kind}, {m} per link"] = H(kind, m)
-    out, fns = {}, {}
+    for kind, m, tab in HYDRO_TABLES:
+        models[f"{kind}, {m} per link, table {tab}"] = H(kind, m, tab)
+    out, fns, direct = {}, {}, {}
     refs = {kind: np.asarray(_hydro_fn(H(kind, 24), n)(*args)[0])
             for kind in ("interacting", "beads")}
     for name, hyd in models.items():
@@ -771,12 +776,16 @@ def bench_hydro(settings: dict) -> dict:
         t0 = time.perf_counter()
         V, P, st = map(np.asarray, jax.block_until_ready(f(*args)))
         out[name] = dict(first_call_s=time.perf_counter() - t0, nodes=n,
-                         status_counts=np.bincount(st, minlength=10).tolist())
+                         status_counts=np.bincount(st, minlength=11).tolist())
         if hyd.kind != "rft":
             ok = st == 0
             ok &= np.isfinite(refs[hyd.kind])
             out[name]["V_rel_err_vs_24_per_link"] = (rel_err(V[ok], refs[hyd.kind][ok])
                                                      if ok.any() else None)
+        if hyd.table == 0:
+            direct[(hyd.kind, hyd.beads)] = V
+        elif (hyd.kind, hyd.beads) in direct:  # the table's own error: against no table
+            out[name]["V_rel_err_vs_no_table"] = rel_err(V, direct[(hyd.kind, hyd.beads)])
         fns[name] = (lambda f=f: jax.block_until_ready(f(*args)))
     timed = interleaved_medians(fns, settings["repeats"])
     for name, (t, times) in timed.items():
@@ -801,15 +810,18 @@ def bench_hydro(settings: dict) -> dict:
 
 def hydro_markdown(r: dict) -> str:
     lines = ["| drag model (case i, epsilon = 0.4) | designs/s | rate / RFT | V rel. err. vs 24 "
-             "per link (median, max) | status counts |", "|---|---:|---:|---:|---|"]
+             "per link (median, max) | table's V rel. err. vs no table (max) | status counts |",
+             "|---|---:|---:|---:|---:|---|"]
     rft = r["hydro"]["rft"]["designs_per_s"]
     for name, v in r["hydro"].items():
         e = v.get("V_rel_err_vs_24_per_link")
         acc = f"{fmt(e['median'])}, {fmt(e['max'])}" if e else "-"
         base = rft if not name.startswith("filament") else \
             r["hydro"]["filament 16 links, rft"]["designs_per_s"]
+        tab = v.get("V_rel_err_vs_no_table")
         lines.append(f"| {name} | {fmt(v['designs_per_s'])} | {fmt(v['designs_per_s'] / base)}"
-                     f" | {acc} | {v['status_counts'][:5]} |")
+                     f" | {acc} | {fmt(tab['max']) if tab else '-'} | "
+                     f"{v['status_counts']} |")
     m = r["machine"]
     lines += ["", f"{r['settings']['n_hydro']} designs of the box, medians of "
               f"{r['settings']['repeats']} repeats timed in alternation; the filament rows: "

@@ -16,7 +16,9 @@ interaction; ``beads`` against ``rft`` is the change of drag model.
 3. ``hydrodynamics_table1.csv``: Table I's case (i) speed optimum (omega_v, alpha_v,
    delta_v, V/epsilon^2 at leading order, 8 starts) for each drag model and resolution.
 4. ``hydrodynamics_table2.csv``: the Table II predictions (leading order) of the five
-   swimmers, RFT beside the interacting model (``--beads`` spheres per link).
+   swimmers, RFT beside the bead models (``--beads`` spheres per link);
+   ``hydrodynamics_table2_full.csv``: the same with the full model at each swimmer's
+   epsilon (interacting; RFT's full rows are in ``table2.csv``).
 5. ``hydrodynamics_filament.csv`` and ``hydrodynamics_filament.png``: the Dreyfus-type
    16-link filament (Mn = 2, delta = 10): leading-order V per epsilon^2 against Sp, RFT
    beside the bead models (``FILAMENT_BEADS`` spheres per link).
@@ -44,7 +46,8 @@ TABLE1_V = (0.5713, 10.88)  # case (i) speed optimum's omega_v, alpha_v (RFT, Ta
 TABLE1_MODELS = (("rft", 0), ("beads", 12), ("interacting", 8), ("interacting", 12),
                  ("interacting", 16))
 FILAMENT_LINKS, FILAMENT_BEADS = 16, 2
-PARTS = ("resolution", "delta", "table1", "table2", "filament")
+TABLE2_FULL_TABLE = 0  # direct: these swimmers' epsilon (0.8 to 1.2) can bend past the table
+PARTS = ("resolution", "delta", "table1", "table2", "table2full", "filament")
 
 
 def _done(path, key):
@@ -122,18 +125,22 @@ def table1(js, out, models):
         _append(path, row)
 
 
-def table2(js, out, beads):
+def table2(js, out, beads, model="leading-order"):
+    """Table II at leading order (RFT and interacting), or with the full model at each
+    swimmer's epsilon (interacting, the drag evaluated directly; RFT's full-model rows are
+    in ``table2.csv``)."""
     from jaxswim import _predict
 
-    path = os.path.join(out, "hydrodynamics_table2.csv")
+    full = model == "full"
+    path = os.path.join(out, "hydrodynamics_table2" + ("_full" if full else "") + ".csv")
     done = _done(path, ("hydrodynamics", "name"))
-    for kind in ("rft", "interacting"):
-        hyd = js.Hydrodynamics(kind, beads)
+    for kind in (("interacting",) if full else ("rft", "beads", "interacting")):
+        hyd = js.Hydrodynamics(kind, beads, TABLE2_FULL_TABLE if full else 0)
         for name in _predict.PRESETS:
             if (kind, name) in done:
                 continue
             t = time.perf_counter()
-            p = _predict.predict(name, "leading-order", hydrodynamics=hyd)
+            p = _predict.predict(name, model, hydrodynamics=hyd)
             row = dict(hydrodynamics=kind, beads=beads if kind != "rft" else "", name=name,
                        V_alpha_um_s=_um(p.V_alpha), delta_opt=_g(p.delta_opt),
                        V_alpha_delta_um_s=_um(p.V_alpha_delta),
@@ -239,6 +246,8 @@ def run(args):
         table1(js, args.out, TABLE1_MODELS[:3] if args.quick else TABLE1_MODELS)
     if "table2" in parts:
         table2(js, args.out, args.beads)
+    if "table2full" in parts:
+        table2(js, args.out, args.beads, "full")
     if "filament" in parts:
         filament(js, args.out, np.geomspace(0.5, 12.0, 6 if args.quick else 25))
         filament_figure(args.out)

@@ -12,9 +12,11 @@ Three drag models, chosen by :class:`Hydrodynamics` (static: one compilation eac
   mobility for spheres of different radii, overlapping or not, with translation-rotation
   coupling (Wajnryb et al. 2013; Zuk et al. 2014). Every sphere moves with its body; the
   forces follow from ``F = -M^-1 U`` and act on the bodies as a force and a torque each.
-- ``"beads"``: the same discretisation with every mobility block between two different
-  bodies removed, so each body feels only its own motion; ``"interacting"`` minus
-  ``"beads"`` is the effect of the interaction alone.
+- ``"beads"``: the same discretisation with every mobility block between the cargo and
+  the tail removed, so the cargo and the tail each feel only their own motion (the tail's
+  spheres, of all its links, still see each other: the tail's own hydrodynamics, which
+  RFT approximates locally, is kept); ``"interacting"`` minus ``"beads"`` is the effect of
+  the cargo-tail interaction alone.
 
 Motion is planar (centres in ``z = 0``, forces in the plane, torques about ``z``): by the
 reflection symmetry ``z -> -z`` the in-plane block of the 3D mobility is exact, so each
@@ -154,7 +156,8 @@ def grand_mobility(x, a, body, interacting: bool, mu):
     """The planar grand mobility ``M`` (3n, 3n) of ``n`` spheres: centres ``x`` (n, 2),
     radii ``a`` (n,), ``body`` (n,) the index of the body each belongs to (static numpy).
     Order ``(u_x, u_y, omega_z)`` per sphere; ``M (F_x, F_y, T_z) = (u_x, u_y, omega_z)``.
-    Without ``interacting``, blocks between spheres of different bodies are zero."""
+    Without ``interacting``, blocks between the cargo (``body == -1``) and the tail
+    (``body >= 0``) are zero."""
     n = x.shape[0]
     eye = jnp.eye(n, dtype=x.dtype)
     d = x[:, None, :] - x[None, :, :]
@@ -167,7 +170,8 @@ def grand_mobility(x, a, body, interacting: bool, mu):
     rI = jnp.where(eye > 0, 1 / (8 * math.pi * a**3)[:, None], rI)
     c = jnp.where(eye > 0, 0.0, c)
     if not interacting:
-        same = jnp.asarray(body[:, None] == body[None, :], x.dtype)
+        tail = body >= 0
+        same = jnp.asarray(tail[:, None] == tail[None, :], x.dtype)
         tI, tR, rI, c = tI * same, tR * same, rI * same, c * same
     tt = tI[..., None, None] * jnp.eye(2) + tR[..., None, None] * rhat[..., :, None] * rhat[
         ..., None, :]

@@ -114,14 +114,15 @@ STATUS_NAMES = {c: RESULTS.name(c) for c in RESULTS.codes()}
 def status_code(*, nonfinite, not_converged, under_resolved=False, integrator_failed=False,
                 unstable=False, imprecise=False, outside_table=False):
     """The :class:`RESULTS` code of one result from its failure tests (traced booleans), the
-    most basic failure first: non-finite, integrator, Newton, resolution, precision, then
-    stability (multipliers that overflow, as in the stiffest corner where ``V`` is round-off
+    most basic failure first: non-finite, integrator, an orbit outside a tabulated drag's
+    range (the cause of any Newton, resolution or precision failure then), Newton,
+    resolution, precision, then stability (multipliers that overflow, as in the stiffest corner where ``V`` is round-off
     anyway, do not hide the precision failure)."""
     code = jnp.where(unstable, RESULTS.unstable, RESULTS.successful)
-    for test, c in ((outside_table, RESULTS.outside_table),
-                    (imprecise, RESULTS.imprecise),
+    for test, c in ((imprecise, RESULTS.imprecise),
                     (under_resolved, RESULTS.tail_under_resolved),
                     (not_converged, RESULTS.newton_not_converged),
+                    (outside_table, RESULTS.outside_table),  # the cause of the others then
                     (integrator_failed, RESULTS.integrator_failed),
                     (nonfinite, RESULTS.nonfinite)):
         code = jnp.where(test, c, code)

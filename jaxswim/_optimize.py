@@ -49,6 +49,7 @@ from . import _config
 from ._batch import as_family, design_leading_order
 from ._collocation import Collocation, collocation_steady_state, default_nodes
 from ._design import Family, Filament, PaperCase
+from ._hydro import Hydrodynamics
 from ._leading_order import leading_order
 from ._metrics import RESULTS
 from ._model import CASES
@@ -469,9 +470,13 @@ def _build(objective, family, model, n, use_log, memory_size, method="lbfgs"):
 
 def _sign(family, consts):
     """The sign of the leading-order V at the family's reference design (the swimming
-    direction: -1 for case iii, which swims towards its head)."""
+    direction: -1 for case iii, which swims towards its head), with resistive-force theory
+    whatever the family's drag model: the direction is the case's, and with cargo-tail
+    interaction a design may swim the other way (its V then counts as negative)."""
     q = dict(family.reference)
     q.update(zip(family.constants, consts))
+    if getattr(family, "hydrodynamics", Hydrodynamics()).kind != "rft":
+        family = dataclasses.replace(family, hydrodynamics=Hydrodynamics())
     V = design_leading_order(family, q)[0]
     return 1.0 if float(V) >= 0 else -1.0
 

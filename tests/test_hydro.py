@@ -272,7 +272,9 @@ def test_table_interpolates_the_resistance_and_equals_the_direct_forces():
 
 def test_tabulated_steady_state_and_gradient_equal_the_direct_ones():
     """V, P and dV/dalpha of the collocation steady state with the table (32 nodes) against
-    the drag evaluated at every node (4 spheres per link, Fig. 2(a)'s design, eps 0.4)."""
+    the drag evaluated at every node (4 spheres per link, Fig. 2(a)'s design, eps 0.4),
+    where the table is exact to round-off (the interpolation test): equal to 1e-9 (seen:
+    1e-13)."""
     def run(hyd):
         def V(alpha):
             sw = js.Swimmer.nondimensional("i", 0.5, alpha, 2.0, 3.0, 0.4)
@@ -286,7 +288,7 @@ def test_tabulated_steady_state_and_gradient_equal_the_direct_ones():
     print("direct", direct, "table", table)
     assert direct[2] == table[2] == 0
     for i in (0, 1, 3):
-        assert rel(table[i], direct[i]) < 1e-4, i
+        assert rel(table[i], direct[i]) < 1e-9, i
 
 
 def test_an_orbit_past_the_table_range_is_reported(monkeypatch):
