@@ -327,3 +327,17 @@ def test_sweep_names_its_drag_model_and_resume_refuses_another(tmp_path, capsys)
     capsys.readouterr()
     assert main(args + ["--resume", "--hydrodynamics", "beads", "--beads", "4"]) == 2
     assert "--resume refused" in capsys.readouterr().err
+
+
+def test_optimiser_direction_is_the_case_s_whatever_the_drag():
+    """'V' maximises speed in the case's swimming direction (RFT at the reference design):
+    with 4 spheres per link the interacting reference design swims backwards, and the
+    direction must still be case (i)'s forward one, as for RFT."""
+    from jaxswim import _optimize
+    from jaxswim._batch import design_leading_order
+
+    fam = js.PaperCase("i", js.Hydrodynamics("interacting", 4))
+    consts, cvec = _optimize.family_constants(fam, None, 3.0, None)
+    q = dict(fam.reference, **consts)
+    assert float(design_leading_order(fam, q)[0]) < 0  # this drag swims backwards here
+    assert _optimize._sign(fam, cvec) == _optimize._sign(js.PaperCase("i"), cvec) == 1.0
