@@ -18,9 +18,11 @@ delta uniform in [0.5, 5]; numpy RNG with a fixed seed):
 6. The stiff corner (omega = 5e-5, alpha = 1.9e-3, delta = 2.15, each perturbed by up to 1%).
 7. Floating-point operations per design from XLA's cost analysis, and the GFLOP/s achieved.
 9. ``--hydrodynamics`` (a separate run): the steady state with the bead models
-   (``interacting`` and ``beads``, 4 to 12 spheres per link) next to RFT on the same
-   case-(i) designs, their V against 24 spheres per link (the digits converged at each
-   resolution), and a 16-link filament (:func:`bench_hydro`). Run it pinned to one core
+   (``interacting`` and ``beads``, 4 to 12 spheres per link), directly and with the
+   two-body drag tabulated in the bend (``HYDRO_TABLES``), next to RFT on the same
+   case-(i) designs; their V against 24 spheres per link (the digits converged at each
+   resolution) and, for the tables, against the same model untabulated; and a 16-link
+   filament (:func:`bench_hydro`). Run it pinned to one core
    (``taskset -c 0``): on two threads XLA's CPU runtime deadlocked on the bead model with
    16 or more spheres per link (README, "Hydrodynamic interaction").
 8. ``--waveform`` (a separate run): the steady state of a K = 7 field waveform, on the full

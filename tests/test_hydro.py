@@ -195,6 +195,26 @@ def test_steady_state_power_balance_and_the_small_amplitude_limit():
     assert rel(ss.V, base.V) > 0.05
 
 
+def test_orbit_is_half_wave_antisymmetric_under_time_integration():
+    """The collocation orbit assumes a(t + T/2) = -a(t) (the reflection symmetry of the
+    model). Integrated in time by diffrax (the drag evaluated directly, no collocation),
+    the bead model started on the orbit reaches minus its start half a period later, and
+    its start again after a full period."""
+    sw = js.Swimmer.nondimensional("i", *FIG2A, 0.3).replace(
+        hydrodynamics=js.Hydrodynamics("interacting", 4))
+    tau, A, res, _, _ = js.periodic_orbit(sw, 16)
+    assert tau[0] == 0 and float(res) < 1e-9
+    T = 2 * math.pi / FIG2A[0]
+    q0 = jnp.concatenate([jnp.zeros(2), A[0]])
+    tr = js.simulate(sw, T, q0=q0, ts=jnp.array([0.5 * T, T]))
+    half, full = np.asarray(tr.q[0, 2:]), np.asarray(tr.q[1, 2:])
+    scale = np.abs(np.asarray(A)).max()
+    print("half-wave gaps", np.abs(half + A[0]).max() / scale,
+          np.abs(full - A[0]).max() / scale)
+    assert np.abs(half + np.asarray(A[0])).max() < 1e-7 * scale
+    assert np.abs(full - np.asarray(A[0])).max() < 1e-7 * scale
+
+
 # ------------------------------------------------------------------ 6. bad input
 @pytest.mark.parametrize("value,needle", [
     ("stokesian", "hydrodynamics"), (3, "hydrodynamics"),
