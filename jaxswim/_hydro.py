@@ -305,8 +305,11 @@ def resistance_table(ch):
 def tabulated_drag(C, ch, th, phi, v_c, thd, v, betad):
     """Forces of the tabulated model (:func:`bead_drag`'s outputs for ``N = 1``) from the
     coefficients ``C`` of :func:`resistance_table`: the cargo-frame resistance at ``phi``,
-    applied to the velocities turned into that frame and the forces turned back."""
-    R = jnp.tensordot(_chebyshev(phi / TABLE_RANGE, C.shape[0]), C, axes=1)
+    applied to the velocities turned into that frame and the forces turned back. Past the
+    range the resistance is held at its edge value (bounded, so that Newton's iterates that
+    stray there can come back; an orbit that ends there is flagged ``outside_table``)."""
+    x = jnp.clip(phi / TABLE_RANGE, -1.0, 1.0)
+    R = jnp.tensordot(_chebyshev(x, C.shape[0]), C, axes=1)
     c, s = jnp.cos(th), jnp.sin(th)
     rot = jnp.array([[c, -s], [s, c]])
     U = jnp.concatenate([rot.T @ v_c, thd[None], rot.T @ v[0], betad])
