@@ -810,6 +810,12 @@ def bench_hydro(settings: dict) -> dict:
     return out
 
 
+def machine_line(m: dict) -> str:
+    """The machine as the separate runs' table footers name it (``machine_info()``)."""
+    return (f"{m['cpu_count']} CPU cores, jax {m['jax']} on {m['backend']}, load average at "
+            f"start {m['loadavg']}")
+
+
 def hydro_markdown(r: dict) -> str:
     lines = ["| drag model (case i, epsilon = 0.4) | designs/s | rate / RFT | V rel. err. vs 24 "
              "per link (median, max) | table's V rel. err. vs no table (max) | status counts |",
@@ -828,8 +834,7 @@ def hydro_markdown(r: dict) -> str:
     lines += ["", f"{r['settings']['n_hydro']} designs of the box, medians of "
               f"{r['settings']['repeats']} repeats timed in alternation; the filament rows: "
               f"{r['settings']['n_hydro_filament']} designs, Sp 1.5 to 6, Mn 2, delta 10, "
-              f"epsilon 0.3, its own RFT the base; {m['cpu_count']} CPU cores, jax {m['jax']} "
-              f"on {m['backend']}, load average at start {m['loadavg']}."]
+              f"epsilon 0.3, its own RFT the base; {machine_line(m)}."]
     return "\n".join(lines)
 
 
@@ -850,8 +855,7 @@ def wave_markdown(r: dict) -> str:
     m = r["machine"]
     lines += ["", f"{r['waveform']['sinusoid']['designs']} designs of the box (diffrax: "
               f"{r['settings']['n_diffrax']}), medians of {r['settings']['repeats']} repeats "
-              f"timed in alternation; {m['cpu_count']} CPU cores, jax {m['jax']} on "
-              f"{m['backend']}, load average at start {m['loadavg']}."]
+              f"timed in alternation; {machine_line(m)}."]
     return "\n".join(lines)
 
 

@@ -235,23 +235,21 @@ class TabulatedChain(Chain):
     drag_table: jax.Array = None
 
     def replace(self, **changes) -> "Chain":
-        fields = {f: getattr(self, f) for f in Chain.__dataclass_fields__}
-        fields.update(changes)
-        return tabulate(Chain(**fields))
+        return tabulate(Chain(**{**_chain_fields(self), **changes}))
+
+
+def _chain_fields(ch: Chain) -> dict:
+    return {f: getattr(ch, f) for f in Chain.__dataclass_fields__}
 
 
 def tabulate(ch: Chain) -> Chain:
-    """``ch`` with its drag tabulated when ``ch.hydrodynamics.table > 0`` (the two-body
-    swimmer only: ``ValueError`` otherwise, at trace time); ``ch`` itself otherwise."""
+    """``ch`` with its drag tabulated when ``ch.hydrodynamics.table > 0`` (a chain with a
+    table has one link: :class:`Chain` refuses others); ``ch`` itself otherwise."""
     from ._hydro import resistance_table
 
     if isinstance(ch, TabulatedChain) or ch.hydrodynamics.table == 0:
         return ch
-    if ch.links != 1:
-        raise ValueError(f"a tabulated drag (Hydrodynamics(table=...)) needs the two-body "
-                         f"swimmer (one link); got a chain of {ch.links} links")
-    fields = {f: getattr(ch, f) for f in Chain.__dataclass_fields__}
-    return TabulatedChain(**fields, drag_table=resistance_table(ch))
+    return TabulatedChain(**_chain_fields(ch), drag_table=resistance_table(ch))
 
 
 def outside_table(ch: Chain, A):

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import jax.scipy.linalg as jsl
 import numpy as np
@@ -201,6 +202,23 @@ def bead_arclength(l, a, beads: int):
     return c + (l - 2 * c) * (np.arange(beads) / (beads - 1))
 
 
+def _swimmer_mobility(ch, hyd: Hydrodynamics, r_c, xb, a, link):
+    """The grand mobility of the cargo sphere (centre ``r_c``) and the tail's spheres
+    (centres ``xb`` (n, 2), radius ``a``, ``link`` (n,) their links), cargo first, and
+    ``keep`` (1, or 0 without a cargo: ``r = 0``). Without a cargo a stand-in sphere of
+    radius ``a`` keeps the algebra finite and is decoupled from the tail; its force is to
+    be dropped (times ``keep``)."""
+    has_cargo = ch.r > 0
+    r = jnp.where(has_cargo, ch.r, a)
+    x = jnp.concatenate([r_c[None], xb], axis=0)
+    radii = jnp.concatenate([r[None], jnp.full((xb.shape[0],), a)])
+    M = grand_mobility(x, radii, np.concatenate([[-1], link]), hyd.kind == "interacting",
+                       ch.mu)
+    keep = jnp.where(has_cargo, 1.0, 0.0)
+    cargo_rows = jnp.asarray(np.arange(3 * x.shape[0]) < 3)
+    return M * jnp.where(cargo_rows[:, None] ^ cargo_rows[None, :], keep, 1.0), keep
+
+
 def bead_drag(ch, hyd: Hydrodynamics, start, t_hat, n_hat, centre, betad, xd, r_c, v_c, thd):
     """Forces and torques of the bead model on each body (module docstring).
 
@@ -218,17 +236,7 @@ def bead_drag(ch, hyd: Hydrodynamics, start, t_hat, n_hat, centre, betad, xd, r_
     dseg = ch.l[:, None] * betad[:, None] * n_hat
     before = jnp.cumsum(dseg, axis=0) - dseg
     ub = xd + before[link] + (s * betad[link])[:, None] * n_hat[link]
-    has_cargo = ch.r > 0
-    r = jnp.where(has_cargo, ch.r, a)  # a stand-in radius keeps the algebra finite at r = 0
-    x = jnp.concatenate([r_c[None], xb], axis=0)
-    radii = jnp.concatenate([r[None], jnp.full((xb.shape[0],), a)])
-    body = np.concatenate([[-1], link])
-    M = grand_mobility(x, radii, body, hyd.kind == "interacting", ch.mu)
-    # no cargo: decouple the stand-in sphere and drop its force
-    keep = jnp.where(has_cargo, 1.0, 0.0)
-    cargo_rows = jnp.asarray(np.arange(3 * x.shape[0]) < 3)
-    mask = jnp.where(cargo_rows[:, None] ^ cargo_rows[None, :], keep, 1.0)
-    M = M * mask
+    M, keep = _swimmer_mobility(ch, hyd, r_c, xb, a, link)
     U = jnp.concatenate([jnp.concatenate([v_c, thd[None]]),
                          jnp.concatenate([ub, betad[link][:, None]], axis=1).reshape(-1)])
     W = -jsl.cho_solve(jsl.cho_factor(M, lower=True), U).reshape(-1, 3)  # M is SPD
@@ -254,17 +262,9 @@ def frame_resistance(ch, phi):
     s = bead_arclength(ch.l[0], a, hyd.beads)  # (m,)
     t_hat = jnp.stack([jnp.cos(phi), jnp.sin(phi)])
     n_hat = _perp(t_hat)
-    xb = s[:, None] * t_hat
-    has_cargo = ch.r > 0
-    r = jnp.where(has_cargo, ch.r, a)
-    x = jnp.concatenate([jnp.stack([-ch.r, jnp.zeros_like(ch.r)])[None], xb], axis=0)
     m = hyd.beads
-    radii = jnp.concatenate([r[None], jnp.full((m,), a)])
-    M = grand_mobility(x, radii, np.concatenate([[-1], np.zeros(m, int)]),
-                       hyd.kind == "interacting", ch.mu)
-    keep = jnp.where(has_cargo, 1.0, 0.0)
-    cargo_rows = jnp.asarray(np.arange(3 * (m + 1)) < 3)
-    M = M * jnp.where(cargo_rows[:, None] ^ cargo_rows[None, :], keep, 1.0)
+    M, keep = _swimmer_mobility(ch, hyd, jnp.stack([-ch.r, jnp.zeros_like(ch.r)]),
+                                s[:, None] * t_hat, a, np.zeros(m, int))
     arm = s - 0.5 * ch.l[0]
     zero, one = jnp.zeros((m,)), jnp.ones((m,))
     tail = jnp.stack([jnp.stack([zero, zero, zero, one, zero, arm * n_hat[0]], -1),
@@ -286,8 +286,6 @@ def resistance_table(ch):
     """Chebyshev coefficients (n, 6, 6) of :func:`frame_resistance` over
     ``|phi| <= TABLE_RANGE``: interpolation at the ``n = table`` Chebyshev points
     ``phi_j = TABLE_RANGE cos(pi (j + 1/2) / n)`` (``docs/model.md``, "Tabulated drag")."""
-    import jax
-
     n = ch.hydrodynamics.table
     x = np.cos(np.pi * (np.arange(n) + 0.5) / n)  # x[n - 1 - j] = -x[j]
     # the reflection y -> -y maps phi to -phi: R(-phi) = S R(phi) S, so only the nodes with

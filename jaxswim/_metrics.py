@@ -116,13 +116,13 @@ def status_code(*, nonfinite, not_converged, under_resolved=False, integrator_fa
     """The :class:`RESULTS` code of one result from its failure tests (traced booleans), the
     most basic failure first: non-finite, integrator, an orbit outside a tabulated drag's
     range (the cause of any Newton, resolution or precision failure then), Newton,
-    resolution, precision, then stability (multipliers that overflow, as in the stiffest corner where ``V`` is round-off
-    anyway, do not hide the precision failure)."""
+    resolution, precision, then stability (multipliers that overflow, as in the stiffest
+    corner where ``V`` is round-off anyway, do not hide the precision failure)."""
     code = jnp.where(unstable, RESULTS.unstable, RESULTS.successful)
     for test, c in ((imprecise, RESULTS.imprecise),
                     (under_resolved, RESULTS.tail_under_resolved),
                     (not_converged, RESULTS.newton_not_converged),
-                    (outside_table, RESULTS.outside_table),  # the cause of the others then
+                    (outside_table, RESULTS.outside_table),
                     (integrator_failed, RESULTS.integrator_failed),
                     (nonfinite, RESULTS.nonfinite)):
         code = jnp.where(test, c, code)
