@@ -41,7 +41,10 @@ class RESULTS:
       (stiff, slow designs whose speed is many orders below their oscillation);
     - ``outside_table`` (10, ``"outside_table"``): the orbit bends past ``|phi| <= pi/2``,
       the range of a tabulated drag (``Hydrodynamics(table=...)``), where the table does
-      not hold.
+      not hold;
+    - ``nonpositive`` (11, ``"nonpositive"``): the optimiser's start has an objective
+      ``<= 0`` (the design swims against the case's direction, or not at all), where the
+      logarithmic objective ``log f`` is undefined: that start cannot be optimised.
     """
 
     successful = 0
@@ -55,10 +58,11 @@ class RESULTS:
     unstable = 8
     imprecise = 9
     outside_table = 10
+    nonpositive = 11
 
     _names = ("converged", "not_converged", "invalid", "under_resolved", "nonfinite",
               "max_iterations", "integrator_failed", "line_search_failed", "unstable",
-              "imprecise", "outside_table")
+              "imprecise", "outside_table", "nonpositive")
     _messages = (
         "",
         "Newton's method did not converge (its error estimate stayed above tol within "
@@ -79,6 +83,9 @@ class RESULTS:
         "result; report |V| < V_error",
         "the orbit bends past the tabulated drag's range |phi| <= pi/2 "
         "(Hydrodynamics(table=...)); use table=0 (the drag evaluated directly)",
+        "the objective is not positive at this start (the design swims against the case's "
+        "direction, or not at all), where its logarithm is undefined, so the start cannot be "
+        "optimised; try other starts, or log_objective=False",
     )
 
     @classmethod

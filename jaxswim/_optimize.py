@@ -336,7 +336,9 @@ def _build(objective, family, model, n, use_log, memory_size, method="lbfgs"):
         m = metrics(jnp.where(free, jnp.exp(x), pfix), consts, case_id)
         f = jnp.asarray(objf(m, sign, index), jnp.float64)
         h = jnp.log(jnp.maximum(f, tiny)) if use_log else f
-        ok = (m["status"] == 0) & jnp.isfinite(f)
+        # log f is undefined where f <= 0 (a design that swims backwards): not a flat
+        # plateau at log(tiny), where a start would "converge" at once with no gradient
+        ok = (m["status"] == 0) & jnp.isfinite(f) & ((f > 0) if use_log else True)
         return jnp.where(ok, h, -jnp.inf), (f, m)
 
     vg = jax.value_and_grad(h_fn, has_aux=True)
@@ -861,15 +863,17 @@ def _waveform_optimize(objective, case, *, waveform, constraint, actuation, pari
 
 def _start_status(carry, conv):
     """The :class:`RESULTS` code of each start: converged; else the steady state's own
-    failure where it failed; else non-finite, a stalled line search, or the iteration limit."""
+    failure where it failed; else a start whose objective is not positive (its logarithm
+    undefined), non-finite, a stalled line search, or the iteration limit."""
     ss = np.asarray(carry["ss_status"])
     finite = np.isfinite(np.asarray(carry["loss"]))
+    f = np.asarray(carry["f"], dtype=float)
+    nonpositive = ~finite & np.isfinite(f) & (f <= 0)  # only a log objective refuses f <= 0
     stalled = np.asarray(carry["fails"]) >= 2
-    return np.where(conv, RESULTS.successful,
-                    np.where(ss != 0, ss,
-                             np.where(~finite, RESULTS.nonfinite,
-                                      np.where(stalled, RESULTS.line_search_failed,
-                                               RESULTS.max_iterations)))).astype(int)
+    return np.select(
+        [conv, ss != 0, nonpositive, ~finite, stalled],
+        [RESULTS.successful, ss, RESULTS.nonpositive, RESULTS.nonfinite,
+         RESULTS.line_search_failed], RESULTS.max_iterations).astype(int)
 
 
 #: the objective's relative loss that defines a design tolerance

@@ -307,6 +307,27 @@ def test_iteration_limit_is_reported_or_raised():
     assert r2.omega == r.omega
 
 
+def test_a_start_with_a_nonpositive_objective_is_not_converged():
+    """A log objective is undefined where f <= 0 (a design swimming backwards): such a start
+    is reported 'nonpositive', never 'converged' with a zero gradient at iteration 0, and it
+    loses to any start that swims forwards, even one that did not converge."""
+    fix = {"alpha": 10.0, "delta": 2.0}
+
+    def lean(m):  # positive for omega > 0.1 only
+        return m["V"] * (m["omega"] - 0.1)
+
+    both = js.optimize(lean, "i", fix=fix, start={"omega": [0.01, 1.0]}, log_objective=True,
+                       throw=False)
+    assert list(both.starts["status"][:1]) == ["nonpositive"]
+    assert not both.starts["converged"][0] and both.starts["iterations"][0] == 0
+    assert both.starts["value"][0] < 0 and both.omega > 0.1 and both.value > 0
+    # only backward starts: not converged, and said why
+    back = js.optimize(lean, "i", fix=fix, start={"omega": [0.01, 0.05]}, log_objective=True,
+                       throw=False)
+    assert not back.converged and back.status == "nonpositive" and back.value < 0
+    assert set(back.starts["status"]) == {"nonpositive"} and "not positive" in back.reason
+
+
 @pytest.mark.parametrize("kwargs,match", [
     (dict(method="bfgs"), "method"), (dict(throw=1), "throw"), (dict(method=None), "method")])
 def test_bad_method_or_throw(kwargs, match):
