@@ -25,6 +25,10 @@ delta uniform in [0.5, 5]; numpy RNG with a fixed seed):
    filament (:func:`bench_hydro`). Run it pinned to one core
    (``taskset -c 0``): on two threads XLA's CPU runtime deadlocked on the bead model with
    16 or more spheres per link (README, "Hydrodynamic interaction").
+10. ``--limit`` (a separate run): the interacting two-body steady state with the
+   Richardson-extrapolated table (``Hydrodynamics(..., extrapolate=True)``, 12 and 24
+   spheres per link) next to RFT and the plain 12-per-link table, and V against the
+   extrapolated tables at 48 and 96 per link (:func:`bench_limit`); pinned to one core too.
 8. ``--waveform`` (a separate run): the steady state of a K = 7 field waveform, on the full
    period (even harmonics) and the half period (odd ones), next to the sinusoid's fast path,
    and plain diffrax with the full-period drive (:func:`bench_waveform`).
@@ -810,6 +814,76 @@ def bench_hydro(settings: dict) -> dict:
     return out
 
 
+#: ``--limit``: the timed models and the two references of the many-spheres limit
+LIMIT_MODELS = (("rft", 0, 0, False), ("interacting", 12, 16, False),
+                ("interacting", 12, 16, True), ("interacting", 16, 16, True),
+                ("interacting", 20, 16, True), ("interacting", 24, 16, True))
+LIMIT_REFS = ((48, 32), (96, 32))
+
+
+def _limit_name(kind, m, tab, ext):
+    if kind == "rft":
+        return "rft"
+    return f"{kind}, {m} per link, table {tab}" + (", extrapolated" if ext else "")
+
+
+def bench_limit(settings: dict) -> dict:
+    """designs/s of the interacting two-body steady state with the Richardson-extrapolated
+    table (``Hydrodynamics(..., extrapolate=True)``) next to RFT and the plain table, and V's
+    relative error against the extrapolated tables at 48 and 96 spheres per link (32 nodes):
+    how many digits of the limit of infinitely many spheres V has."""
+    H = jaxswim.Hydrodynamics
+    d = make_designs(settings["n_hydro"])
+    args = [jnp.asarray(d[k]) for k in ("omega", "alpha", "delta")]
+    n = jaxswim.default_nodes(EPSILON)
+    refs = {}
+    for m, tab in LIMIT_REFS:
+        t0 = time.perf_counter()
+        V, _, st = map(np.asarray, _hydro_fn(H("interacting", m, tab, True), n)(*args))
+        refs[m] = np.where(st == 0, V, np.nan)
+        log(f"reference: {m} per link extrapolated, {time.perf_counter() - t0:.0f} s")
+    out, fns = {}, {}
+    out["references agree (48 vs 96 per link)"] = dict(
+        V_rel_err=rel_err(refs[48][np.isfinite(refs[96])], refs[96][np.isfinite(refs[96])]))
+    for kind, m, tab, ext in LIMIT_MODELS:
+        name = _limit_name(kind, m, tab, ext)
+        f = _hydro_fn(H(kind, m, tab, ext) if kind != "rft" else H("rft"), n)
+        t0 = time.perf_counter()
+        V, P, st = map(np.asarray, jax.block_until_ready(f(*args)))
+        out[name] = dict(first_call_s=time.perf_counter() - t0, nodes=n,
+                         status_counts=np.bincount(st, minlength=12).tolist())
+        if kind != "rft":
+            for m_ref, ref in refs.items():
+                ok = (st == 0) & np.isfinite(ref)
+                out[name][f"V_rel_err_vs_{m_ref}"] = rel_err(V[ok], ref[ok])
+        fns[name] = (lambda f=f: jax.block_until_ready(f(*args)))
+    for name, (t, times) in interleaved_medians(fns, settings["repeats"]).items():
+        out[name].update(seconds=t, times=times, designs=int(d["omega"].size),
+                         designs_per_s=d["omega"].size / t)
+    return out
+
+
+def limit_markdown(r: dict) -> str:
+    lines = ["| drag model (case i, epsilon = 0.4) | designs/s | rate / RFT | V rel. err. vs "
+             "48 per link extrapolated (median, max) | vs 96 per link extrapolated (median, "
+             "max) | status counts |", "|---|---:|---:|---:|---:|---|"]
+    h = r["limit"]
+    rft = h["rft"]["designs_per_s"]
+    cell = lambda e: f"{fmt(e['median'])}, {fmt(e['max'])}" if e else "-"  # noqa: E731
+    for name, v in h.items():
+        if "designs_per_s" not in v:
+            continue
+        lines.append(f"| {name} | {fmt(v['designs_per_s'])} | {fmt(v['designs_per_s'] / rft)}"
+                     f" | {cell(v.get('V_rel_err_vs_48'))} | {cell(v.get('V_rel_err_vs_96'))}"
+                     f" | {v['status_counts']} |")
+    agree = h["references agree (48 vs 96 per link)"]["V_rel_err"]
+    lines += ["", f"The two references (extrapolated, 32 nodes) differ by {cell(agree)} "
+              f"(median, max). {r['settings']['n_hydro']} designs of the box, medians of "
+              f"{r['settings']['repeats']} repeats timed in alternation; "
+              f"{machine_line(r['machine'])}."]
+    return "\n".join(lines)
+
+
 def machine_line(m: dict) -> str:
     """The machine as the separate runs' table footers name it (``machine_info()``)."""
     return (f"{m['cpu_count']} CPU cores, jax {m['jax']} on {m['backend']}, load average at "
@@ -904,7 +978,17 @@ def main(argv=None) -> None:
     p.add_argument("--hydrodynamics", action="store_true",
                    help="only the drag-model comparison (RFT, beads, interacting); writes "
                    "results/steady_state_hydrodynamics.json")
+    p.add_argument("--limit", action="store_true",
+                   help="only the interacting model's many-spheres limit (Richardson-"
+                   "extrapolated tables against RFT and the plain table); writes "
+                   "results/steady_state_limit.json")
     args = p.parse_args(argv)
+    if args.limit:
+        settings = dict(QUICK if args.quick else FULL, quick=args.quick,
+                        n_hydro=8 if args.quick else 64, repeats=3)
+        _separate_run("limit", "steady_state_limit", bench_limit, limit_markdown, settings,
+                      args)
+        return
     if args.hydrodynamics:
         settings = dict(QUICK if args.quick else FULL, quick=args.quick,
                         n_hydro=16 if args.quick else 64,

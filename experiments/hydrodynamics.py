@@ -44,9 +44,10 @@ FIG2A = (0.5, 10.0, 2.0, 3.0)
 TABLE1_V = (0.5713, 10.88)  # case (i) speed optimum's omega_v, alpha_v (RFT, Table I)
 #: Table I rows: (drag model, spheres per link)
 TABLE1_MODELS = (("rft", 0), ("beads", 12), ("interacting", 8), ("interacting", 12),
-                 ("interacting", 16))
+                 ("interacting", 16), ("interacting-extrapolated", 12))
 FILAMENT_LINKS, FILAMENT_BEADS = 16, 2
-TABLE2_FULL_TABLE = 0  # direct: these swimmers' epsilon (0.8 to 1.2) can bend past the table
+TABLE2_FULL_TABLE = 32  # tabulated: the direct drag took over 25 min for one swimmer; an orbit
+# that bends past the table is flagged outside_table
 PARTS = ("resolution", "delta", "table1", "table2", "table2full", "filament")
 
 
@@ -115,7 +116,12 @@ def table1(js, out, models):
         if (kind, str(m)) in done:
             continue
         t = time.perf_counter()
-        fam = js.PaperCase("i", js.Hydrodynamics(kind, m) if m else kind)
+        # "-extrapolated": the Richardson extrapolation from m and 2m spheres per link (the
+        # leading order evaluates it directly; the table, required by the option, is unused)
+        ext = kind.endswith("-extrapolated")
+        base = kind.removesuffix("-extrapolated")
+        fam = js.PaperCase("i", js.Hydrodynamics(base, m, 16 if ext else 0, ext) if m
+                           else kind)
         r = js.optimize("V", fam, throw=False)
         row = dict(hydrodynamics=kind, beads=m, omega_v=repr(float(r.omega)),
                    alpha_v=repr(float(r.alpha)), delta_v=repr(float(r.delta)),
@@ -127,7 +133,7 @@ def table1(js, out, models):
 
 def table2(js, out, beads, model="leading-order"):
     """Table II at leading order (RFT and interacting), or with the full model at each
-    swimmer's epsilon (interacting, the drag evaluated directly; RFT's full-model rows are
+    swimmer's epsilon (interacting, the drag tabulated with TABLE2_FULL_TABLE nodes; RFT's full-model rows are
     in ``table2.csv``)."""
     from jaxswim import _predict
 

@@ -50,6 +50,10 @@ def _build_parser():
                         help="two-body bead models: tabulate the drag at this many "
                         "Chebyshev nodes in the bend (default: no table, the drag "
                         "evaluated directly)")
+        sp.add_argument("--extrapolate", action="store_true",
+                        help="with --table: tabulate the Richardson extrapolation of the "
+                        "resistance at --beads and twice as many spheres per link (the "
+                        "limit of many spheres, to the next order)")
 
     def design(sp, need_eps):
         sp.add_argument("--case", default=FIG2A["case"], help="i, ii or iii (default i)")
@@ -337,14 +341,19 @@ def _hydrodynamics(args):
     if table is not None and (kind == "rft" or not 1 <= table <= 256):
         raise ValueError("--table applies only to --hydrodynamics interacting or beads, "
                          f"with 1 to 256 nodes; got --table={table}")
+    ext = bool(getattr(args, "extrapolate", False))
+    if ext and not table:
+        raise ValueError("--extrapolate needs --table (a tabulated bead model); got "
+                         "--extrapolate without --table")
     return as_hydrodynamics(Hydrodynamics(kind, DEFAULT_BEADS if beads is None else beads,
-                                          table or 0))
+                                          table or 0, ext))
 
 
 def _hydro_json(hyd):
     if hyd.kind == "rft":
         return {"kind": "rft", "beads": None}
-    return {"kind": hyd.kind, "beads": hyd.beads, **({"table": hyd.table} if hyd.table else {})}
+    return {"kind": hyd.kind, "beads": hyd.beads, **({"table": hyd.table} if hyd.table else {}),
+            **({"extrapolate": True} if hyd.extrapolate else {})}
 
 
 def _family(args):

@@ -51,17 +51,27 @@ class Hydrodynamics(NamedTuple):
     interpolates it (:func:`resistance_table`; ``docs/model.md``, "Tabulated drag"). The
     collocation steady state (``steady_state``, batches, sweeps, full-model optimisation)
     uses the table; ``leading_order``, ``simulate`` and shooting evaluate directly. An
-    orbit that bends past the range gets status ``outside_table``."""
+    orbit that bends past the range gets status ``outside_table``.
+
+    ``extrapolate``: ``True`` (with a table) tabulates the Richardson extrapolation
+    ``(4 R_2m - R_m) / 3`` of the resistance at ``m = beads`` and ``2 m`` spheres per link,
+    the limit of infinitely many spheres to the next order (the bead model converges at
+    second order in ``1 / m``; ``docs/model.md``, "Tabulated drag"); ``beads=24`` gives
+    ``V`` within 2e-5 (median over 64 designs) of the extrapolation at 96 per link. The
+    direct evaluations (leading order, ``simulate``, shooting) use the same combination of
+    the forces."""
 
     kind: str = "rft"
     beads: int = DEFAULT_BEADS
     table: int = 0
+    extrapolate: bool = False
 
     def __repr__(self):
         if self.kind == "rft":
             return "Hydrodynamics('rft')"
         tab = f", table={self.table}" if self.table else ""
-        return f"Hydrodynamics({self.kind!r}, beads={self.beads}{tab})"
+        ext = ", extrapolate=True" if self.extrapolate else ""
+        return f"Hydrodynamics({self.kind!r}, beads={self.beads}{tab}{ext})"
 
 
 def as_hydrodynamics(value) -> Hydrodynamics:
@@ -92,7 +102,16 @@ def as_hydrodynamics(value) -> Hydrodynamics:
     if value.kind == "rft" and table:
         raise ValueError(f"table applies to the bead models ('beads', 'interacting'), not to "
                          f"'rft'; got table={table!r}")
-    return Hydrodynamics(value.kind, int(beads), int(table))
+    ext = value.extrapolate
+    if not isinstance(ext, (bool, np.bool_)):
+        raise ValueError(f"extrapolate must be True or False; got extrapolate={ext!r}")
+    if ext and not table:
+        raise ValueError(f"extrapolate applies to a tabulated bead model (table > 0); got "
+                         f"extrapolate={ext!r} with kind={value.kind!r}, table={table!r}")
+    if ext and 2 * int(beads) > 512:
+        raise ValueError(f"extrapolate uses 2 * beads spheres per link, at most 512; got "
+                         f"beads={beads!r}")
+    return Hydrodynamics(value.kind, int(beads), int(table), bool(ext))
 
 
 def hydro_label(hyd: Hydrodynamics) -> dict:
@@ -103,7 +122,8 @@ def hydro_label(hyd: Hydrodynamics) -> dict:
     if hyd.kind == "rft":
         return {}
     tab = f":table{hyd.table}" if hyd.table else ""
-    return {"hydrodynamics": f"{hyd.kind}:{hyd.beads}{tab}"}
+    ext = ":extrapolated" if hyd.extrapolate else ""
+    return {"hydrodynamics": f"{hyd.kind}:{hyd.beads}{tab}{ext}"}
 
 
 def bead_radius(ch):
@@ -226,12 +246,24 @@ def bead_drag(ch, hyd: Hydrodynamics, start, t_hat, n_hat, centre, betad, xd, r_
     link ``start``, ``t_hat``, ``n_hat``, ``centre`` (N, 2), angular rates ``betad`` (N,),
     joint 0's velocity ``xd`` (2,), cargo centre ``r_c``, velocity ``v_c`` (2,) and rate
     ``thd``. Returns ``(f (N, 2), M (N,) about each link's centre, f_c (2,), M_c)``.
-    With ``r = 0`` (no cargo) the cargo sphere is removed (zero force and torque).
+    With ``r = 0`` (no cargo) the cargo sphere is removed (zero force and torque). With
+    ``hyd.extrapolate``, the Richardson combination ``(4 F_2m - F_m) / 3`` of the forces at
+    ``m = beads`` and ``2 m`` spheres per link (linear in the resistance, so the same model
+    as the extrapolated table).
     """
+    args = (start, t_hat, n_hat, centre, betad, xd, r_c, v_c, thd)
+    if hyd.extrapolate:
+        coarse = _bead_drag(ch, hyd, hyd.beads, *args)
+        fine = _bead_drag(ch, hyd, 2 * hyd.beads, *args)
+        return tuple((4 * f - c) / 3 for f, c in zip(fine, coarse))
+    return _bead_drag(ch, hyd, hyd.beads, *args)
+
+
+def _bead_drag(ch, hyd, beads, start, t_hat, n_hat, centre, betad, xd, r_c, v_c, thd):
     N = ch.l.shape[0]
-    link, index = bead_layout(N, hyd.beads)
+    link, index = bead_layout(N, beads)
     a = bead_radius(ch)
-    s = bead_arclength(ch.l, a, hyd.beads)[link, index]
+    s = bead_arclength(ch.l, a, beads)[link, index]
     xb = start[link] + s[:, None] * t_hat[link]
     dseg = ch.l[:, None] * betad[:, None] * n_hat
     before = jnp.cumsum(dseg, axis=0) - dseg
@@ -250,19 +282,20 @@ def bead_drag(ch, hyd: Hydrodynamics, start, t_hat, n_hat, centre, betad, xd, r_
 
 
 # ------------------------------------------------------------------------ tabulated drag
-def frame_resistance(ch, phi):
+def frame_resistance(ch, phi, beads: int | None = None):
     """The two-body swimmer's resistance ``R`` (6, 6) in the cargo's frame (``theta = 0``)
     at bend ``phi``: ``(f_c, M_c, f, M) = -R (v_c, theta', v, beta')``, with ``f_c, M_c``
     the cargo's force and torque about its centre, ``f, M`` the link's about its centre
     and ``v_c, v`` the centres' velocities. ``R = K^T M^-1 K`` with ``K`` the rigid-body
     map from these six rates to the spheres' ``(u_x, u_y, omega_z)``: the same forces as
-    :func:`bead_drag`. Symmetric positive definite (power)."""
+    :func:`bead_drag`. Symmetric positive definite (power). ``beads``: spheres per link
+    (default ``ch.hydrodynamics.beads``)."""
     hyd = ch.hydrodynamics
+    m = hyd.beads if beads is None else int(beads)
     a = bead_radius(ch)
-    s = bead_arclength(ch.l[0], a, hyd.beads)  # (m,)
+    s = bead_arclength(ch.l[0], a, m)  # (m,)
     t_hat = jnp.stack([jnp.cos(phi), jnp.sin(phi)])
     n_hat = _perp(t_hat)
-    m = hyd.beads
     M, keep = _swimmer_mobility(ch, hyd, jnp.stack([-ch.r, jnp.zeros_like(ch.r)]),
                                 s[:, None] * t_hat, a, np.zeros(m, int))
     arm = s - 0.5 * ch.l[0]
@@ -272,6 +305,106 @@ def frame_resistance(ch, phi):
                       jnp.stack([zero, zero, zero, zero, zero, one], -1)], axis=1)
     K = jnp.concatenate([keep * jnp.eye(3, 6), tail.reshape(3 * m, 6)], axis=0)
     return K.T @ jsl.cho_solve(jsl.cho_factor(M, lower=True), K)
+
+
+def _row_mobility(h, m: int, a, mu):
+    """The grand mobility (3m, 3m) of ``m`` spheres of radius ``a`` evenly spaced by ``h``
+    along ``+x``: block ``(i, j)`` depends only on ``i - j``, so ``m`` pair evaluations
+    build it (:func:`grand_mobility` makes ``m^2``). Block of ``(u_x, u_y, omega)`` from
+    ``(F_x, F_y, T)``: ``[[tI + tR, 0, 0], [0, tI, c s], [0, -c s, rI]]``, ``s`` the sign
+    of ``i - j`` (``r_hat = s e_x``)."""
+    k = np.arange(m)
+    R = jnp.where(k > 0, k * h, 1.0)
+    tI, tR, rI, c = pair_coefficients(R, a, a)
+    tI = jnp.where(k > 0, tI, 1 / (6 * math.pi * a))
+    tR, c = jnp.where(k > 0, tR, 0.0), jnp.where(k > 0, c, 0.0)
+    rI = jnp.where(k > 0, rI, 1 / (8 * math.pi * a**3))
+    off = np.subtract.outer(k, k)
+    idx, sgn = np.abs(off), np.sign(off)
+    z = jnp.zeros((m, m), R.dtype)
+    cs = c[idx] * sgn
+    blocks = jnp.stack([jnp.stack([tI[idx] + tR[idx], z, z], -1),
+                        jnp.stack([z, tI[idx], cs], -1),
+                        jnp.stack([z, -cs, rI[idx]], -1)], -2)  # (m, m, 3, 3)
+    return jnp.transpose(blocks, (0, 2, 1, 3)).reshape(3 * m, 3 * m) / mu
+
+
+def _cargo_row_blocks(xc, r, xb, a, mu):
+    """The cargo's rows of the grand mobility against the tail's spheres: (3, 3m), the
+    cargo (centre ``xc``, radius ``r``) first as in :func:`grand_mobility`."""
+    d = xc[None, :] - xb  # (m, 2): r_hat from sphere j to the cargo
+    R = jnp.sqrt(jnp.sum(d**2, axis=-1))
+    e = d / R[:, None]
+    tI, tR, rI, c_ij = pair_coefficients(R, r, a)  # u_cargo from T_j: c_ij perp(e)
+    c_ji = pair_coefficients(R, a, r)[3]  # u_j from T_cargo: c_ji perp(-e)
+    ex, ey = e[:, 0], e[:, 1]
+    blocks = jnp.stack([jnp.stack([tI + tR * ex * ex, tR * ex * ey, -c_ij * ey], -1),
+                        jnp.stack([tR * ex * ey, tI + tR * ey * ey, c_ij * ex], -1),
+                        jnp.stack([c_ji * ey, -c_ji * ex, rI], -1)], -2)  # (m, 3, 3)
+    return jnp.transpose(blocks, (1, 0, 2)).reshape(3, -1) / mu
+
+
+def frame_resistances(ch, phis, beads: int | None = None):
+    """:func:`frame_resistance` at every bend of ``phis`` (k,): ``(k, 6, 6)``, the same
+    matrices at a fraction of the cost. In the tail's own frame only the cargo moves with
+    ``phi``, so the tail's mobility block ``D`` (3m, 3m, evenly spaced spheres: built from
+    ``m`` pair evaluations, :func:`_row_mobility`; factored at unit length, where it depends
+    on ``gamma`` alone, and scaled) is factored once, ``D = L L^T``, and each
+    bend needs only the cargo's rows ``B(phi)`` (3, 3m) and the 3x3 Schur complement
+    ``S = A - Z^T Z`` of the block inverse, ``Z = L^-1 B^T`` (one triangular solve for all
+    bends; ``docs/model.md``, "Tabulated drag"): with ``Y = L^-1 K``, ``R'_cc = S^-1``,
+    ``R'_ct = -S^-1 Z^T Y``, ``R'_tt = Y^T Y + (Z^T Y)^T S^-1 Z^T Y``, turned into the
+    cargo's frame by ``phi``."""
+    hyd = ch.hydrodynamics
+    m = hyd.beads if beads is None else int(beads)
+    length = ch.l[0]
+    a = bead_radius(ch)
+    s = bead_arclength(length, a, m)  # (m,)
+    has_cargo = ch.r > 0
+    r = jnp.where(has_cargo, ch.r, a)
+    keep = jnp.where(has_cargo, 1.0, 0.0)
+    xb = jnp.stack([s, jnp.zeros_like(s)], -1)
+    # D = S D1 S / mu, D1 that of the tail scaled to unit length (it depends on gamma
+    # alone), S = diag(l^-1/2, l^-1/2, l^-3/2) per sphere: so D = L L^T with
+    # L = S L1 / sqrt(mu), and L1 is computed once for a batch that shares gamma (vmap
+    # leaves what does not depend on the batched parameters unbatched)
+    a1 = jnp.exp(-ch.gamma)
+    s1 = bead_arclength(jnp.ones_like(a1), a1, m)
+    L1 = jnp.linalg.cholesky(_row_mobility(s1[1] - s1[0] if m > 1 else 1.0, m, a1, 1.0))
+    Sinv = jnp.tile(jnp.stack([jnp.sqrt(length), jnp.sqrt(length), length**1.5]), m)
+
+    def half_solve(X):  # L^-1 X
+        return jnp.sqrt(ch.mu) * jsl.solve_triangular(L1, Sinv[:, None] * X, lower=True)
+
+    arm = s - 0.5 * length
+    zero, one = jnp.zeros((m,)), jnp.ones((m,))
+    K = jnp.stack([jnp.stack([one, zero, zero], -1), jnp.stack([zero, one, arm], -1),
+                   jnp.stack([zero, zero, one], -1)], axis=1).reshape(3 * m, 3)
+    Y = half_solve(K)
+    R0 = Y.T @ Y  # the tail alone
+    A = jnp.diag(jnp.stack([1 / (6 * math.pi * r), 1 / (6 * math.pi * r),
+                            1 / (8 * math.pi * r**3)])) / ch.mu
+    phis = jnp.asarray(phis)
+    c, sn = jnp.cos(phis), jnp.sin(phis)
+    xc = jnp.stack([-r * c, r * sn], -1)  # (k, 2): the cargo's centre in the tail's frame
+    B = keep * jax.vmap(lambda x: _cargo_row_blocks(x, r, xb, a, ch.mu))(xc)  # (k, 3, 3m)
+    if hyd.kind != "interacting":
+        B = jnp.zeros_like(B)
+    nb = phis.shape[0]
+    Z = half_solve(jnp.transpose(B, (2, 0, 1)).reshape(3 * m, 3 * nb)).reshape(
+        3 * m, nb, 3).transpose(1, 0, 2)  # (k, 3m, 3)
+    Si = jnp.linalg.inv(A - jnp.einsum("kia,kib->kab", Z, Z))
+    ZY = jnp.einsum("kia,ib->kab", Z, Y)  # B D^-1 K
+    SZY = Si @ ZY
+    Rp = jnp.concatenate([
+        jnp.concatenate([keep**2 * Si, -keep * SZY], -1),
+        jnp.concatenate([-keep * jnp.swapaxes(SZY, 1, 2),
+                         R0 + jnp.swapaxes(ZY, 1, 2) @ SZY], -1)], -2)
+    zk, ok = jnp.zeros_like(c), jnp.ones_like(c)
+    rot = jnp.stack([jnp.stack([c, -sn, zk], -1), jnp.stack([sn, c, zk], -1),
+                     jnp.stack([zk, zk, ok], -1)], -2)  # (k, 3, 3)
+    Q = jnp.zeros((nb, 6, 6), c.dtype).at[:, :3, :3].set(rot).at[:, 3:, 3:].set(rot)
+    return Q @ Rp @ jnp.swapaxes(Q, 1, 2)
 
 
 def _chebyshev(x, n: int):
@@ -285,13 +418,18 @@ def _chebyshev(x, n: int):
 def resistance_table(ch):
     """Chebyshev coefficients (n, 6, 6) of :func:`frame_resistance` over
     ``|phi| <= TABLE_RANGE``: interpolation at the ``n = table`` Chebyshev points
-    ``phi_j = TABLE_RANGE cos(pi (j + 1/2) / n)`` (``docs/model.md``, "Tabulated drag")."""
-    n = ch.hydrodynamics.table
+    ``phi_j = TABLE_RANGE cos(pi (j + 1/2) / n)`` (``docs/model.md``, "Tabulated drag");
+    with ``extrapolate``, of ``(4 R_2m - R_m) / 3`` (Richardson, ``m`` spheres per link)."""
+    hyd = ch.hydrodynamics
+    n = hyd.table
     x = np.cos(np.pi * (np.arange(n) + 0.5) / n)  # x[n - 1 - j] = -x[j]
     # the reflection y -> -y maps phi to -phi: R(-phi) = S R(phi) S, so only the nodes with
     # phi >= 0 are computed (the middle one, phi = 0, too for odd n)
     half = (n + 1) // 2
-    computed = jax.vmap(lambda p: frame_resistance(ch, p))(jnp.asarray(TABLE_RANGE * x[:half]))
+    phis = jnp.asarray(TABLE_RANGE * x[:half])
+    computed = frame_resistances(ch, phis)
+    if hyd.extrapolate:  # second order in 1 / m: the next term is removed
+        computed = (4 * frame_resistances(ch, phis, 2 * hyd.beads) - computed) / 3
     S = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
     mirrored = (S[:, None] * S[None, :]) * computed[: n - half][::-1]
     values = jnp.concatenate([computed, mirrored], axis=0)

@@ -91,7 +91,7 @@ def _optimum(sw: PhysicalSwimmer, model, fix_delta, n_starts, hydrodynamics=None
         bounds["delta"] = DELTA_BOUNDS
     eps = sw.epsilon if model == "full" else None
     res = optimize("V", PaperCase(sw.case, hydrodynamics), model=model, epsilon=eps,
-                   gamma=sw.gamma, fix=fix, bounds=bounds, n_starts=n_starts)
+                   gamma=sw.gamma, fix=fix, bounds=bounds, n_starts=n_starts, throw=False)
     return res
 
 
@@ -122,7 +122,7 @@ def predict(p, model="leading-order", *, n_starts=6, hydrodynamics=None) -> Pred
     rd = _optimum(sw, model, False, n_starts, hydrodynamics)
     for tag, r in (("alpha-optimum", ra), ("alpha,delta-optimum", rd)):
         if not r.converged:
-            flags.append(f"{tag} not converged")
+            flags.append(f"{tag} not converged ({r.status})")
         if r.at_bound:
             flags.append(f"{tag} at the bound of {', '.join(r.at_bound)}")
     sd = sw.with_delta(rd.delta)

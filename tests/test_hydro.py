@@ -224,6 +224,9 @@ def test_orbit_is_half_wave_antisymmetric_under_time_integration():
     (js.Hydrodynamics("interacting", 4, -1), "table"),
     (js.Hydrodynamics("interacting", 4, 2.0), "table"),
     (js.Hydrodynamics("rft", 12, 16), "table"),
+    (js.Hydrodynamics("interacting", 4, 0, True), "extrapolate"),
+    (js.Hydrodynamics("interacting", 4, 8, "yes"), "extrapolate"),
+    (js.Hydrodynamics("interacting", 300, 8, True), "extrapolate"),
 ])
 def test_bad_hydrodynamics_is_refused(value, needle):
     with pytest.raises(ValueError, match=needle):
@@ -327,6 +330,67 @@ def test_table_needs_the_two_body_swimmer():
     with pytest.raises(ValueError, match="two-body"):
         js.Chain.filament(2, 3.0, 2.0, 1.5).replace(
             hydrodynamics=js.Hydrodynamics("interacting", 4, 16))
+
+
+def test_block_resistances_equal_the_full_solve():
+    """frame_resistances (the tail's mobility factored once, a 3x3 Schur complement per
+    bend) gives frame_resistance's matrices (the whole mobility solved at each bend), with
+    and without the interaction, for short, long and no cargo, to round-off."""
+    phis = jnp.linspace(-1.5, 1.5, 7)
+    for kind in ("interacting", "beads"):
+        for delta in (0.3, 2.0, 30.0):
+            ch = js.Swimmer.nondimensional("i", 0.5, 10.0, delta, 3.0).chain().replace(
+                hydrodynamics=js.Hydrodynamics(kind, 6))
+            for c in (ch, ch.replace(r=jnp.asarray(0.0))):
+                fast = np.asarray(H.frame_resistances(c, phis))
+                full = np.asarray(jax.vmap(lambda p: H.frame_resistance(c, p))(phis))
+                assert np.abs(fast - full).max() < 1e-13 * np.abs(full).max(), (kind, delta)
+
+
+def test_extrapolated_resistance_converges_at_a_higher_order():
+    """The bead model converges at second order in the spheres per link m (fitted order of
+    the resistance's changes between doublings, 6 to 48, within 1.6..2.6; seen 2.19); its
+    Richardson extrapolation (4 R_2m - R_m) / 3, what extrapolate=True tabulates, moves
+    between m = 12 and 24 by less than half the plain model's change between 24 and 48 and
+    by under 1e-3 of the largest entry (seen: 0.37 of it, 7e-4: the spheres' contacts with
+    the cargo leave an irregular part that Richardson does not remove; V's extrapolation
+    converges better, benchmarks/steady_state.py --limit), and the table holds it."""
+    from jaxswim._chain import tabulate
+
+    ch = js.Swimmer.nondimensional("i", *FIG2A).chain()
+    phis = jnp.asarray([0.0, 0.7, 1.4])
+    R = {m: np.asarray(H.frame_resistances(ch.replace(
+        hydrodynamics=js.Hydrodynamics("interacting", m)), phis)) for m in (6, 12, 24, 48)}
+    d = [np.abs(R[2 * m] - R[m]).max() for m in (6, 12, 24)]
+    order = np.polyfit(np.log([6, 12, 24]), np.log(d), 1)[0]
+    print("changes between doublings:", d, "fitted order", -order)
+    assert 1.6 < -order < 2.6
+    E = {m: (4 * R[2 * m] - R[m]) / 3 for m in (6, 12, 24)}
+    moved = np.abs(E[24] - E[12]).max()
+    print("extrapolated change 12 -> 24:", moved, "of the entries' scale", np.abs(R[48]).max())
+    assert moved < 0.5 * d[2] and moved < 1e-3 * np.abs(R[48]).max()
+    hyd = js.Hydrodynamics("interacting", 12, 5, extrapolate=True)
+    assert H.hydro_label(hyd) == {"hydrodynamics": "interacting:12:table5:extrapolated"}
+    C = tabulate(ch.replace(hydrodynamics=hyd)).drag_table
+    x0 = np.asarray(H._chebyshev(jnp.asarray(0.0), 5))  # phi = 0 is a node of 5
+    assert np.abs(np.tensordot(x0, np.asarray(C), 1) - E[12][0]).max() < 1e-12 * np.abs(
+        E[12][0]).max()
+    # the direct evaluation (leading order, shooting) is the same extrapolated model
+    q, qd = jnp.array([0.1, -0.2, 0.3, 0.6]), jnp.array([0.3, -0.1, 0.5, -0.8])
+    ext = ch.replace(hydrodynamics=js.Hydrodynamics("interacting", 4, 64, extrapolate=True))
+    tab = tabulate(ext)
+    for name in ("f", "M", "f_c", "M_c"):
+        a, b = getattr(_Bodies(tab, q, qd), name), getattr(_Bodies(ext, q, qd), name)
+        assert np.allclose(a, b, rtol=0, atol=1e-5 * np.abs(b).max()), name
+
+
+def test_cli_extrapolate_needs_a_table(capsys):
+    from jaxswim._cli import main
+
+    args = ["simulate", "--hydrodynamics", "interacting", "--beads", "4", "--epsilon", "0.3"]
+    assert main(args + ["--extrapolate"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--extrapolate" in err and len(err.splitlines()) == 1
 
 
 def test_sweep_names_its_drag_model_and_resume_refuses_another(tmp_path, capsys):
