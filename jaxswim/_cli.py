@@ -51,9 +51,9 @@ def _build_parser():
                         "Chebyshev nodes in the bend (default: no table, the drag "
                         "evaluated directly)")
         sp.add_argument("--extrapolate", action="store_true",
-                        help="with --table: tabulate the Richardson extrapolation of the "
-                        "resistance at --beads and twice as many spheres per link (the "
-                        "limit of many spheres, to the next order)")
+                        help="bead models: the Richardson extrapolation of the drag from "
+                        "--beads and twice as many spheres per link (the limit of many "
+                        "spheres, to the next order; tabulated with --table)")
 
     def design(sp, need_eps):
         sp.add_argument("--case", default=FIG2A["case"], help="i, ii or iii (default i)")
@@ -342,9 +342,9 @@ def _hydrodynamics(args):
         raise ValueError("--table applies only to --hydrodynamics interacting or beads, "
                          f"with 1 to 256 nodes; got --table={table}")
     ext = bool(getattr(args, "extrapolate", False))
-    if ext and not table:
-        raise ValueError("--extrapolate needs --table (a tabulated bead model); got "
-                         "--extrapolate without --table")
+    if ext and kind == "rft":
+        raise ValueError("--extrapolate applies only to --hydrodynamics interacting or "
+                         "beads; got --extrapolate with --hydrodynamics rft")
     return as_hydrodynamics(Hydrodynamics(kind, DEFAULT_BEADS if beads is None else beads,
                                           table or 0, ext))
 

@@ -53,13 +53,13 @@ class Hydrodynamics(NamedTuple):
     uses the table; ``leading_order``, ``simulate`` and shooting evaluate directly. An
     orbit that bends past the range gets status ``outside_table``.
 
-    ``extrapolate``: ``True`` (with a table) tabulates the Richardson extrapolation
-    ``(4 R_2m - R_m) / 3`` of the resistance at ``m = beads`` and ``2 m`` spheres per link,
+    ``extrapolate``: ``True`` uses the Richardson extrapolation ``(4 R_2m - R_m) / 3`` of
+    the resistance (tabulated with a table) at ``m = beads`` and ``2 m`` spheres per link,
     the limit of infinitely many spheres to the next order (the bead model converges at
     second order in ``1 / m``; ``docs/model.md``, "Tabulated drag"); ``beads=24`` gives
     ``V`` within 2e-5 (median over 64 designs) of the extrapolation at 96 per link. The
-    direct evaluations (leading order, ``simulate``, shooting) use the same combination of
-    the forces."""
+    direct evaluations (no table; and with one, the leading order and shooting) use the
+    same combination of the forces, for any number of links."""
 
     kind: str = "rft"
     beads: int = DEFAULT_BEADS
@@ -105,9 +105,9 @@ def as_hydrodynamics(value) -> Hydrodynamics:
     ext = value.extrapolate
     if not isinstance(ext, (bool, np.bool_)):
         raise ValueError(f"extrapolate must be True or False; got extrapolate={ext!r}")
-    if ext and not table:
-        raise ValueError(f"extrapolate applies to a tabulated bead model (table > 0); got "
-                         f"extrapolate={ext!r} with kind={value.kind!r}, table={table!r}")
+    if ext and value.kind == "rft":
+        raise ValueError(f"extrapolate applies to the bead models ('beads', 'interacting'), "
+                         f"not to 'rft'; got extrapolate={ext!r}")
     if ext and 2 * int(beads) > 512:
         raise ValueError(f"extrapolate uses 2 * beads spheres per link, at most 512; got "
                          f"beads={beads!r}")

@@ -224,7 +224,7 @@ def test_orbit_is_half_wave_antisymmetric_under_time_integration():
     (js.Hydrodynamics("interacting", 4, -1), "table"),
     (js.Hydrodynamics("interacting", 4, 2.0), "table"),
     (js.Hydrodynamics("rft", 12, 16), "table"),
-    (js.Hydrodynamics("interacting", 4, 0, True), "extrapolate"),
+    (js.Hydrodynamics("rft", 4, 0, True), "extrapolate"),
     (js.Hydrodynamics("interacting", 4, 8, "yes"), "extrapolate"),
     (js.Hydrodynamics("interacting", 300, 8, True), "extrapolate"),
 ])
@@ -384,11 +384,10 @@ def test_extrapolated_resistance_converges_at_a_higher_order():
         assert np.allclose(a, b, rtol=0, atol=1e-5 * np.abs(b).max()), name
 
 
-def test_cli_extrapolate_needs_a_table(capsys):
+def test_cli_extrapolate_needs_a_bead_model(capsys):
     from jaxswim._cli import main
 
-    args = ["simulate", "--hydrodynamics", "interacting", "--beads", "4", "--epsilon", "0.3"]
-    assert main(args + ["--extrapolate"]) == 2
+    assert main(["simulate", "--epsilon", "0.3", "--extrapolate"]) == 2
     err = capsys.readouterr().err.strip()
     assert "--extrapolate" in err and len(err.splitlines()) == 1
 
