@@ -869,19 +869,23 @@ def limit_markdown(r: dict) -> str:
              "max) | status counts |", "|---|---:|---:|---:|---:|---|"]
     h = r["limit"]
     rft = h["rft"]["designs_per_s"]
-    cell = lambda e: f"{fmt(e['median'])}, {fmt(e['max'])}" if e else "-"  # noqa: E731
     for name, v in h.items():
         if "designs_per_s" not in v:
             continue
         lines.append(f"| {name} | {fmt(v['designs_per_s'])} | {fmt(v['designs_per_s'] / rft)}"
-                     f" | {cell(v.get('V_rel_err_vs_48'))} | {cell(v.get('V_rel_err_vs_96'))}"
+                     f" | {_median_max(v.get('V_rel_err_vs_48'))} | {_median_max(v.get('V_rel_err_vs_96'))}"
                      f" | {v['status_counts']} |")
     agree = h["references agree (48 vs 96 per link)"]["V_rel_err"]
-    lines += ["", f"The two references (extrapolated, 32 nodes) differ by {cell(agree)} "
+    lines += ["", f"The two references (extrapolated, 32 nodes) differ by {_median_max(agree)} "
               f"(median, max). {r['settings']['n_hydro']} designs of the box, medians of "
               f"{r['settings']['repeats']} repeats timed in alternation; "
               f"{machine_line(r['machine'])}."]
     return "\n".join(lines)
+
+
+def _median_max(e) -> str:
+    """A ``rel_err`` dict as the tables' "median, max" cell ('-' when absent)."""
+    return f"{fmt(e['median'])}, {fmt(e['max'])}" if e else "-"
 
 
 def machine_line(m: dict) -> str:
@@ -896,8 +900,7 @@ def hydro_markdown(r: dict) -> str:
              "|---|---:|---:|---:|---:|---|"]
     rft = r["hydro"]["rft"]["designs_per_s"]
     for name, v in r["hydro"].items():
-        e = v.get("V_rel_err_vs_24_per_link")
-        acc = f"{fmt(e['median'])}, {fmt(e['max'])}" if e else "-"
+        acc = _median_max(v.get("V_rel_err_vs_24_per_link"))
         base = rft if not name.startswith("filament") else \
             r["hydro"]["filament 16 links, rft"]["designs_per_s"]
         tab = v.get("V_rel_err_vs_no_table")

@@ -116,12 +116,9 @@ def table1(js, out, models):
         if (kind, str(m)) in done:
             continue
         t = time.perf_counter()
-        # "-extrapolated": the Richardson extrapolation from m and 2m spheres per link (the
-        # leading order evaluates it directly; the table, required by the option, is unused)
-        ext = kind.endswith("-extrapolated")
+        # "-extrapolated": the Richardson extrapolation from m and 2m spheres per link
         base = kind.removesuffix("-extrapolated")
-        fam = js.PaperCase("i", js.Hydrodynamics(base, m, 16 if ext else 0, ext) if m
-                           else kind)
+        fam = js.PaperCase("i", js.Hydrodynamics(base, m, 0, kind != base) if m else kind)
         r = js.optimize("V", fam, throw=False)
         row = dict(hydrodynamics=kind, beads=m, omega_v=repr(float(r.omega)),
                    alpha_v=repr(float(r.alpha)), delta_v=repr(float(r.delta)),

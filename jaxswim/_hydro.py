@@ -387,9 +387,10 @@ def frame_resistances(ch, phis, beads: int | None = None):
     phis = jnp.asarray(phis)
     c, sn = jnp.cos(phis), jnp.sin(phis)
     xc = jnp.stack([-r * c, r * sn], -1)  # (k, 2): the cargo's centre in the tail's frame
-    B = keep * jax.vmap(lambda x: _cargo_row_blocks(x, r, xb, a, ch.mu))(xc)  # (k, 3, 3m)
-    if hyd.kind != "interacting":
-        B = jnp.zeros_like(B)
+    if hyd.kind == "interacting":
+        B = keep * jax.vmap(lambda x: _cargo_row_blocks(x, r, xb, a, ch.mu))(xc)  # (k,3,3m)
+    else:  # no cargo-tail coupling
+        B = jnp.zeros((phis.shape[0], 3, 3 * m), xc.dtype)
     nb = phis.shape[0]
     Z = half_solve(jnp.transpose(B, (2, 0, 1)).reshape(3 * m, 3 * nb)).reshape(
         3 * m, nb, 3).transpose(1, 0, 2)  # (k, 3m, 3)
