@@ -2,7 +2,7 @@
 
 For one design of each of the paper's three cases (and a 4-link filament), the Hessian of
 ``(V, X, P, eta)`` in the three design parameters by ``jax.jacfwd(jax.jacrev(.))`` through the
-implicit-function rule (``docs/model.md``, "Derivatives"), against
+implicit-function rule (``docs/theory/steady-state.md``, "Derivatives"), against
 
 - central differences of the exact gradient (relative step 1e-4), and
 - the old first-order-only rule (one Newton correction under ``stop_gradient``), rebuilt here

@@ -24,7 +24,7 @@ delta uniform in [0.5, 5]; numpy RNG with a fixed seed):
    resolution) and, for the tables, against the same model untabulated; and a 16-link
    filament (:func:`bench_hydro`). Run it pinned to one core
    (``taskset -c 0``): on two threads XLA's CPU runtime deadlocked on the bead model with
-   16 or more spheres per link (README, "Hydrodynamic interaction").
+   16 or more spheres per link (docs/guides/hydrodynamics.md).
 10. ``--limit`` (a separate run): the interacting two-body steady state with the
    Richardson-extrapolated table (``Hydrodynamics(..., extrapolate=True)``, 12 and 24
    spheres per link) next to RFT and the plain 12-per-link table, and V against the

@@ -11,7 +11,6 @@ Writes fig2b.png.
 from __future__ import annotations
 
 import os
-import sys
 
 import numpy as np
 

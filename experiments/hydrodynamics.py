@@ -1,6 +1,6 @@
 """Cargo-tail hydrodynamic interaction against resistive-force theory (issue 14, first part).
 
-Three drag models of the same swimmer (``docs/model.md``, "Hydrodynamic interaction"):
+Three drag models of the same swimmer (``docs/theory/hydrodynamics.md``, "Hydrodynamic interaction"):
 ``rft`` (the paper's), ``beads`` (the tail a row of spheres, the cargo one sphere, each body
 alone) and ``interacting`` (the same spheres seeing each other's flow through the
 generalised Rotne-Prager-Yamakawa mobility). ``interacting`` against ``beads`` isolates the

@@ -4,7 +4,7 @@ The filament with a cargo (``Chain.filament``: Sp, Mn, delta = L/r, kappa0 = 2, 
 its mean speed V maximised over the stiffness of the interior joints and the magnetisation of
 the links, with the magnetic moment and the interior compliance held exactly and every ratio
 to the uniform value in [0.1, 10] (``jaxswim.optimize(..., free=("stiffness",
-"magnetisation"))``; ``docs/model.md``, "Profile optimisation").
+"magnetisation"))``; ``docs/theory/optimisation.md``, "Profile optimisation").
 
 1. ``profiles.png`` / ``profiles.csv``: the optimal profiles along the tail for N = 8, 16, 32
    (leading order, Sp = 3, Mn = 2, delta = 10), k_j at the joints s = j/N and h_j at the

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 
 import numpy as np
 

@@ -2,7 +2,7 @@
 
 The drive ``epsilon w(tau)``, ``w = sum_{k<=K} a_k sin k tau + b_k cos k tau``, is optimised
 for the mean speed V under a peak bound (``max|psi| <= epsilon``) or an RMS bound (the
-sinusoid's), with the body fixed (``jaxswim.optimize(..., waveform=K)``; ``docs/model.md``,
+sinusoid's), with the body fixed (``jaxswim.optimize(..., waveform=K)``; ``docs/theory/waveforms.md``,
 "Waveform optimisation"), for two swimmers:
 
 - case (i) at its Table I speed optimum (omega, alpha, delta) = (0.5713, 10.88, 1.7017);

@@ -5,7 +5,7 @@ Importing jaxswim switches JAX to float64; every entry point refuses to run in f
 """
 
 from . import _config  # noqa: F401  (must come first: enables float64)
-from . import _closed_form as closed_form  # noqa: F401  (public module)
+from . import _closed_form as closed_form
 from ._chain import Chain as Chain
 from ._drive import Waveform as Waveform
 from ._hydro import Hydrodynamics as Hydrodynamics
@@ -14,7 +14,7 @@ from ._drive import ACTUATIONS as ACTUATIONS
 from ._batch import nondimensional_metrics as nondimensional_metrics
 from ._batch import steady_state_batch as steady_state_batch
 from ._collocation import Collocation as Collocation
-from ._collocation import collocation_steady_state as steady_state  # noqa: F401
+from ._collocation import collocation_steady_state as steady_state
 from ._collocation import default_nodes as default_nodes
 from ._collocation import periodic_orbit as periodic_orbit
 from ._collocation import orbit_rates as orbit_rates
@@ -50,7 +50,6 @@ from ._simulate import shooting_steady_state as shooting_steady_state
 from ._simulate import simulate as simulate
 from ._simulate import attracting_steady_state as attracting_steady_state
 
-__version__ = "0.1.0"
 from ._optimize import OptimizeResult as OptimizeResult
 from ._optimize import optimize as optimize
 from ._profiles import ProfileResult as ProfileResult
@@ -60,7 +59,7 @@ from ._profiles import optimize_profiles as optimize_profiles
 from ._profiles import PROFILES as PROFILES
 from ._optimize import table1 as table1
 from ._optimize import eta_supremum as eta_supremum
-from ._gradients import METHODS as GRADIENT_METHODS  # noqa: F401
+from ._gradients import METHODS as GRADIENT_METHODS
 from ._gradients import metric_gradients as metric_gradients
 from ._units import PhysicalSwimmer as PhysicalSwimmer
 from ._units import physical_swimmer as physical_swimmer
@@ -74,3 +73,81 @@ from ._predict import table2 as table2
 from ._design import Family as Family
 from ._design import Filament as Filament
 from ._design import PaperCase as PaperCase
+
+try:
+    from importlib.metadata import PackageNotFoundError, version as _version
+
+    __version__ = _version("jaxswim")
+except PackageNotFoundError:  # a source tree that was never installed
+    __version__ = "0.1.0+unknown"
+
+__all__ = [
+    "__version__",
+    "closed_form",
+    "Chain",
+    "Waveform",
+    "Hydrodynamics",
+    "HYDRODYNAMICS",
+    "ACTUATIONS",
+    "nondimensional_metrics",
+    "steady_state_batch",
+    "Collocation",
+    "steady_state",
+    "default_nodes",
+    "periodic_orbit",
+    "orbit_rates",
+    "orbit_floquet",
+    "DenseSolve",
+    "FourierSolve",
+    "LinearSolver",
+    "enable_compilation_cache",
+    "ensure_x64",
+    "angle_rates",
+    "assemble",
+    "balance",
+    "bodies",
+    "dissipation",
+    "elastic_power",
+    "magnetic_power",
+    "rates",
+    "vector_field",
+    "LeadingOrder",
+    "leading_order",
+    "CONVERGED",
+    "INVALID",
+    "NOT_CONVERGED",
+    "RESULTS",
+    "STATUS_NAMES",
+    "SteadyState",
+    "CASES",
+    "Nondimensional",
+    "Scales",
+    "Swimmer",
+    "Trajectory",
+    "shooting_steady_state",
+    "simulate",
+    "attracting_steady_state",
+    "OptimizeResult",
+    "optimize",
+    "ProfileResult",
+    "WaveformResult",
+    "optimize_waveform",
+    "optimize_profiles",
+    "PROFILES",
+    "table1",
+    "eta_supremum",
+    "GRADIENT_METHODS",
+    "metric_gradients",
+    "PhysicalSwimmer",
+    "physical_swimmer",
+    "PRESETS",
+    "Prediction",
+    "Preset",
+    "load_swimmer_file",
+    "predict",
+    "preset",
+    "table2",
+    "Family",
+    "Filament",
+    "PaperCase",
+]

@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._watchdog import watchdog
 from . import _config
 from ._collocation import Collocation, collocation_steady_state, default_nodes
 from ._leading_order import leading_order
@@ -188,7 +189,7 @@ def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsi
     - ``throw``: ``False`` (the default for batches, which exist to survey designs that may
       fail): return every design's status; ``True``: raise a ``RuntimeError`` naming the
       number of failures and the first one's reason, after all designs are computed.
-    - ``stability``: also compute each orbit's Floquet multipliers (``docs/model.md``,
+    - ``stability``: also compute each orbit's Floquet multipliers (``docs/theory/stability.md``,
       "Orbit stability"); an unstable orbit then has status ``unstable`` instead of
       ``converged``. Off by default: without it ``converged`` means the orbit solves the
       equations, not that it is the attractor (the check made a 512-design case-i batch
@@ -230,8 +231,9 @@ def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsi
     size = min(chunk, n)
     for start in range(0, n, chunk):
         stop = min(start + chunk, n)
-        res = evaluate_chunk(family, {k: a[start:stop] for k, a in safe.items()}, config,
-                             size, devices, stability)
+        with watchdog("steady_state_batch"):
+            res = evaluate_chunk(family, {k: a[start:stop] for k, a in safe.items()}, config,
+                                 size, devices, stability)
         for k, v in res.items():
             out[k][start:stop] = v
         report(stop)

@@ -2,7 +2,7 @@
 
 This is the one physical model of jaxswim; the paper's two-body swimmer (:class:`Swimmer`)
 is its ``N = 1`` preset and the uniform elastic filament (:meth:`Chain.filament`) its
-many-link preset. The equations are derived in ``docs/model.md`` (section "The chain").
+many-link preset. The equations are derived in ``docs/theory/chain.md`` (section "The chain").
 
 Bodies front to back: the cargo (radius ``r``; ``r = 0`` means no cargo), then links
 ``j = 1..N`` of lengths ``l_j``. Link 1 starts at joint 0 on the cargo's surface, on the
@@ -159,7 +159,7 @@ class Chain(eqx.Module):
                  epsilon=0.0) -> "Chain":
         """A uniform elastic, uniformly magnetised tail of ``links`` equal links, with a cargo.
 
-        Nondimensional (``docs/model.md``, "The filament preset"): tail length ``L = 1``,
+        Nondimensional (``docs/theory/chain.md``, "The filament preset"): tail length ``L = 1``,
         ``omega = 1``, normal drag per length ``zeta_n = c_n = 1`` (``mu = gamma / 4 pi``),
         ``B0 = 1``. Bending stiffness ``A = Sp^-4``, moment per length ``m = Mn A``.
 
@@ -279,10 +279,13 @@ def single_design(model, where: str) -> Chain:
     """``as_chain(model)`` for ONE design: a batched model (leading axes) raises ``ValueError``
     (use ``jax.vmap`` or ``steady_state_batch``). Checked at trace time, so it costs nothing."""
     ch = as_chain(model)
-    if ch.l.ndim != 1 or any(jnp.ndim(getattr(ch, f)) != 0 for f in
-                             ("r", "h_head", "gamma", "mu", "B0", "omega", "epsilon")) or (
-            ch.waveform is not None and ch.waveform.a.ndim != 1):
-        raise ValueError(f"{where} takes one design; got a batched model (l.shape="
-                         f"{ch.l.shape}, omega.shape={jnp.shape(ch.omega)}): use jax.vmap, "
-                         "or steady_state_batch for many designs")
+    extra = {"l": 1, "k": 1, "h": 1}  # per-link vectors: one axis for one design
+    batched = [f"{f}.shape={jnp.shape(getattr(ch, f))}" for f in
+               ("r", "l", "k", "h", "h_head", "gamma", "mu", "B0", "omega", "epsilon")
+               if jnp.ndim(getattr(ch, f)) != extra.get(f, 0)]
+    if ch.waveform is not None and ch.waveform.a.ndim != 1:
+        batched.append(f"waveform.a.shape={ch.waveform.a.shape}")
+    if batched:  # name the fields that carry a batch axis, not the ones that do not
+        raise ValueError(f"{where} takes one design; got a batched model ({', '.join(batched)})"
+                         ": use jax.vmap, or steady_state_batch for many designs")
     return ch

@@ -7,7 +7,6 @@ line on stderr. The JSON keys are a stable interface.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -208,7 +207,7 @@ def _build_parser():
     swp = sub.add_parser("swimmer", help="Table II predictions of a real swimmer (SI units)")
     swp.add_argument("name", nargs="?", help="preset name (see --list)")
     swp.add_argument("--list", action="store_true", help="list the presets")
-    swp.add_argument("--file", help="a TOML or JSON file of SI values (see the README)")
+    swp.add_argument("--file", help="a TOML or JSON file of SI values (see docs/guides/real-swimmers.md)")
     swp.add_argument("--model", choices=("leading-order", "full"), default="leading-order",
                      help="leading-order (eps^2, as the paper; default) or the full nonlinear "
                      "steady state at the swimmer's own epsilon")
@@ -850,10 +849,16 @@ def _main(argv) -> int:
             from ._config import enable_compilation_cache
 
             enable_compilation_cache()
-        return {"leading-order": _leading, "simulate": _simulate, "sweep": _sweep,
-                "filament": _filament,
-                "optimize": _optimize, "reproduce": _reproduce,
-                "swimmer": _swimmer}[args.command](args)
+        run = {"leading-order": _leading, "simulate": _simulate, "sweep": _sweep,
+               "filament": _filament,
+               "optimize": _optimize, "reproduce": _reproduce,
+               "swimmer": _swimmer}[args.command]
+        if args.command == "sweep":  # its chunks run under their own watchdogs
+            return run(args)
+        from ._watchdog import watchdog
+
+        with watchdog(f"'jaxswim {args.command}' call"):
+            return run(args)
     except (_UsageError, ValueError) as e:
         print(f"jaxswim: error: {e}".replace("jaxswim: error: jaxswim", "jaxswim"),
               file=sys.stderr)

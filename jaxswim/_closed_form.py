@@ -1,7 +1,7 @@
 """The paper's closed-form leading-order results for case (i), used as test oracles.
 
 Eqs. (8), (12)-(13), (15)-(19), (21), (22) of Gutman & Or (2016), with eq. (8)'s ``A12``,
-``A22`` and eq. (22) as corrected in ``docs/model.md`` ("Corrections to the paper"). All
+``A22`` and eq. (22) as corrected in ``docs/theory/corrections.md`` ("Corrections to the paper"). All
 quantities are the coefficients of ``epsilon**2`` in the normalised units of case (i) (length ``r``, time ``t_m``, ``mu = 1``).
 Every function is pure jax.numpy: it jits, vmaps and differentiates.
 """
@@ -168,14 +168,14 @@ def speed_at_omega_v(alpha, delta, gamma=3.0):
 
 @_oracle
 def alpha_v(delta, gamma=3.0):
-    """Eq. (22), corrected (``docs/model.md``, "Corrections to the paper", item 9): the
+    """Eq. (22), corrected (``docs/theory/corrections.md``, "Corrections to the paper", item 9): the
     stiffness that maximises ``V(omega_v)``."""
     return 96 * gamma * (7 * delta + 6 * gamma) / _q4(delta, gamma)
 
 
 @_oracle
 def speed_at_alpha_v(delta, gamma=3.0):
-    """Eq. (23) as printed (checked in ``docs/model.md``, "Corrections to the paper", item
+    """Eq. (23) as printed (checked in ``docs/theory/corrections.md``, "Corrections to the paper", item
     10): ``V(omega_v, alpha_v, delta)/epsilon^2``."""
     d, g = delta, gamma
     return 0.75 * g**2 * d * (3 * d**2 + 14 * d + 12 * g) / (

@@ -10,14 +10,14 @@ harmonics, and half the period determines it. The collocation equations are
 
 with ``D`` the Fourier spectral differentiation matrix of odd-harmonic functions (harmonics
 1, 3, ..., m-1) folded onto the half period: ``(N+1) m`` unknowns, an eighth of the work of a
-full-period collocation at the same resolution (``docs/model.md``, "Steady state"). The
+full-period collocation at the same resolution (``docs/theory/steady-state.md``, "Steady state"). The
 symmetry holds for every ``N``: each moment lies along its body, so the reflection
 ``y -> -y`` maps the chain and its drive onto themselves. Newton's method from the leading-order
 orbit solves them; the cost is the same for every design (stiffness does not matter: periods
 of 1e5 time units cost what periods of 10 do), which ``vmap`` rewards. Means of the joint's
 x-velocity and of the field's power over the nodes are spectrally accurate.
 
-A drive with even harmonics (a :class:`~jaxswim.Waveform`, ``docs/model.md``, "Field
+A drive with even harmonics (a :class:`~jaxswim.Waveform`, ``docs/theory/waveforms.md``, "Field
 waveforms") breaks the half-wave symmetry: then the full period is solved, on ``2m`` nodes
 ``tau_j = 2 pi j / 2m`` with the differentiation matrix of all harmonics
 (:func:`half_wave`, :func:`full_differentiation_matrix`), and ``method`` says so.
@@ -94,11 +94,11 @@ class Collocation(eqx.Module):
       the value for ``epsilon <= 1.6``).
     - ``tol``: Newton stops when its estimate of the orbit's error, relative to ``max|a|``,
       is below ``tol`` (the last step, or that times ``theta / (1 - theta)`` once the steps
-      contract by ``theta``: ``docs/model.md``, "Stopping Newton's method").
+      contract by ``theta``: ``docs/theory/steady-state.md``, "Stopping Newton's method").
     - ``max_iterations``: Newton iterations at most.
     - ``tail_tol``: largest allowed ratio of the highest retained harmonic to the largest.
     - ``precision_tol``: largest allowed ratio of ``V``'s error estimate to ``|V|``; above it
-      the status is ``RESULTS.imprecise`` (``docs/model.md``, "Precision of the mean speed").
+      the status is ``RESULTS.imprecise`` (``docs/theory/stability.md``, "Precision of the mean speed").
     - ``solver``: how Newton's linear systems are solved, a :class:`DenseSolve` or
       :class:`FourierSolve`; ``None`` (default): :func:`auto_solver` (dense LU).
     """
@@ -299,7 +299,7 @@ def _harmonic_basis(n: int):
 
 class FourierSolve(LinearSolver):
     """A preconditioned iteration with the frozen-coefficient operator
-    ``P = omega D (x) I - I (x) mean_j F_j`` (docs/model.md, "Solving the collocation
+    ``P = omega D (x) I - I (x) mean_j F_j`` (docs/theory/steady-state.md, "Solving the collocation
     equations"). ``P`` is block diagonal in the odd harmonics: ``P^-1`` costs ``n/2`` complex
     ``(N+1)``-square blocks, inverted once per Newton step, ``O(n (N+1)^3)`` instead of the dense
     LU's ``O(n^3 (N+1)^3)``; the fastest for long chains.
@@ -363,7 +363,7 @@ class FourierSolve(LinearSolver):
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
 def _implicit_orbit(solver: LinearSolver, A_c, sw: Chain):
     """The converged orbit ``A_c`` as a function of the design ``sw``, differentiable to every
-    order by the implicit-function theorem (``docs/model.md``, "Derivatives").
+    order by the implicit-function theorem (``docs/theory/steady-state.md``, "Derivatives").
 
     The value is ``A_c``. The tangent solves ``J x = -dR/dp . p_dot`` with ``J = dR/dA`` at
     ``(A, sw)`` given to ``lax.custom_linear_solve`` as a matrix-free, differentiable operator
@@ -403,7 +403,7 @@ def _implicit_orbit_jvp(solver, primals, tangents):
 
 def _newton(sw: Chain, A0, D, psis, tol, max_iterations, solver: LinearSolver):
     """Newton on the collocation equations, stopped on an estimate of the error of the
-    updated orbit (``docs/model.md``, "Stopping Newton's method"): the step ``s_k`` (relative
+    updated orbit (``docs/theory/steady-state.md``, "Stopping Newton's method"): the step ``s_k`` (relative
     to ``max |A|``) itself, or, once two steps give the contraction ``theta = s_k / s_{k-1}
     < 1``, ``theta / (1 - theta) * s_k`` (Hairer and Wanner's test for Newton iterations, a
     bound on the remaining steps for any iteration that contracts by ``theta``; for Newton's
@@ -498,7 +498,7 @@ def orbit_floquet(sw: Chain, A, steps: int = FLOQUET_STEPS):
     orbit's trigonometric interpolant is integrated over the half period by the fourth-order
     Magnus method (two Gauss points per step, ``expm`` of each step's generator: exact for a
     constant ``J``, so stiff designs are safe), giving ``Phi``; the one-period monodromy is
-    ``(-Phi)^2`` (``docs/model.md``, "Orbit stability"). Pure jnp: it jits, vmaps and is
+    ``(-Phi)^2`` (``docs/theory/stability.md``, "Orbit stability"). Pure jnp: it jits, vmaps and is
     cached by the persistent compilation cache.
     """
     half = half_wave(sw)
@@ -550,7 +550,7 @@ def orbit_rates(model, n: int):
 
 
 def _speed_error(qd, solved, res):
-    """An estimate of the absolute error of the mean speed ``V = mean_j x'_j`` (docs/model.md,
+    """An estimate of the absolute error of the mean speed ``V = mean_j x'_j`` (docs/theory/stability.md,
     "Precision of the mean speed"): the difference between two evaluations of the mean that
     round differently (``x'`` from the force rows with the spectral angle rates, as reported,
     and from the full solve of the rates at the nodes), plus the orbit's error ``res``

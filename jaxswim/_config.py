@@ -1,11 +1,51 @@
-"""Float64 policy: jaxswim always runs in double precision.
+"""Process-wide settings, applied once on import: float64 and the LAPACK thread guard.
 
 Importing :mod:`jaxswim` switches on ``jax_enable_x64``. Because a user could switch it
 off again afterwards, every public entry point calls :func:`ensure_x64` at trace time,
 which raises instead of silently computing in float32.
+
+jaxlib 0.10.0 to 0.11.0 split every batched LAPACK call (LU, Cholesky, triangular solves)
+over XLA's intra-op thread pool and block the calling pool thread until the pieces finish;
+two such calls running at once on a 2-thread pool wait for each other for ever
+(docs/theory/steady-state.md, "A stall in jaxlib's CPU LAPACK kernels"). ``pyproject.toml``
+excludes those releases; if one is installed anyway, :func:`_guard_lapack_threads` sizes the
+intra-op pool to one thread (``PJRT_NPROC=1``, read by XLA when the CPU backend starts), with
+which the kernels run their batch in the calling thread and cannot deadlock.
 """
 
-import jax
+import os
+import re
+import warnings
+
+#: jaxlib releases whose CPU LAPACK kernels can deadlock (inclusive range).
+BAD_JAXLIB = ((0, 10, 0), (0, 11, 0))
+
+
+def _guard_lapack_threads() -> bool:
+    """Set ``PJRT_NPROC=1`` when the installed jaxlib is in :data:`BAD_JAXLIB` and the user
+    has not sized XLA's CPU pool (``PJRT_NPROC`` / ``NPROC``). Returns whether it did."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        v = tuple(int(p) for p in re.findall(r"\d+", version("jaxlib"))[:3])
+    except (PackageNotFoundError, ValueError):
+        return False
+    if not BAD_JAXLIB[0] <= v <= BAD_JAXLIB[1] or {"PJRT_NPROC", "NPROC"} & set(os.environ):
+        return False
+    os.environ["PJRT_NPROC"] = "1"
+    import sys
+
+    xb = sys.modules.get("jax._src.xla_bridge")
+    if xb is not None and getattr(xb, "_backends", None):
+        warnings.warn("jaxswim: JAX's CPU backend started before jaxswim was imported, with a "
+                      "jaxlib whose LAPACK kernels can deadlock; import jaxswim first or "
+                      "install a jaxlib outside 0.10.0-0.11.0", RuntimeWarning, stacklevel=3)
+    return True
+
+
+_guard_lapack_threads()
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 

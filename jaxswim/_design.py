@@ -7,10 +7,10 @@ one in a batch. Batches, sweeps, gradients, the optimiser and the CLI take their
 names from the family instead of spelling them out.
 
 - :class:`PaperCase` (``case`` = ``'i'``, ``'ii'``, ``'iii'``): the paper's two-body swimmer,
-  parameters ``omega, alpha, delta, gamma, epsilon`` (Table I units; ``docs/model.md``,
+  parameters ``omega, alpha, delta, gamma, epsilon`` (Table I units; ``docs/theory/chain.md``,
   "The paper's swimmer as N = 1").
 - :class:`Filament` (``links`` = N): the uniform elastic magnetic tail with a cargo,
-  parameters ``sp, mn, delta, mh, kappa0, gamma, epsilon`` (``docs/model.md``, "The filament
+  parameters ``sp, mn, delta, mh, kappa0, gamma, epsilon`` (``docs/theory/chain.md``, "The filament
   preset").
 
 Families are frozen dataclasses (hashable, so they can be static arguments of ``jit``).

@@ -1,4 +1,4 @@
-"""The drive: a general periodic field waveform (``docs/model.md``, "Field waveforms").
+"""The drive: a general periodic field waveform (``docs/theory/waveforms.md``, "Field waveforms").
 
 Without a :class:`Waveform` the field has magnitude ``B0`` and direction
 ``psi(t) = epsilon sin(omega t)`` (the paper's drive). A waveform of ``K`` harmonics replaces

@@ -1,4 +1,4 @@
-"""Equations of motion of the chain from its force and torque balance (``docs/model.md``).
+"""Equations of motion of the chain from its force and torque balance (``docs/theory/chain.md``).
 
 Generalised coordinates ``q = (x, y, theta, phi_1 .. phi_N)`` (``N + 3``): ``(x, y)`` is
 joint 0 (where link 1 meets the cargo's surface), ``theta`` the cargo's orientation and
@@ -17,7 +17,7 @@ scaled by ``gamma / (2 pi mu)`` and signed as eq. (6) of the paper for ``N = 1``
 
 Without a cargo (``r = 0``, which requires ``h_head = 0``) joint 0 joins link 1 to a massless,
 drag-free point: its spring holds ``phi_1`` at 0 at once, so row 4 becomes ``phi_1' = 0``
-(``docs/model.md``, "No cargo").
+(``docs/theory/chain.md``, "No cargo").
 
 The angle dynamics do not depend on ``(x, y)`` and form a closed system
 ``a' = f(a, psi)`` with ``a = (theta, phi_1..phi_N)``; :func:`solve_rates` eliminates the

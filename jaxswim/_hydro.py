@@ -1,5 +1,5 @@
 """Hydrodynamics of the chain: resistive-force theory, or a bead model with the generalised
-Rotne-Prager-Yamakawa mobility (``docs/model.md``, "Hydrodynamic interaction").
+Rotne-Prager-Yamakawa mobility (``docs/theory/hydrodynamics.md``, "Hydrodynamic interaction").
 
 Three drag models, chosen by :class:`Hydrodynamics` (static: one compilation each):
 
@@ -48,7 +48,7 @@ class Hydrodynamics(NamedTuple):
     ``table``: ``0`` (default) evaluates the bead model's mobility at every configuration;
     ``n > 0`` (two-body swimmer only) tabulates the bodies' resistance once per design at
     ``n`` Chebyshev nodes in the bend ``phi`` over ``|phi| <= TABLE_RANGE`` (pi/2) and
-    interpolates it (:func:`resistance_table`; ``docs/model.md``, "Tabulated drag"). The
+    interpolates it (:func:`resistance_table`; ``docs/theory/hydrodynamics.md``, "Tabulated drag"). The
     collocation steady state (``steady_state``, batches, sweeps, full-model optimisation)
     uses the table; ``leading_order``, ``simulate`` and shooting evaluate directly. An
     orbit that bends past the range gets status ``outside_table``.
@@ -56,7 +56,7 @@ class Hydrodynamics(NamedTuple):
     ``extrapolate``: ``True`` uses the Richardson extrapolation ``(4 R_2m - R_m) / 3`` of
     the resistance (tabulated with a table) at ``m = beads`` and ``2 m`` spheres per link,
     the limit of infinitely many spheres to the next order (the bead model converges at
-    second order in ``1 / m``; ``docs/model.md``, "Tabulated drag"); ``beads=24`` gives
+    second order in ``1 / m``; ``docs/theory/hydrodynamics.md``, "Tabulated drag"); ``beads=24`` gives
     ``V`` within 2e-5 (median over 64 designs) of the extrapolation at 96 per link. The
     direct evaluations (no table; and with one, the leading order and shooting) use the
     same combination of the forces, for any number of links."""
@@ -352,7 +352,7 @@ def frame_resistances(ch, phis, beads: int | None = None):
     on ``gamma`` alone, and scaled) is factored once, ``D = L L^T``, and each
     bend needs only the cargo's rows ``B(phi)`` (3, 3m) and the 3x3 Schur complement
     ``S = A - Z^T Z`` of the block inverse, ``Z = L^-1 B^T`` (one triangular solve for all
-    bends; ``docs/model.md``, "Tabulated drag"): with ``Y = L^-1 K``, ``R'_cc = S^-1``,
+    bends; ``docs/theory/hydrodynamics.md``, "Tabulated drag"): with ``Y = L^-1 K``, ``R'_cc = S^-1``,
     ``R'_ct = -S^-1 Z^T Y``, ``R'_tt = Y^T Y + (Z^T Y)^T S^-1 Z^T Y``, turned into the
     cargo's frame by ``phi``."""
     hyd = ch.hydrodynamics
@@ -419,7 +419,7 @@ def _chebyshev(x, n: int):
 def resistance_table(ch):
     """Chebyshev coefficients (n, 6, 6) of :func:`frame_resistance` over
     ``|phi| <= TABLE_RANGE``: interpolation at the ``n = table`` Chebyshev points
-    ``phi_j = TABLE_RANGE cos(pi (j + 1/2) / n)`` (``docs/model.md``, "Tabulated drag");
+    ``phi_j = TABLE_RANGE cos(pi (j + 1/2) / n)`` (``docs/theory/hydrodynamics.md``, "Tabulated drag");
     with ``extrapolate``, of ``(4 R_2m - R_m) / 3`` (Richardson, ``m`` spheres per link)."""
     hyd = ch.hydrodynamics
     n = hyd.table

@@ -15,7 +15,7 @@ With ``z = (a, psi)``, ``a = (theta, phi_1..phi_N)`` the chain's angles, and the
 
 A :class:`~jaxswim.Waveform` drive ``w = Re sum_k s_hat_k e^{i k tau}`` adds one such term
 per harmonic (products of different harmonics average to zero), so that
-``V_2 = sum_k (a_k^2 + b_k^2) V_1(k omega)`` (``docs/model.md``, "Field waveforms").
+``V_2 = sum_k (a_k^2 + b_k^2) V_1(k omega)`` (``docs/theory/waveforms.md``, "Field waveforms").
 
 No hand algebra: ``J, g`` and the Hessians are jax derivatives of the same force balance that
 the time-domain and collocation engines use. The results are the coefficients of
@@ -154,7 +154,7 @@ def _leading_order_jit(sw: Chain) -> LeadingOrder:
     # <u_2> = 1/4 Re(z^H H z) = 1/4 (re^T H re + im^T H im) for z = re + i im: two second
     # directional derivatives (forward over forward) of (x', P_field, P_viscous) at rest,
     # along z_hat = (a_hat, s_hat, adot_hat = i k omega a_hat), summed over the drive's
-    # harmonics k (products of different harmonics average to zero: docs/model.md, "Field
+    # harmonics k (products of different harmonics average to zero: docs/theory/waveforms.md, "Field
     # waveforms"); the sinusoid has the one harmonic k = 1, s_hat = -i.
     z_hat = jnp.concatenate([a_hats, s_hat[:, None], 1j * (k * omega)[:, None] * a_hats],
                             axis=1)  # (K, 2N + 3)

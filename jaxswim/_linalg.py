@@ -3,7 +3,7 @@
 jaxlib 0.10's CPU LAPACK kernels split a vmapped batch over XLA's intra-op thread pool and
 wait for it; two such kernels running at once on a 2-thread pool can wait for each other for
 ever (a stall with every worker idle, seen on this project's 2-core machines inside vmapped
-Newton loops: ``docs/model.md``, "Solving the collocation equations"). The solves on the hot
+Newton loops: ``docs/theory/steady-state.md``, "Solving the collocation equations"). The solves on the hot
 path are small (``N + 1`` square), so they are done here in plain XLA operations instead.
 """
 

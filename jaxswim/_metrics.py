@@ -162,7 +162,7 @@ class SteadyState(eqx.Module):
     - ``status``: a :class:`RESULTS` code (int32; 0 is success): ``status_name()`` and
       ``reason()`` say which failure.
     - ``method``: name of the engine (static).
-    - ``V_error``: an estimate of the absolute error of ``V`` (``docs/model.md``, "Precision
+    - ``V_error``: an estimate of the absolute error of ``V`` (``docs/theory/stability.md``, "Precision
       of the mean speed"); where it exceeds ``precision_tol`` of ``|V|`` the status is
       ``RESULTS.imprecise``. ``None`` where not estimated.
     - ``floquet``: the orbit's Floquet multipliers (complex, ``(N+1,)``: eigenvalues of the

@@ -892,7 +892,7 @@ def _loss_distance(g, h, loss=TOLERANCE_LOSS):
 
 def _tolerances(run, x, args, free, rel, at_hi, PARAMS):
     """Design tolerances at the optimum ``x`` (log-parameters) from the exact Hessian of
-    ``log|f|`` there (``docs/model.md``, "Design tolerance").
+    ``log|f|`` there (``docs/theory/steady-state.md``, "Design tolerance").
 
     **Returns:** ``(hessian, tolerance, principal)``: the Hessian in the free log-parameters
     (a list of rows, in the order of the free parameters); for each free parameter the relative

@@ -8,11 +8,10 @@ dependencies point one way: data -> engines -> predictions -> CLI.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
-from ._presets import DELTA_BOUNDS, KEYS, PRESETS, Preset, _ratio, preset
+from ._presets import DELTA_BOUNDS, PRESETS, Preset, preset
 from ._units import PhysicalSwimmer, SIResult, um, um_per_s
 
 

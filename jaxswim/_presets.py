@@ -31,7 +31,7 @@ import json
 import math
 import os
 
-from ._units import MT, UM, WATER, PhysicalSwimmer, physical_swimmer, um, um_per_s
+from ._units import MT, UM, WATER, PhysicalSwimmer, physical_swimmer
 
 #: Search interval of the size ratio ``delta`` for ``delta_opt``.
 DELTA_BOUNDS = (0.05, 1e3)

@@ -9,7 +9,7 @@ variables are the logarithms of ratios to it:
   (``N - 1`` variables; the attachment ``k_0`` stays as given);
 - ``"attachment"``: ``k_0 = kappa0 (A / l) exp(y_0)`` (one variable, no budget).
 
-The constraints of a fabricated tail hold exactly at every iterate (``docs/model.md``,
+The constraints of a fabricated tail hold exactly at every iterate (``docs/theory/optimisation.md``,
 "Profile optimisation"):
 
 - the magnetic budget ``sum_j h_j = m L``, i.e. ``sum_j exp(y_j) = N``;
@@ -185,7 +185,7 @@ def _metrics_fn(links, groups, model, n):
 # ---------------------------------------------------------------------- the feasible set
 def project(y, groups, lo, hi, fixed=None):
     """The feasible point nearest ``y`` in Kullback-Leibler divergence of each budget group
-    (``docs/model.md``, "Profile optimisation"): per group, ``y -> clip(y - sigma tau)``
+    (``docs/theory/optimisation.md``, "Profile optimisation"): per group, ``y -> clip(y - sigma tau)``
     with ``tau`` such that ``sum exp(sigma y) = count``; groups without a budget are clipped.
     ``lo, hi``: the ratio bounds (may be traced). ``fixed`` (bool, like ``y``): components
     left as they are (the optimiser's held ones, at their bounds); the others absorb the

@@ -245,7 +245,7 @@ def _shoot(sw, a_start, transient_periods, solver, controller, max_steps, newton
             stepsize_controller=controller, max_steps=max_steps, throw=False,
         )
         ok = (result == diffrax.RESULTS.successful) & (sol.result == diffrax.RESULTS.successful)
-        # V's error: the same period at 1000x looser tolerances (docs/model.md, "Precision of
+        # V's error: the same period at 1000x looser tolerances (docs/theory/stability.md, "Precision of
         # the mean speed"); the difference bounds the error of the tight solve
         loose = diffrax.diffeqsolve(
             diffrax.ODETerm(vector_field), solver, 0.0, T, T * 1e-3, y0, args=sw,
@@ -273,7 +273,7 @@ def _shoot(sw, a_start, transient_periods, solver, controller, max_steps, newton
 
 #: above this |epsilon| a stable collocation orbit is still checked against the attractor
 #: reached from rest: two stable orbits coexist for case iii at its Table I speed optimum at
-#: epsilon = 3 (docs/model.md, "Orbit stability")
+#: epsilon = 3 (docs/theory/stability.md, "Orbit stability")
 VERIFY_EPSILON = 1.0
 
 
@@ -324,7 +324,7 @@ def attracting_steady_state(model, config=None, *, periods: int = 30,
     (``steady_state(..., stability=True)``); where that orbit is unstable, or not found,
     shooting from rest after ``periods`` periods of transient
     (``shooting_steady_state(start='rest', transient_periods=periods)``), which finds the
-    attractor whatever its symmetry (``docs/model.md``, "Orbit stability"). A stable orbit
+    attractor whatever its symmetry (``docs/theory/stability.md``, "Orbit stability"). A stable orbit
     need not be the one reached from rest when several are stable: with ``verify`` (default:
     ``|epsilon| > VERIFY_EPSILON = 1``) the shooting from rest runs too, and where it finds
     another orbit that one is returned (its ``method`` says so; :func:`resolve_attractor`).

@@ -37,6 +37,7 @@ import warnings
 
 import numpy as np
 
+from ._watchdog import Stalled, watchdog
 from . import _config
 from ._batch import (METRICS, _progress_reporter, as_family, config_for, evaluate_chunk,
                      finish_status, sanitize)
@@ -332,7 +333,9 @@ class _Lock:
             os.close(fd)
 
     def __exit__(self, *exc):
-        if self.unlink and exc[0] is None:
+        # the file carries no information (the kernel holds the lock): its owner removes it
+        # however the run ends, a refused --resume or an interrupt included
+        if self.unlink:
             try:
                 os.remove(self.path)
             except OSError:  # pragma: no cover
@@ -518,13 +521,17 @@ def _run(family, designs, out, parts, chunk, config, progress, process_index, pr
     try:
         for i in mine:
             if state[i] is not True:
-                compute(i, state[i])
+                with watchdog(f"sweep's chunk {i}"):
+                    compute(i, state[i])
                 done += rows(i)
                 report(done)
     except KeyboardInterrupt:
         print(f"\njaxswim: interrupted; {done} of {n} designs are saved in {parts}: rerun with "
               "--resume to finish", file=sys.stderr)
         raise
+    except Stalled as e:
+        raise Stalled(f"{e}; {done} of {n} designs are saved in {parts}: rerun with --resume "
+                      "to finish") from None
     computed = done - reused
     summary = dict(designs=int(n), computed=int(computed), reused=int(reused), failed=0,
                    devices=len(jax.local_devices()) * process_count, processes=process_count)

@@ -42,7 +42,6 @@ import dataclasses
 import math
 from typing import NamedTuple
 
-import numpy as np
 
 from ._model import Nondimensional, Scales, Swimmer, canonical_case
 

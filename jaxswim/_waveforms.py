@@ -5,7 +5,7 @@ The drive is ``epsilon w(tau)`` with the ``K``-harmonic shape
 variables are the ``2K`` coefficients (``parity="odd"``: those of the odd harmonics only,
 which keeps the half-wave symmetry and so the collocation's half-period fast path), and,
 optionally, the body parameters of the family (those not in ``fix``, in log, within their
-bounds). The constraint bounds the applied drive by the sinusoid's (``docs/model.md``,
+bounds). The constraint bounds the applied drive by the sinusoid's (``docs/theory/waveforms.md``,
 "Waveform optimisation"):
 
 - ``"peak"``: ``max_tau |w(tau)| <= 1`` (the field direction never exceeds ``epsilon``;

@@ -1,8 +1,13 @@
 """Test-session settings.
 
-* The CLI's persistent compilation cache stays off (in-process CLI calls would otherwise
-  switch it on for the whole session and write to the user's cache); tests/test_cache.py
-  switches it on explicitly, in subprocesses and temporary folders.
+* One persistent compilation cache serves the whole session: both pytest-xdist workers, the
+  in-process CLI calls and the CLI subprocesses (which inherit ``JAXSWIM_CACHE_DIR``). A
+  program that one test file compiled is loaded, not compiled again, by every later file
+  (the compiled programs are dropped from memory after each file, below). The folder is
+  ``.jax_cache`` at the repository root (git-ignored; a clean clone starts empty), or
+  ``$JAXSWIM_TEST_CACHE`` (``off`` switches the cache off). It is never the user's own
+  cache. JAX keys each entry on the program, its shapes, the compile options and the
+  jax/jaxlib versions, so a stale entry can never be loaded.
 * Compiled programs are dropped after every test module. On the CPU, XLA's LLVM JIT maps a
   few memory regions per executable and keeps them while the executable is cached; a
   pytest-xdist worker that runs many modules would otherwise reach the kernel's per-process
@@ -13,10 +18,16 @@
 import gc
 import os
 
-os.environ["JAXSWIM_CACHE_DIR"] = "off"
+_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+os.environ["JAXSWIM_CACHE_DIR"] = os.environ.get("JAXSWIM_TEST_CACHE",
+                                                 os.path.join(_ROOT, ".jax_cache"))
 
 import jax  # noqa: E402
 import pytest  # noqa: E402
+
+import jaxswim  # noqa: E402
+
+jaxswim.enable_compilation_cache()
 
 
 def _mappings():

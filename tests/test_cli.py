@@ -86,7 +86,7 @@ def test_simulate_json(capsys):
     ss = steady()
     for k in ("V", "X", "P", "eta"):
         assert res[k] == pytest.approx(float(getattr(ss, k)), rel=1e-12), k
-    # independent: small amplitude, so close to eps^2 x eq. (12) (docs/model.md, Corrections, item 14: a few % at 0.4)
+    # independent: small amplitude, so close to eps^2 x eq. (12) (docs/theory/corrections.md, Corrections, item 14: a few % at 0.4)
     assert res["V"] == pytest.approx(EPS**2 * float(cf.speed(0.5, 10.0, 2.0)), rel=0.02)
     assert res["X"] == pytest.approx(2 * math.pi * res["V"] / 0.5, rel=1e-12)
     assert res["eta"] == pytest.approx(res["V"] ** 2 / res["P"], rel=1e-12)

@@ -210,7 +210,7 @@ def test_eq22_corrected_vs_printed():
     d, g = 1.7016, 3.0
     q4 = d**4 + 6 * g * d**3 + 18 * g * d**2 + 42 * g * d + 36 * g**2
     printed = 96 * g * (7 * g * d + 6 * g**2) / q4  # eq. (22) as extracted from the PDF
-    assert printed == pytest.approx(32.6, abs=0.05)  # docs/model.md, Corrections to the paper, item 9
+    assert printed == pytest.approx(32.6, abs=0.05)  # docs/theory/corrections.md, Corrections to the paper, item 9
     assert float(cf.alpha_v(d, g)) == pytest.approx(10.88, abs=0.005)  # the text's value
 
 

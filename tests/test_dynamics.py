@@ -1,4 +1,4 @@
-"""The equations of motion: force balance -> A(q), b(t, q) against eq. (6) (docs/model.md, "Corrections to the paper")."""
+"""The equations of motion: force balance -> A(q), b(t, q) against eq. (6) (docs/theory/corrections.md, "Corrections to the paper")."""
 
 import math
 
@@ -13,7 +13,7 @@ RNG = np.random.default_rng(0)
 
 
 def eq6_A(q, r, l, g):
-    """A(q) as printed in eq. (6) of the paper (docs/model.md, "Corrections to the paper")."""
+    """A(q) as printed in eq. (6) of the paper (docs/theory/corrections.md, "Corrections to the paper")."""
     th, ph = q[2], q[3]
     s, c = np.sin(th + ph), np.cos(th + ph)
     return np.array([

@@ -1,5 +1,5 @@
 """Second and third derivatives through the periodic steady state (implicit-function theorem
-to every order, ``docs/model.md``, "Derivatives"), against central differences of the exact
+to every order, ``docs/theory/steady-state.md``, "Derivatives"), against central differences of the exact
 lower-order derivative."""
 
 import jax

@@ -1,4 +1,4 @@
-"""The bead model of the hydrodynamics (jaxswim/_hydro.py; docs/model.md, "Hydrodynamic
+"""The bead model of the hydrodynamics (jaxswim/_hydro.py; docs/theory/hydrodynamics.md, "Hydrodynamic
 interaction"): Stokes' law, reciprocity and dissipation, the bead row's convergence, the
 far-cargo limit, invariances, the power balance and the small-amplitude limit."""
 
@@ -267,7 +267,7 @@ def test_table_interpolates_the_resistance_and_equals_the_direct_forces():
     |phi| <= pi/2. With 4 spheres per link the resistance is smooth there and the error
     falls spectrally with the node count n, to round-off at 32 (with more spheres, those
     that start to overlap the cargo inside the range are C^1 kinks and the rate is algebraic:
-    docs/model.md, "Tabulated drag"). The table's forces are the direct model's
+    docs/theory/hydrodynamics.md, "Tabulated drag"). The table's forces are the direct model's
     (K^T M^-1 K against bead_drag)."""
     from jaxswim._chain import as_chain, tabulate
 

@@ -131,3 +131,16 @@ def test_garbage_manifest_is_named(capsys, tmp_path):
 def test_empty_swimmer_file_name(capsys):
     rc, o, err = cli(capsys, "swimmer", "--file", "")
     assert rc == 2 and "--file needs a file name" in err
+
+
+# ------------------------------------------------------------------------- batched models
+def test_a_batched_model_error_names_the_batched_field():
+    import equinox as eqx
+
+    ch = js.Chain.filament(4, 3.0, 2.0, 10.0, epsilon=0.3)
+    batched_r = eqx.tree_at(lambda c: c.r, ch, jnp.ones(4) * ch.r)
+    with pytest.raises(ValueError, match=r"batched model \(r\.shape=\(4,\)\): use jax\.vmap"):
+        js.steady_state(batched_r)
+    batched_l = eqx.tree_at(lambda c: c.l, ch, jnp.ones((2, 4)) * ch.l)
+    with pytest.raises(ValueError, match=r"batched model \(l\.shape=\(2, 4\)\)"):
+        js.steady_state(batched_l)

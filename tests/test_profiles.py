@@ -4,7 +4,7 @@ Oracles: the budgets (magnetic moment, interior compliance) are exact at every p
 projection returns and at the optimum; the optimum satisfies the first-order (KKT)
 conditions, checked by finite differences along feasible directions, independently of the
 optimiser's own gradient; at N = 1 the attachment profile is the paper's case (i)
-optimisation over alpha (an exact change of units, docs/model.md; the paper's closed form
+optimisation over alpha (an exact change of units, docs/theory/; the paper's closed form
 maximised by scipy); the full model's optimum
 tends to the leading order's as epsilon -> 0 at the rate epsilon^2.
 
@@ -162,7 +162,7 @@ def test_other_objectives(best8, objective):
 def test_one_link_attachment_is_the_paper_alpha_optimum():
     """N = 1, the attachment spring free (no budget applies): the filament is the paper's
     case (i) swimmer (one link, a constant moment h = m L) with omega_i = t_m = 2 gamma /
-    (3 Mn A delta^3), alpha = 16 kappa0 / Mn and V_i = V omega_i delta (docs/model.md,
+    (3 Mn A delta^3), alpha = 16 kappa0 / Mn and V_i = V omega_i delta (docs/theory/optimisation.md,
     "Profile optimisation"). The optimal attachment must be the alpha that maximises the
     paper's closed-form V at that omega and delta (found here by scipy, independently)."""
     from scipy.optimize import minimize_scalar

@@ -94,7 +94,7 @@ def test_full_model_tends_to_leading_order_like_eps_squared(case):
 
 
 def test_fig2a_full_speed_a_few_percent_below_leading_order():
-    # docs/model.md, Corrections to the paper, item 14: at eps=0.4, gamma=3, alpha=10, delta=2 the full speed is a few percent below
+    # docs/theory/corrections.md, Corrections to the paper, item 14: at eps=0.4, gamma=3, alpha=10, delta=2 the full speed is a few percent below
     for w in (0.1, 0.5, 1.5):
         sw = js.Swimmer.nondimensional("i", w, 10.0, 2.0, 3.0, 0.4)
         ratio = float(js.steady_state(sw).V / (0.16 * js.leading_order(sw).V))

@@ -82,8 +82,10 @@ def test_resume_with_other_parameters_is_refused(tmp_path, capsys):
         f.write('{"case": "i", "designs": 1, "chunk": 1, "fingerprint": "other"}')
     assert main(["sweep", *GRID, "--out", out, "--resume"]) == 2
     assert "different" in capsys.readouterr().err
+    assert not os.path.exists(out + ".lock")  # a refused resume leaves no lock behind
     with pytest.raises(ValueError, match="resume"):
         sweep.run_sweep("i", designs, out)
+    assert not os.path.exists(out + ".lock")
 
 
 def test_four_emulated_devices_identical(tmp_path, reference):

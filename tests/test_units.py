@@ -29,7 +29,7 @@ def test_walker_frequency_by_hand():
 
 
 def test_dreyfus_frequency_by_hand():
-    # Table I, case (ii): t'_m = 8 pi mu r^2 / (3 B0 m), independent of l (docs/model.md, Corrections, item 11: with pi)
+    # Table I, case (ii): t'_m = 8 pi mu r^2 / (3 B0 m), independent of l (docs/theory/corrections.md, Corrections, item 11: with pi)
     t_m = 8 * math.pi * 1e-3 * (3.1e-6) ** 2 / (3 * 8.9e-3 * 4e-6)
     assert t_m == pytest.approx(2.2614e-6, rel=1e-4)
     sw = physical_swimmer("ii", **DREYFUS)

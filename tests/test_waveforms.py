@@ -1,4 +1,4 @@
-"""Field waveforms: the general periodic drive and its optimisation (docs/model.md,
+"""Field waveforms: the general periodic drive and its optimisation (docs/theory/waveforms.md,
 "Field waveforms" and "Waveform optimisation").
 
 Oracles: the sinusoid reproduces today's numbers; the full-period collocation agrees with
