@@ -33,6 +33,14 @@ def nondimensional_metrics(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, co
     Results are in the paper's normalised units of ``case``. When ``config`` is ``None`` and
     ``epsilon`` is concrete (a number, even inside ``jit``), the node count is chosen from it
     here, before it would become a traced value.
+
+    **Arguments:** ``case`` (``"i"``, ``"ii"``, ``"iii"``); ``omega`` (drive frequency in
+    units of ``1/t_m``), ``alpha = t_m / t_k``, ``delta`` (size ratio), ``gamma`` (default
+    3), ``epsilon`` (field amplitude [rad], default 0.4): scalars, or arrays under ``vmap``;
+    ``config``: a :class:`~jaxswim.Collocation` (default: chosen from ``epsilon``).
+
+    **Returns:** five float64 scalars ``(V, X, P, eta, status)``; ``status`` is a
+    :data:`~jaxswim.RESULTS` code (0: converged).
     """
     if config is None and not isinstance(epsilon, jax.core.Tracer):
         config = Collocation(n=default_nodes(np.max(np.abs(np.asarray(epsilon)))))
@@ -202,6 +210,15 @@ def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsi
     :class:`~jaxswim.RESULTS` message for other failures, '' when converged).
     """
     _config.ensure_x64()
+    from ._chain import Chain
+    from ._model import Swimmer
+
+    if isinstance(case, (Chain, Swimmer)):
+        raise ValueError(
+            "steady_state_batch takes a case or a model family with parameter arrays, e.g. "
+            "steady_state_batch(Filament(16), sp=[1.0, 3.0], mn=2.0, delta=10.0); for a "
+            f"batched {type(case).__name__} use jax.vmap(lambda m: js.steady_state(m, "
+            "throw=False))(model), which returns a SteadyState with a status per design")
     family = as_family(case)
     if isinstance(family, PaperCase):
         for k, v in (("omega", omega), ("alpha", alpha), ("delta", delta)):

@@ -41,7 +41,7 @@ def _check_number(name, value, *, positive=False, nonnegative=False, allow_inf=F
     if isinstance(value, (dict, str, bytes)) or value is None:
         raise ValueError(f"{name} must be a real number; got {name}={value!r}")
     arr = np.asarray(value)
-    if np.iscomplexobj(arr) or arr.dtype == object:
+    if np.iscomplexobj(arr) or arr.dtype == object or arr.dtype.kind == "b":
         raise ValueError(f"{name} must be a real number; got {name}={value!r}")
     arr = arr.astype(float)
     bad = np.isnan(arr) | (np.isinf(arr) & (not allow_inf or np.isneginf(arr)))
@@ -136,6 +136,28 @@ class Chain(eqx.Module):
             if np.any(none):
                 raise ValueError("at least one magnetic moment must be non-zero; got "
                                  f"h={_show(self.h)}, h_head={_show(self.h_head)}")
+
+    def invalid(self) -> jax.Array:
+        """The construction rules of :meth:`__check_init__` as a traced boolean (shape: the
+        batch shape), ``True`` where a design breaks one. Under ``jit``/``vmap`` the values
+        are traced and cannot be checked when the model is built; the engines turn this into
+        the status ``invalid`` (or raise it with ``throw=True``), never a number."""
+        from ._model import EPSILON_MAX
+
+        def fin(x):
+            return jnp.isfinite(x)
+
+        pos = [jnp.all(fin(self.l) & (self.l > 0), axis=-1)]
+        pos += [fin(v) & (v > 0) for v in (self.gamma, self.mu, self.B0, self.omega)]
+        ok = pos[0]
+        for p in pos[1:]:
+            ok = ok & p
+        ok = ok & fin(self.r) & (self.r >= 0) & jnp.all(fin(self.k) & (self.k >= 0), axis=-1)
+        ok = ok & jnp.all(fin(self.h), axis=-1) & fin(self.h_head) & fin(self.epsilon)
+        ok = ok & (jnp.abs(self.epsilon) <= EPSILON_MAX)
+        ok = ok & ~((self.r == 0) & (self.h_head != 0))
+        ok = ok & ~(jnp.all(self.h == 0, axis=-1) & (self.h_head == 0))
+        return ~ok
 
     @property
     def links(self) -> int:

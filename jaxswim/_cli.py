@@ -281,7 +281,14 @@ def _simulate(args):
     if why is not None:
         out["unstable_orbit" if why == "unstable" else "other_stable_orbit"] = earlier
     _report_status(out, args.throw, f"residual {float(ss.residual):.1e}")
-    if args.grad:
+    if args.grad and why is not None:
+        # the gradients differentiate the collocation orbit, which is not the one reported
+        out["grad"] = None
+        out["grad_reason"] = (f"refused: the gradients would be those of the "
+                              f"{'unstable' if why == 'unstable' else 'other'} orbit found "
+                              f"first (V = {earlier['V']:.6g}), not of the attractor reported")
+        print(f"jaxswim: warning: --grad {out['grad_reason']}", file=sys.stderr)
+    elif args.grad:
         grad = js.metric_gradients(case, args.omega, args.alpha, args.delta, args.gamma,
                                    args.epsilon, method=args.grad_method)
         out["grad"] = {k: {p: float(v) for p, v in g.items()} for k, g in grad.items()}
@@ -314,7 +321,9 @@ def _simulate(args):
         print(f"  (error estimate of V: {out['V_error']:.2e}"
               + ("; larger than 1e-3 |V|: V is round-off" if out["status"] == "imprecise"
                  else "") + ")")
-    if args.grad:
+    if args.grad and out["grad"] is None:
+        print(f"  gradients {out['grad_reason']}")
+    elif args.grad:
         print(f"  gradients d/d(omega, alpha, delta), method {args.grad_method}:")
         for k, g in out["grad"].items():
             print(f"    {k:<4}" + "".join(f"{_fmt(v):>15}" for v in g.values()))

@@ -622,7 +622,8 @@ def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool,
                          under_resolved=~(tail <= config.tail_tol),
                          imprecise=~(V_error <= config.precision_tol * jnp.abs(means[0])),
                          unstable=unstable,
-                         outside_table=outside_table(sw, A))
+                         outside_table=outside_table(sw, A),
+                         invalid=design.invalid())
     ss = make_steady_state(design, V=means[0], P=means[1], P_dissipation=means[2],
                            residual=res, status=status,
                            method=f"collocation(n={n})" if half_wave(sw) else

@@ -119,7 +119,7 @@ STATUS_NAMES = {c: RESULTS.name(c) for c in RESULTS.codes()}
 
 
 def status_code(*, nonfinite, not_converged, under_resolved=False, integrator_failed=False,
-                unstable=False, imprecise=False, outside_table=False):
+                unstable=False, imprecise=False, outside_table=False, invalid=False):
     """The :class:`RESULTS` code of one result from its failure tests (traced booleans), the
     most basic failure first: non-finite, integrator, an orbit outside a tabulated drag's
     range (the cause of any Newton, resolution or precision failure then), Newton,
@@ -131,7 +131,8 @@ def status_code(*, nonfinite, not_converged, under_resolved=False, integrator_fa
                     (not_converged, RESULTS.newton_not_converged),
                     (outside_table, RESULTS.outside_table),
                     (integrator_failed, RESULTS.integrator_failed),
-                    (nonfinite, RESULTS.nonfinite)):
+                    (nonfinite, RESULTS.nonfinite),
+                    (invalid, RESULTS.invalid_input)):  # a broken rule outranks its symptoms
         code = jnp.where(test, c, code)
     return code.astype(jnp.int32)
 

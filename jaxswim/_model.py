@@ -114,7 +114,9 @@ def _real_array(name, value) -> np.ndarray:
         arr = np.asarray(value)
     except Exception:
         raise ValueError(f"{name} must be a real number or array; got {name}={value!r}") from None
-    if arr.dtype.kind not in "biuf":
+    if arr.dtype.kind == "b":  # True is not an amplitude, a length or a frequency
+        raise ValueError(f"{name} must be a real number, not a boolean; got {name}={value!r}")
+    if arr.dtype.kind not in "iuf":
         raise ValueError(f"{name} must be a real number or array; got {name}={value!r}")
     return arr.astype(float)
 

@@ -695,6 +695,10 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
         raise ValueError(f"method must be one of {', '.join(METHODS)}; got method={method!r}")
     use_log = (not callable(objective)) if log_objective is None else bool(log_objective)
     free = np.array([p not in fixed for p in PARAMS])
+    if not free.any():  # said at once, before anything is traced or compiled
+        raise ValueError(f"nothing to optimise: every parameter is fixed "
+                         f"({', '.join(f'{p}={fixed[p]:g}' for p in PARAMS)}); free one, or "
+                         "use 'jaxswim simulate' / js.steady_state for a single design")
     x0 = _starts(start, n_starts, seed, lo, hi, fixed, family)
     llo, lhi = np.log(lo), np.log(hi)
     consts, cvec = family_constants(family, constants, gamma, epsilon)

@@ -98,7 +98,16 @@ def predict(p, model="leading-order", *, n_starts=6, hydrodynamics=None) -> Pred
     """Table II predictions of the preset or user swimmer ``p`` (a :class:`Preset`, a preset
     name, or a :class:`PhysicalSwimmer`) with ``model`` ``'leading-order'`` or ``'full'``,
     and the drag model ``hydrodynamics`` (default RFT, the paper's; a
-    :class:`~jaxswim.Hydrodynamics` or its kind name)."""
+    :class:`~jaxswim.Hydrodynamics` or its kind name).
+
+    **Arguments:** ``p``; ``model``: ``"leading-order"`` (default, as the paper) or
+    ``"full"`` (the nonlinear steady state at the swimmer's own ``epsilon``);
+    ``n_starts``: optimiser starts for the optimal ``alpha`` and ``delta`` (default 6);
+    ``hydrodynamics``: the drag model (default ``None``: RFT).
+
+    **Returns:** a :class:`Prediction`: speeds in m/s, displacements in m, with the
+    measured values beside them.
+    """
     if isinstance(p, str):
         p = preset(p)
     elif isinstance(p, PhysicalSwimmer):

@@ -264,7 +264,8 @@ def _shoot(sw, a_start, transient_periods, solver, controller, max_steps, newton
                          integrator_failed=bad_solve | ~ok,
                          not_converged=~(res < tol),
                          imprecise=~(V_err <= PRECISION_TOL * jnp.abs(y[0] / T)),
-                         unstable=~(jnp.max(jnp.abs(floquet)) < 1))
+                         unstable=~(jnp.max(jnp.abs(floquet)) < 1),
+                         invalid=sw.invalid())
     ss = make_steady_state(sw, V=y[0] / T, P=y[nq] / T, P_dissipation=y[nq + 1] / T,
                            residual=res, status=status, method="shooting", floquet=floquet,
                            V_error=V_err)

@@ -273,7 +273,20 @@ def physical_swimmer(case, *, B0=None, epsilon=None, r=None, l=None, delta=None,
                      name="") -> PhysicalSwimmer:
     """Validate SI inputs (see the module docstring) and build a :class:`PhysicalSwimmer`.
 
-    Raises ``ValueError`` naming the parameter for a non-number, non-finite, non-positive
+    **Arguments** (SI units):
+
+    - ``case``: ``"i"``, ``"ii"`` or ``"iii"``, the paper's magnetisation case.
+    - ``B0``: field magnitude [T]; ``epsilon``: angular amplitude of the field [rad], != 0.
+    - ``r``: cargo radius [m]; ``l``: tail length [m], or ``delta = l / r``.
+    - ``a``: tail radius [m] (with ``gamma="geometry"``: ``gamma = ln(l / a)``).
+    - ``h``: tail moment [A m^2] (cases i, iii) or ``m``: moment per length [A m] (case ii).
+    - ``k``: joint stiffness [N m / rad], >= 0; ``None`` (default): unknown (the
+      predictions optimise it).
+    - ``mu``: viscosity [Pa s], default ``1e-3`` (water); ``f``: field frequency [Hz].
+    - ``gamma``: the slenderness factor, default 3 (the paper's), or ``"geometry"``.
+    - ``name``: a label for tables.
+
+    **Returns:** a :class:`PhysicalSwimmer`. Raises ``ValueError`` naming the parameter for a non-number, non-finite, non-positive
     (``k``: negative; ``epsilon``: zero) or inconsistent value.
     """
     case = canonical_case(case)

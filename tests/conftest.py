@@ -48,3 +48,103 @@ def _release_compiled_programs(request):
     if log:
         with open(log, "a") as f:
             f.write(f"{os.getpid()} {request.module.__name__} {before} {_mappings()}\n")
+
+
+#: Tests moved to the slow tier for their cost: each took 14 s or more on this project's
+#: 2-core machine (measured call times, ``--durations``; the default suite must answer in
+#: 10 minutes). CI runs the slow tier too (``-m slow``), so no check is lost; a test marked
+#: ``@pytest.mark.slow`` in its own file is slow for the same reason.
+SLOW_TIER = {
+    "tests/test_cache.py::test_cli_fills_the_cache_and_reuses_it_with_the_same_result",  # 41 s
+    "tests/test_chain.py::test_fourier_and_dense_newton_solvers_agree[16-0.3]",  # 47 s
+    "tests/test_chain.py::test_fourier_and_dense_newton_solvers_agree[4-0.3]",  # 35 s
+    "tests/test_chain.py::test_fourier_and_dense_newton_solvers_agree[4-0.8]",  # 39 s
+    "tests/test_chain.py::test_fourier_solver_solves_and_transposes_the_collocation_system",  # 45 s
+    "tests/test_chain.py::test_gradients_in_every_link_quantity[4]",  # 31 s
+    "tests/test_chain.py::test_uniform_filament_without_cargo_does_not_swim[16]",  # 29 s
+    "tests/test_chain.py::test_uniform_filament_without_cargo_does_not_swim[4]",  # 32 s
+    "tests/test_design.py::test_filament_batch_matches_single_designs_and_flags_invalid",  # 22 s
+    "tests/test_design.py::test_filament_cli_json_keys_and_gradient",  # 54 s
+    "tests/test_design.py::test_optimize_filament_goes_through_the_model",  # 80 s
+    "tests/test_figures.py::test_swimmer_file",  # 65 s
+    "tests/test_gradient_methods.py::test_ad_method_matches_central_differences[i-forward]",  # 28 s
+    "tests/test_gradient_methods.py::test_ad_method_matches_central_differences[i-implicit]",  # 19 s
+    "tests/test_gradient_methods.py::test_ad_method_matches_central_differences[i-reverse]",  # 57 s
+    "tests/test_gradients.py::test_gradient_with_respect_to_a_physical_parameter",  # 19 s
+    "tests/test_gradients.py::test_jacobian_matches_central_differences[i]",  # 22 s
+    "tests/test_hessian.py::test_hessian_at_the_stiff_corner[i]",  # 30 s
+    "tests/test_hessian.py::test_hessian_equals_differences_of_the_exact_gradient[0.3-i]",  # 39 s
+    "tests/test_hessian.py::test_second_derivative_of_the_issue_example",  # 31 s
+    "tests/test_hydro.py::test_an_orbit_past_the_table_range_is_reported",  # 23 s
+    "tests/test_hydro.py::test_bead_row_anisotropy_tends_to_two_as_the_row_gets_long",  # 40 s
+    "tests/test_hydro.py::test_bead_row_converges_in_the_resolution_at_second_order",  # 37 s
+    "tests/test_hydro.py::test_block_resistances_equal_the_full_solve",  # 41 s
+    "tests/test_hydro.py::test_cli_simulate_with_interaction_and_bad_flags",  # 40 s
+    "tests/test_hydro.py::test_extrapolated_resistance_converges_at_a_higher_order",  # 86 s
+    "tests/test_hydro.py::test_generalised_resistance_is_symmetric_positive_definite[interacting]",  # 32 s
+    "tests/test_hydro.py::test_optimiser_direction_is_the_case_s_whatever_the_drag",  # 35 s
+    "tests/test_hydro.py::test_orbit_is_half_wave_antisymmetric_under_time_integration",  # 110 s
+    "tests/test_hydro.py::test_rates_are_translation_rotation_and_reflection_invariant",  # 31 s
+    "tests/test_hydro.py::test_steady_state_power_balance_and_the_small_amplitude_limit",  # 56 s
+    "tests/test_hydro.py::test_sweep_names_its_drag_model_and_resume_refuses_another",  # 32 s
+    "tests/test_hydro.py::test_table_interpolates_the_resistance_and_equals_the_direct_forces",  # 60 s
+    "tests/test_hydro.py::test_tabulated_steady_state_and_gradient_equal_the_direct_ones",  # 76 s
+    "tests/test_optimize.py::test_a_start_with_a_nonpositive_objective_is_not_converged",  # 58 s
+    "tests/test_optimize.py::test_cli_newton_and_throw",  # 54 s
+    "tests/test_optimize.py::test_cli_optimize_tolerance_json",  # 78 s
+    "tests/test_optimize.py::test_full_model_optimum_tends_to_leading_order",  # 27 s
+    "tests/test_optimize.py::test_multistart_finds_global_maximum_of_user_objective",  # 27 s
+    "tests/test_profiles.py::test_one_link_attachment_is_the_paper_alpha_optimum",  # 31 s
+    "tests/test_profiles.py::test_seed_reproducible_and_uniform_first",  # 38 s
+    "tests/test_results.py::test_cli_reports_an_imprecise_speed",  # 19 s
+    "tests/test_results.py::test_cli_shooting_budget",  # 79 s
+    "tests/test_results.py::test_error_estimate_covers_a_change_of_resolution",  # 49 s
+    "tests/test_results.py::test_round_off_speed_is_reported_imprecise[design0]",  # 17 s
+    "tests/test_results.py::test_round_off_speed_is_reported_imprecise[design1]",  # 22 s
+    "tests/test_stability.py::test_collocation_multipliers_equal_shooting_monodromy",  # 98 s
+    "tests/test_steady_state.py::test_collocation_matches_shooting[i-design0-0.4]",  # 86 s
+    "tests/test_steady_state.py::test_collocation_matches_shooting[ii-design3-0.4]",  # 21 s
+    "tests/test_steady_state.py::test_collocation_matches_shooting[ii-design4-1.0]",  # 24 s
+    "tests/test_steady_state.py::test_collocation_matches_shooting[iii-design6-1.5]",  # 15 s
+    "tests/test_steady_state.py::test_general_magnetisation_swims_at_zero_stiffness",  # 17 s
+    "tests/test_steady_state.py::test_long_integration_from_rest_reaches_the_orbit[i]",  # 18 s
+    "tests/test_steady_state.py::test_solver_failure_is_reported",  # 18 s
+    "tests/test_steady_state.py::test_spectral_convergence_in_nodes",  # 25 s
+    "tests/test_steady_state.py::test_under_resolved_or_unconverged_is_flagged",  # 21 s
+    "tests/test_sweep.py::test_four_emulated_devices_identical",  # 34 s
+    "tests/test_sweep.py::test_results_bit_identical_however_the_batch_is_cut",  # 19 s
+    "tests/test_sweep.py::test_two_processes_identical",  # 22 s
+    "tests/test_waveforms.py::test_a_time_shift_changes_nothing",  # 27 s
+    "tests/test_waveforms.py::test_cli_waveform_errors_exit_2_with_one_line",  # 16 s
+    "tests/test_waveforms.py::test_full_model_waveform_optimum_is_the_applied_waveform",  # 20 s
+    "tests/test_waveforms.py::test_full_period_collocation_matches_shooting[direction]",  # 123 s
+    "tests/test_waveforms.py::test_full_period_equals_half_period_for_an_odd_drive",  # 26 s
+    "tests/test_waveforms.py::test_gradient_through_the_full_period_engine",  # 19 s
+    "tests/test_waveforms.py::test_leading_order_is_a_sum_over_harmonics[i]",  # 21 s
+    "tests/test_waveforms.py::test_rms_bound_no_waveform_beats_the_best_sinusoid",  # 40 s
+    "tests/test_waveforms.py::test_sinusoid_waveform_reproduces_the_sinusoid",  # 48 s
+    "tests/test_steady_state.py::test_collocation_matches_shooting[i-design1-0.4]",  # 93 s
+    "tests/test_steady_state.py::test_collocation_matches_shooting[i-design2-1.5]",  # 17 s
+    "tests/test_gradient_methods.py::test_ad_method_matches_central_differences[i-naive]",  # 89 s
+    "tests/test_optimize.py::test_newton_respects_bounds_and_fixed_values",  # 88 s
+    "tests/test_waveforms.py::test_peak_bound_beats_the_square_wave_truncation[3]",  # 62 s
+    "tests/test_waveforms.py::test_coils_and_direction_agree_at_leading_order_only",  # 41 s
+}
+
+#: Measured seconds per test file in the default suite (2 workers), heaviest first: the
+#: files are handed to the workers in this order (pytest-xdist's ``--dist loadfile`` takes
+#: them in collection order), so that no heavy file starts last and leaves one worker idle.
+FILE_SECONDS = {"test_optimize.py": 300, "test_waveforms.py": 220, "test_chain.py": 200,
+                "test_steady_state.py": 150, "test_docs.py": 120, "test_gradient_methods.py": 110,
+                "test_hydro.py": 110, "test_gradients.py": 100, "test_profiles.py": 100,
+                "test_hang.py": 70, "test_stability.py": 60, "test_design.py": 60,
+                "test_results.py": 60, "test_sweep.py": 60, "test_inputs.py": 60,
+                "test_traced_validity.py": 40}
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.nodeid in SLOW_TIER:
+            item.add_marker(pytest.mark.slow)
+    items.sort(key=lambda item: -FILE_SECONDS.get(item.path.name, 0))  # stable: files stay whole

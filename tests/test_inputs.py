@@ -144,3 +144,34 @@ def test_a_batched_model_error_names_the_batched_field():
     batched_l = eqx.tree_at(lambda c: c.l, ch, jnp.ones((2, 4)) * ch.l)
     with pytest.raises(ValueError, match=r"batched model \(l\.shape=\(2, 4\)\)"):
         js.steady_state(batched_l)
+
+
+def test_a_boolean_is_not_a_number():
+    for build in (lambda: js.Swimmer.nondimensional("i", 0.5, 10.0, 2.0, 3.0, True),
+                  lambda: js.Swimmer.nondimensional("i", True, 10.0, 2.0),
+                  lambda: js.Chain.filament(4, 3.0, 2.0, 10.0, epsilon=True)):
+        with pytest.raises(ValueError, match="must be a real number"):
+            build()
+
+
+def test_batch_api_says_how_to_pass_a_batched_model():
+    sw = jax.vmap(lambda w: js.Swimmer.nondimensional("i", w, 10.0, 2.0, 3.0, 0.4))(
+        jnp.array([0.5, 1.0]))
+    with pytest.raises(ValueError, match=r"jax\.vmap\(lambda m: js\.steady_state\(m, throw=False"):
+        js.steady_state_batch(sw)
+    ss = jax.vmap(lambda m: js.steady_state(m, throw=False))(sw)  # the way it names
+    single = js.steady_state(js.Swimmer.nondimensional("i", 1.0, 10.0, 2.0, 3.0, 0.4))
+    assert ss.status.shape == (2,) and np.all(np.asarray(ss.status) == 0)
+    assert float(ss.V[1]) == pytest.approx(float(single.V), rel=1e-12)
+
+
+def test_an_optimisation_with_nothing_free_is_refused_at_once(capsys):
+    import time
+
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match="nothing to optimise: every parameter is fixed"):
+        js.optimize("V", "i", fix=dict(omega=0.5, alpha=10.0, delta=2.0))
+    rc, out, err = cli(capsys, "optimize", "--method", "newton", "--fix", "omega=0.5",
+                       "--fix", "alpha=10", "--fix", "delta=2")
+    assert rc == 2 and err.count("\n") == 1 and "nothing to optimise" in err
+    assert time.perf_counter() - t0 < 10

@@ -149,10 +149,6 @@ def test_eta_has_only_a_supremum(eta_opt):
     assert paper < r.eta < ETA_SUP and r.eta == pytest.approx(ETA_SUP, rel=1e-5)
 
 
-@pytest.mark.xfail(strict=True, reason="known regression of the chain refactor: the optimiser "
-                   "now uses the automatic expansion, whose ~4e-11 accuracy at omega = 1e-6 "
-                   "stops the bound-relaxed re-run from moving, so no ascent direction is "
-                   "reported (None); the closed forms, which did, are test oracles only now")
 def test_eta_ascent_direction_and_supremum(eta_opt):
     r = eta_opt
     # it climbs towards omega, alpha -> 0 at a fixed ratio, delta fixed

@@ -55,6 +55,12 @@ def test_unstable_orbit_is_flagged_and_the_attractor_reported(capsys):
     assert res["V"] == pytest.approx(float(att.V), rel=1e-10) and res["stable"] is True
     assert res["unstable_orbit"]["stable"] is False and res["unstable_orbit"]["floquet_radius"] > 1
     assert "unstable" in err
+    # gradients belong to the orbit reported, or are refused with the reason
+    assert main(["simulate", "--epsilon", "3", "--grad", "--json"]) == 0
+    out, err = capsys.readouterr()
+    res = json.loads(out)
+    assert res["grad"] is None and "unstable orbit" in res["grad_reason"]
+    assert "--grad refused" in err
 
 
 @pytest.mark.slow
