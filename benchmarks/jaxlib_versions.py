@@ -86,10 +86,12 @@ def main():
         summary[name] = {"this": a, "other": b, "ratio": a / b}
         print(f"| {name} | {a:.4g} | {b:.4g} | {a / b:.3f} |")
     (HERE / "results").mkdir(exist_ok=True)
+    path = HERE / "results" / "jaxlib_versions.json"
+    old = json.loads(path.read_text()).get("runs", []) if path.exists() else []
     out = {"this_jax": rows["this"][0]["jax"], "other_jax": rows["other"][0]["jax"],
            "other_env": args.other_env, "rounds": rows, "medians": summary,
            "load_average": os.getloadavg(), "cpus": os.cpu_count()}
-    (HERE / "results" / "jaxlib_versions.json").write_text(json.dumps(out, indent=1))
+    path.write_text(json.dumps({"runs": old + [out]}, indent=1))  # one entry per run
 
 
 if __name__ == "__main__":
