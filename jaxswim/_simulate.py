@@ -148,6 +148,19 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
     **Stability:** the last Newton matrix is ``M - I`` with ``M`` the monodromy, so
     ``floquet`` (its eigenvalues) and ``stable`` come free; an unstable orbit has status
     ``RESULTS.unstable``.
+
+    **Arguments:**
+
+    - ``model``: one :class:`~jaxswim.Swimmer` or :class:`~jaxswim.Chain` design.
+    - ``solver``, ``stepsize_controller``: diffrax objects (default ``Kvaerno5`` and a PID
+      controller at ``rtol = 1e-12``, ``atol = 1e-14``).
+    - ``max_steps``: step budget of each diffrax solve (default 200000).
+    - ``newton_iterations``: at most this many Newton steps on the period map (default 6).
+    - ``tol``: the relative periodicity residual that counts as periodic (default 1e-11).
+    - ``start``, ``transient_periods``: see above (defaults ``'leading-order'``, 0).
+    - ``throw``: raise on failure (default ``True``) or return the status.
+
+    **Returns:** a :class:`~jaxswim.SteadyState` in the model's units.
     """
     _config.ensure_x64()
     sw = single_design(model, "shooting_steady_state")
@@ -330,6 +343,14 @@ def attracting_steady_state(model, config=None, *, periods: int = 30,
     ``|epsilon| > VERIFY_EPSILON = 1``) the shooting from rest runs too, and where it finds
     another orbit that one is returned (its ``method`` says so; :func:`resolve_attractor`).
     ``floquet`` and ``stable`` are always set. One design at a time (a diffrax solve).
+
+    **Arguments:** ``model`` (one design); ``config``: the :class:`~jaxswim.Collocation`
+    (default: chosen from ``epsilon``); ``periods``: transient periods integrated from rest
+    before shooting (default 30); ``throw``: raise on failure (default ``True``);
+    ``verify``: also shoot from rest when the collocation orbit is stable (default: above
+    ``|epsilon| = 1``).
+
+    **Returns:** a :class:`~jaxswim.SteadyState` with ``floquet`` and ``stable`` set.
     """
     from ._collocation import collocation_steady_state
 
