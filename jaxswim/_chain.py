@@ -144,19 +144,15 @@ class Chain(eqx.Module):
         the status ``invalid`` (or raise it with ``throw=True``), never a number."""
         from ._model import EPSILON_MAX
 
-        def fin(x):
-            return jnp.isfinite(x)
-
-        pos = [jnp.all(fin(self.l) & (self.l > 0), axis=-1)]
-        pos += [fin(v) & (v > 0) for v in (self.gamma, self.mu, self.B0, self.omega)]
-        ok = pos[0]
-        for p in pos[1:]:
-            ok = ok & p
-        ok = ok & fin(self.r) & (self.r >= 0) & jnp.all(fin(self.k) & (self.k >= 0), axis=-1)
-        ok = ok & jnp.all(fin(self.h), axis=-1) & fin(self.h_head) & fin(self.epsilon)
-        ok = ok & (jnp.abs(self.epsilon) <= EPSILON_MAX)
-        ok = ok & ~((self.r == 0) & (self.h_head != 0))
-        ok = ok & ~(jnp.all(self.h == 0, axis=-1) & (self.h_head == 0))
+        fin = jnp.isfinite
+        per_link = jnp.all(fin(self.l) & (self.l > 0) & fin(self.k) & (self.k >= 0)
+                           & fin(self.h), axis=-1)
+        ok = (per_link & fin(self.r) & (self.r >= 0) & fin(self.h_head)
+              & fin(self.epsilon) & (jnp.abs(self.epsilon) <= EPSILON_MAX)
+              & ~((self.r == 0) & (self.h_head != 0))
+              & ~(jnp.all(self.h == 0, axis=-1) & (self.h_head == 0)))
+        for v in (self.gamma, self.mu, self.B0, self.omega):
+            ok = ok & fin(v) & (v > 0)
         return ~ok
 
     @property

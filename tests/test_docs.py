@@ -69,6 +69,15 @@ def _param(page):
     return pytest.param(page, id=name, marks=[pytest.mark.slow] if _is_slow(page) else [])
 
 
+def test_the_docs_home_page_is_the_readme():
+    """``docs/index.md`` is the README with its links made relative to ``docs/``, so the
+    two cannot drift apart (regenerate it with the same two replacements)."""
+    readme = (ROOT / "README.md").read_text()
+    expected = readme.replace("](docs/", "](").replace("(experiments/filament_stroke.png)",
+                                                       "(figures/filament_stroke.png)")
+    assert (ROOT / "docs" / "index.md").read_text() == expected
+
+
 def test_every_block_names_its_language():
     for page in PAGES + sorted((ROOT / "docs").rglob("*.md")):
         blocks(page.read_text())  # raises on an unlabeled or unknown block

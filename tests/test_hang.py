@@ -39,15 +39,13 @@ def burner():
 
 def _run_cli(args, timeout):
     env = dict(os.environ, JAXSWIM_STALL_SECONDS="60")
-    t0 = time.perf_counter()
-    p = subprocess.run([sys.executable, "-m", "jaxswim", *args], capture_output=True, text=True,
-                       timeout=timeout, env=env)
-    return p, time.perf_counter() - t0
+    return subprocess.run([sys.executable, "-m", "jaxswim", *args], capture_output=True,
+                          text=True, timeout=timeout, env=env)
 
 
 @pytest.mark.timeout(420)
 def test_bead_model_simulate_finishes_with_the_other_core_busy(burner):
-    p, seconds = _run_cli(HANG, timeout=400)
+    p = _run_cli(HANG, timeout=400)
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
     assert out["status"] == "converged" and out["hydrodynamics"]["beads"] == 12
@@ -58,7 +56,7 @@ def test_bead_model_simulate_finishes_with_the_other_core_busy(burner):
 @pytest.mark.timeout(1500)
 @pytest.mark.parametrize("beads", [16, 24, 32])
 def test_finer_bead_models_finish_with_the_other_core_busy(burner, beads):
-    p, seconds = _run_cli([*HANG, "--beads", str(beads)], timeout=1400)
+    p = _run_cli([*HANG, "--beads", str(beads)], timeout=1400)
     assert p.returncode == 0, p.stderr
     assert json.loads(p.stdout)["status"] == "converged"
 
