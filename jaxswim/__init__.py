@@ -2,6 +2,14 @@
 that tow a cargo (Gutman & Or, Phys. Rev. E 93, 063105, 2016, and beyond).
 
 Importing jaxswim switches JAX to float64; every entry point refuses to run in float32.
+
+The public API is ``__all__``. Three groups in it are internals, kept at the top level for
+tests, benchmarks and extensions and documented as such in the API reference: the model's
+building blocks (``vector_field``, ``angle_rates``, ``assemble``, ``balance``, ``bodies``,
+``rates``, ``dissipation``, ``elastic_power``, ``magnetic_power``), the status aliases of
+:class:`RESULTS` (``CONVERGED``, ``INVALID``, ``NOT_CONVERGED``, ``STATUS_NAMES``), and the
+paper's scripts (``table1``, ``eta_supremum``, ``table2``: ``jaxswim reproduce`` draws the
+figures).
 """
 
 from . import _config  # noqa: F401  (must come first: enables float64)
@@ -74,11 +82,11 @@ from ._design import Family as Family
 from ._design import Filament as Filament
 from ._design import PaperCase as PaperCase
 
-try:
-    from importlib.metadata import PackageNotFoundError, version as _version
+import importlib.metadata as _metadata
 
-    __version__ = _version("jaxswim")
-except PackageNotFoundError:  # a source tree that was never installed
+try:
+    __version__ = _metadata.version("jaxswim")
+except _metadata.PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0.1.0+unknown"
 
 __all__ = [

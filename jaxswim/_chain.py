@@ -27,7 +27,8 @@ import numpy as np
 from . import _config  # noqa: F401  (switches on float64)
 from ._drive import Waveform, check_waveform
 from ._hydro import Hydrodynamics, as_hydrodynamics
-from ._model import _is_concrete, _real, _show, check_epsilon, check_value
+from ._checks import (EPSILON_MAX, RANGES, _is_concrete, _real, _show, check_epsilon, check_value,
+                      rule_reasons)
 
 
 def _f64(x):
@@ -142,8 +143,6 @@ class Chain(eqx.Module):
         batch shape), ``True`` where a design breaks one. Under ``jit``/``vmap`` the values
         are traced and cannot be checked when the model is built; the engines turn this into
         the status ``invalid`` (or raise it with ``throw=True``), never a number."""
-        from ._model import EPSILON_MAX
-
         fin = jnp.isfinite
         per_link = jnp.all(fin(self.l) & (self.l > 0) & fin(self.k) & (self.k >= 0)
                            & fin(self.h), axis=-1)
@@ -196,18 +195,50 @@ class Chain(eqx.Module):
         ``L`` (displacement) and ``zeta_n L^3 omega^2`` (power).
         """
         n = check_links(links)
-        _check_number("sp", sp, positive=True)
-        _check_number("mn", mn)
-        _check_number("delta", delta, positive=True, allow_inf=True)
-        _check_number("mh", mh)
-        _check_number("kappa0", kappa0, nonnegative=True)
-        _check_number("gamma", gamma, positive=True)
-        _check_number("epsilon", epsilon)
-        if _is_concrete(delta) and _is_concrete(mh):
-            if np.any(np.isinf(np.asarray(delta, float)) & (np.asarray(mh, float) != 0)):
-                raise ValueError("a magnetic head needs a cargo: delta = inf (no cargo) "
-                                 f"requires mh = 0; got mh={_show(mh)}")
+        values = dict(sp=sp, mn=mn, delta=delta, mh=mh, kappa0=kappa0, gamma=gamma,
+                      epsilon=epsilon)
+        if all(_is_concrete(v) for v in values.values()):
+            # the filament's rules, the same as the Filament family's (one owner: here);
+            # what is not a real number at all is said by _check_number below
+            try:
+                reason = filament_reasons({k: np.asarray(v, float) for k, v in values.items()
+                                           if not np.iscomplexobj(v)})
+            except (TypeError, ValueError, KeyError):
+                reason = ()
+            bad = [r for r in reason if r]
+            if bad:
+                raise ValueError(bad[0])
+        for name, value in values.items():
+            _check_number(name, value, allow_inf=name == "delta")
         return filament_chain(n, sp, mn, delta, mh, kappa0, gamma, epsilon)
+
+
+#: The filament preset's parameters, in order, and their rules (``_checks.rule_reasons``):
+#: the one statement of what a valid filament is, used by :meth:`Chain.filament` and by the
+#: :class:`~jaxswim.Filament` family (batches, sweeps, optimisers, the CLI).
+FILAMENT_PARAMS = ("sp", "mn", "delta", "mh", "kappa0", "gamma", "epsilon")
+FILAMENT_RULES = {"sp": ("pos", 1e-3, 1e3), "mn": ("real", -1e6, 1e6),
+                  "delta": ("pos_or_inf", 1e-6, 1e6), "mh": ("real", -1e6, 1e6),
+                  "kappa0": ("nonneg", None, 1e6), "gamma": ("pos",) + RANGES["gamma"],
+                  "epsilon": ("real", -EPSILON_MAX, EPSILON_MAX)}
+
+
+def filament_reasons(arrays, reason=None, n=None) -> np.ndarray:
+    """Per-design reason strings ('' when valid) of filament parameters ``arrays``
+    (broadcastable): :data:`FILAMENT_RULES`, then the rules that tie parameters together (a
+    magnetic head needs a cargo; some moment must be non-zero). With ``reason``, the
+    parameter-wise reasons already found, only the cross rules are added to it."""
+    if reason is None:
+        n = np.broadcast(*[np.asarray(arrays[k]) for k in FILAMENT_PARAMS]).size
+        reason = rule_reasons(FILAMENT_PARAMS, FILAMENT_RULES, arrays)
+    d = np.broadcast_to(np.asarray(arrays["delta"], float), (n,))
+    mh = np.broadcast_to(np.asarray(arrays["mh"], float), (n,))
+    mn = np.broadcast_to(np.asarray(arrays["mn"], float), (n,))
+    for i in np.flatnonzero((reason == "") & np.isinf(d) & (mh != 0)):
+        reason[i] = f"a magnetic head needs a cargo: delta = inf requires mh = 0; got mh={float(mh[i])!r}"
+    for i in np.flatnonzero((reason == "") & (mn == 0) & (mh == 0)):
+        reason[i] = "at least one magnetic moment must be non-zero; got mn=0.0, mh=0.0"
+    return reason
 
 
 def check_links(links) -> int:
@@ -282,13 +313,14 @@ def outside_table(ch: Chain, A):
 
 def as_chain(model) -> Chain:
     """The :class:`Chain` of ``model`` (a :class:`Chain`, or a :class:`Swimmer`: its ``N = 1``
-    preset); ``ValueError`` for anything else."""
-    from ._model import Swimmer
-
+    preset, or any model whose ``chain()`` gives one); ``ValueError`` for anything else."""
     if isinstance(model, Chain):
         return model
-    if isinstance(model, Swimmer):
-        return model.chain()
+    to_chain = getattr(model, "chain", None)
+    if isinstance(model, eqx.Module) and callable(to_chain):
+        ch = to_chain()
+        if isinstance(ch, Chain):
+            return ch
     raise ValueError(f"expected a jaxswim Swimmer or Chain; got {type(model).__name__} "
                      f"{model!r:.60}")
 

@@ -106,6 +106,7 @@ def _build_parser():
     fil.add_argument("--throw", action="store_true", help="exit with code 1 and the reason when the result failed (default: report its "
                     "status and reason, exit 0)")
     fil.add_argument("--json", action="store_true", help="print JSON")
+    hydro(fil)
     sw = sub.add_parser("sweep", help="evaluate a grid of designs, write CSV")
     sw.add_argument("--case", default=None, help="i, ii or iii (default i)")
     sw.add_argument("--links", type=int, default=None,
@@ -150,7 +151,9 @@ def _build_parser():
     op.add_argument("--free", default=None, metavar="PROFILES",
                     help="--links only: optimise per-link profiles instead, a comma-separated "
                     "list of stiffness, magnetisation, attachment (the magnetic moment and the "
-                    "interior compliance are kept; JSON keys profiles, uniform, gain)")
+                    "interior compliance are kept; JSON keys profiles, uniform, gain), and "
+                    "any of sp, mn, delta to optimise with them (within --bounds); with "
+                    "--waveform K, profiles and waveform together")
     op.add_argument("--sp", type=float, default=None,
                     help="--free only: the uniform filament's sperm number (default 3)")
     op.add_argument("--mn", type=float, default=None,
@@ -199,11 +202,16 @@ def _build_parser():
                     "(default: report status and reason, exit 0)")
     op.add_argument("--json", action="store_true", help="print JSON")
     rp = sub.add_parser("reproduce", help="reproduce a result of the paper")
-    rp.add_argument("what", choices=("table1",),
-                    help="table1: the optima of Table I (the figures are drawn by the scripts "
-                    "in experiments/: python experiments/fig2a.py, ...)")
+    from ._experiments import NAMES as EXPERIMENTS
+
+    rp.add_argument("what", choices=("table1",) + EXPERIMENTS,
+                    help="table1: the optima of Table I; fig2a, fig2b: Fig. 2 of the paper; "
+                    "table2, stroke, filament, profiles, waveforms, hydrodynamics: the "
+                    "project's experiments (PNG and CSV files; matplotlib needed)")
     rp.add_argument("--out", default="experiments", help="output folder (default experiments)")
-    rp.add_argument("--json", action="store_true", help="print the rows as JSON")
+    rp.add_argument("--json", action="store_true", help="table1: print the rows as JSON")
+    rp.add_argument("--quick", action="store_true",
+                    help="profiles, waveforms, hydrodynamics: a short smoke run")
     swp = sub.add_parser("swimmer", help="Table II predictions of a real swimmer (SI units)")
     swp.add_argument("name", nargs="?", help="preset name (see --list)")
     swp.add_argument("--list", action="store_true", help="list the presets")
@@ -465,7 +473,7 @@ def _filament(args):
     from ._design import Filament
     from ._metrics import RESULTS
 
-    fam = Filament(args.links)
+    fam = Filament(args.links, _hydrodynamics(args))
     model = args.model or ("full" if args.epsilon is not None else "leading-order")
     if model == "full" and args.epsilon is None:
         raise ValueError("--model full needs --epsilon (the field amplitude); got none")
@@ -489,6 +497,7 @@ def _filament(args):
     vals, status = jax.jit(metrics)(q)
     out = {"links": fam.links, **{k: p[k] for k in fam.params}, "model": model}
     out["epsilon"] = args.epsilon
+    out["hydrodynamics"] = _hydro_json(fam.hydrodynamics)
     if math.isinf(out["delta"]):
         out["delta"] = "inf"
     out.update({k: float(v) for k, v in zip(("V", "X", "P", "eta"), vals)})
@@ -514,7 +523,7 @@ def _filament(args):
     what = (f"values at epsilon={eps:g}" if model == "full" else "coefficients of epsilon^2")
     print(f"{fam.links}-link filament: Sp={p['sp']:g} Mn={p['mn']:g} delta={p['delta']:g} "
           f"Mh={p['mh']:g} kappa0={p['kappa0']:g} gamma={p['gamma']:g}")
-    print(f"{model} model, {what}, status {out['status']}")
+    print(f"{model} model, {what}, drag {fam.hydrodynamics!r}, status {out['status']}")
     print("  (units: V in L omega, X in L, P in zeta_n L^3 omega^2)")
     for k in ("V", "X", "P", "eta"):
         print(f"  {k:<4}{_fmt(out[k])}")
@@ -565,10 +574,13 @@ def _checked_output(args, res, why):
 def _optimize_waveform(args):
     import jaxswim as js
 
-    for flag in ("free", "bounds_ratio", "sp", "mn", "delta"):
-        if getattr(args, flag) is not None:
-            raise ValueError(f"--{flag.replace('_', '-')} does not apply with --waveform; got "
-                             f"--{flag.replace('_', '-')}={getattr(args, flag)!r}")
+    if args.free is None:
+        for flag in ("bounds_ratio", "sp", "mn", "delta"):
+            if getattr(args, flag) is not None:
+                raise ValueError(f"--{flag.replace('_', '-')} applies only with --free; got "
+                                 f"--{flag.replace('_', '-')}={getattr(args, flag)!r}")
+    elif args.links is None:
+        raise ValueError(f"--free needs --links N (a filament); got --free={args.free!r}")
     if args.tolerance or args.method != "lbfgs":
         raise ValueError("--tolerance and --method do not apply with --waveform (SLSQP)")
     family = _family(args)
@@ -580,15 +592,19 @@ def _optimize_waveform(args):
                 raise ValueError(f"--{k} applies only with --links; got --{k}="
                                  f"{getattr(args, k)!r}")
     fix = _parse_assignments("fix", args.fix, False, family.design)
+    fix.update({k: getattr(args, k) for k in ("sp", "mn", "delta")
+                if getattr(args, k, None) is not None})
     bounds = _parse_assignments("bounds", args.bounds, True, family.design)
     if args.starts is not None and args.starts < 1:
         raise ValueError(f"--starts must be >= 1; got --starts={args.starts}")
+    extra = {} if args.free is None else dict(free=args.free,
+                                               bounds_ratio=_bounds_ratio(args))
     res = js.optimize(args.objective, family, model=args.model, epsilon=args.epsilon,
                       gamma=args.gamma, fix=fix, bounds=bounds, constants=constants,
                       n_starts=args.starts, seed=args.seed, waveform=args.waveform,
                       constraint=args.constraint, actuation=args.actuation,
                       parity=args.parity, progress=sys.stderr.isatty() and not args.json,
-                      throw=False)
+                      throw=False, **{k: v for k, v in extra.items() if v is not None})
     out = _checked_output(args, res, f"{res.status}: {res.message}")
     if args.json:
         print(json.dumps(out))
@@ -610,9 +626,26 @@ def _optimize_waveform(args):
           f"{w['peak']:.6g}, rms {w['rms']:.6g}:")
     print("  a     " + "".join(f"{v:9.4f}" for v in w["a"]))
     print("  b     " + "".join(f"{v:9.4f}" for v in w["b"]))
+    if res.profiles is not None:
+        print(f"profiles ({', '.join(res.free)}): k_j of joint j = 0..N-1 in units A/l, h_j "
+              "of link j = 1..N in units m l")
+        print("  k     " + "".join(f"{v:8.3g}" for v in res.profiles["k"]))
+        print("  h     " + "".join(f"{v:8.3g}" for v in res.profiles["h"]))
     print(f"converged: {'yes' if res.converged else 'NO'} (SLSQP: {res.message}; "
           f"{res.iterations} iterations, {res.evaluations} evaluations)")
     return 0
+
+
+def _bounds_ratio(args):
+    """``--bounds-ratio LO:HI`` as a pair (None: the default)."""
+    if args.bounds_ratio is None:
+        return None
+    try:
+        lo, hi = args.bounds_ratio.split(":")
+        return float(lo), float(hi)
+    except ValueError:
+        raise ValueError("--bounds-ratio must be LO:HI with numbers; got --bounds-ratio "
+                         f"{args.bounds_ratio!r}") from None
 
 
 def _optimize_profiles(args):
@@ -620,27 +653,20 @@ def _optimize_profiles(args):
 
     if args.links is None:
         raise ValueError(f"--free needs --links N (a filament); got --free={args.free!r}")
-    for flag, value in (("fix", args.fix), ("bounds", args.bounds), ("tolerance", args.tolerance)):
+    for flag, value in (("fix", args.fix), ("tolerance", args.tolerance)):
         if value:
             raise ValueError(f"--{flag} does not apply with --free (the uniform filament is "
-                             "--sp/--mn/--delta; bounds are --bounds-ratio)")
-    if args.method != "lbfgs":
-        raise ValueError(f"--method {args.method} does not apply with --free (L-BFGS only)")
-    ratio = None
-    if args.bounds_ratio is not None:
-        try:
-            lo, hi = args.bounds_ratio.split(":")
-            ratio = (float(lo), float(hi))
-        except ValueError:
-            raise ValueError("--bounds-ratio must be LO:HI with numbers; got --bounds-ratio "
-                             f"{args.bounds_ratio!r}") from None
+                             "--sp/--mn/--delta; profile bounds are --bounds-ratio)")
+    family = _family(args)
     fix = {k: getattr(args, k) for k in ("sp", "mn", "delta") if getattr(args, k) is not None}
     constants = {k: getattr(args, k) for k in ("mh", "kappa0") if getattr(args, k) is not None}
-    res = js.optimize(args.objective, links=args.links, free=args.free, fix=fix,
+    bounds = _parse_assignments("bounds", args.bounds, True, family.design)
+    res = js.optimize(args.objective, family, free=args.free, fix=fix, bounds=bounds,
                       constants=constants, model=args.model, epsilon=args.epsilon,
-                      gamma=args.gamma, bounds_ratio=ratio,
+                      gamma=args.gamma, bounds_ratio=_bounds_ratio(args),
                       n_starts=1 if args.starts is None else args.starts, seed=args.seed,
-                      progress=sys.stderr.isatty() and not args.json, throw=False)
+                      method=args.method, progress=sys.stderr.isatty() and not args.json,
+                      throw=False)
     out = _checked_output(args, res, f"{res.status}: {res.reason} (|grad| "
                           f"{res.grad_norm:.1e} after {res.iterations} iterations)")
     if args.json:
@@ -780,6 +806,17 @@ def _reproduce(args):
     path = os.path.join(args.out, "table1.csv")
     if not os.path.isdir(args.out):
         raise ValueError(f"--out must be an existing folder; got --out={args.out!r}")
+    if args.what != "table1":
+        from . import _experiments
+
+        if args.json:
+            raise ValueError(f"--json applies to table1 only; got --json with {args.what}")
+        opts = {"out": args.out}
+        if args.quick:
+            if not any(flag == "--quick" for flag, _ in _experiments.load(args.what).EXTRA):
+                raise ValueError(f"--quick does not apply to {args.what}")
+            opts["quick"] = True
+        return _experiments.run(args.what, argparse.Namespace(**opts))
     show = (lambda m: print(f"  {m} ...", file=sys.stderr)) if sys.stderr.isatty() else None
     rows = js.table1(progress=show)
     from ._optimize import write_table1

@@ -23,9 +23,10 @@ import math
 
 import numpy as np
 
-from ._chain import Chain, check_links, filament_chain
+from ._chain import FILAMENT_RULES, Chain, check_links, filament_chain, filament_reasons
+from ._checks import rule_reasons
 from ._hydro import Hydrodynamics, as_hydrodynamics, hydro_label
-from ._model import (CASES, EPSILON_MAX, EPSILON_RULE, RANGES, canonical_case,
+from ._model import (CASES, EPSILON_MAX, RANGES, canonical_case,
                      preset_swimmer)
 
 #: A rule is (kind, lo, hi): kind "pos" (> 0), "nonneg" (>= 0), "real" (finite),
@@ -86,34 +87,7 @@ class Family:
     def invalid_reason(self, arrays: dict) -> np.ndarray:
         """Per-design reason string ('' when valid) for equal-length arrays of parameters."""
         n = np.broadcast(*[np.asarray(arrays[k]) for k in self.params]).size
-        reason = np.full(n, "", dtype=object)
-        for name in self.params[::-1]:  # the first parameter's reason wins
-            kind, lo, hi = self.rules[name]
-            v = np.broadcast_to(np.asarray(arrays[name], dtype=float), (n,))
-            finite = np.isfinite(v)
-            if kind == "pos":
-                bad, rule = ~(finite & (v > 0)), "positive and finite"
-            elif kind == "nonneg":
-                bad, rule = ~(finite & (v >= 0)), "non-negative and finite"
-            elif kind == "pos_or_inf":
-                bad, rule = ~(v > 0), "positive (inf allowed)"
-            else:
-                bad, rule = ~finite, "finite"
-            for i in np.flatnonzero(bad):
-                reason[i] = f"{name} must be {rule}; got {name}={float(v[i])!r}"
-            out = np.zeros(n, bool)
-            if lo is not None:
-                out |= v < lo
-            if hi is not None:
-                out |= finite & (v > hi)
-            for i in np.flatnonzero(~bad & out):
-                if name == "epsilon":
-                    rule = f"be {EPSILON_RULE}"
-                else:
-                    span = (f"lie in [{lo:g}, {hi:g}]" if lo is not None and hi is not None
-                            else f"be at most {hi:g}" if lo is None else f"be at least {lo:g}")
-                    rule = f"{span} (beyond it float64 results under- or overflow)"
-                reason[i] = f"{name} must {rule}; got {name}={float(v[i])!r}"
+        reason = rule_reasons(self.params, self.rules, arrays)
         self._extra_rules(arrays, reason, n)
         return reason
 
@@ -192,10 +166,7 @@ class Filament(Family):
     bounds = {"sp": (0.1, 100.0), "mn": (1e-3, 1e3), "delta": (0.05, 1e4)}
     start_box = {"sp": (1.0, 10.0), "mn": (0.5, 8.0), "delta": (1.0, 30.0)}
     reference = {"sp": 3.0, "mn": 2.0, "delta": 10.0}
-    rules = {"sp": ("pos", 1e-3, 1e3), "mn": ("real", -1e6, 1e6),
-             "delta": ("pos_or_inf", 1e-6, 1e6), "mh": ("real", -1e6, 1e6),
-             "kappa0": ("nonneg", None, 1e6), "gamma": ("pos",) + RANGES["gamma"],
-             "epsilon": ("real", -EPSILON_MAX, EPSILON_MAX)}
+    rules = FILAMENT_RULES
 
     def __post_init__(self):
         object.__setattr__(self, "links", check_links(self.links))
@@ -207,13 +178,7 @@ class Filament(Family):
                                   hydrodynamics=self.hydrodynamics)
 
     def _extra_rules(self, arrays, reason, n):
-        d = np.broadcast_to(np.asarray(arrays["delta"], float), (n,))
-        mh = np.broadcast_to(np.asarray(arrays["mh"], float), (n,))
-        mn = np.broadcast_to(np.asarray(arrays["mn"], float), (n,))
-        for i in np.flatnonzero((reason == "") & np.isinf(d) & (mh != 0)):
-            reason[i] = f"a magnetic head needs a cargo: delta = inf requires mh = 0; got mh={mh[i]!r}"
-        for i in np.flatnonzero((reason == "") & (mn == 0) & (mh == 0)):
-            reason[i] = "at least one magnetic moment must be non-zero; got mn=0.0, mh=0.0"
+        filament_reasons(arrays, reason, n)
 
     @property
     def label(self):

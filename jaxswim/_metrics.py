@@ -44,7 +44,9 @@ class RESULTS:
       not hold;
     - ``nonpositive`` (11, ``"nonpositive"``): the optimiser's start has an objective
       ``<= 0`` (the design swims against the case's direction, or not at all), where the
-      logarithmic objective ``log f`` is undefined: that start cannot be optimised.
+      logarithmic objective ``log f`` is undefined: that start cannot be optimised;
+    - ``subproblem_failed`` (12, ``"subproblem_failed"``): SLSQP (the waveform optimiser's
+      constrained solver) could not solve its quadratic subproblem (exit modes 2-7).
     """
 
     successful = 0
@@ -59,10 +61,11 @@ class RESULTS:
     imprecise = 9
     outside_table = 10
     nonpositive = 11
+    subproblem_failed = 12
 
     _names = ("converged", "not_converged", "invalid", "under_resolved", "nonfinite",
               "max_iterations", "integrator_failed", "line_search_failed", "unstable",
-              "imprecise", "outside_table", "nonpositive")
+              "imprecise", "outside_table", "nonpositive", "subproblem_failed")
     _messages = (
         "",
         "Newton's method did not converge (its error estimate stayed above tol within "
@@ -86,6 +89,8 @@ class RESULTS:
         "the objective is not positive at this start (the design swims against the case's "
         "direction, or not at all), where its logarithm is undefined, so the start cannot be "
         "optimised; try other starts, or log_objective=False",
+        "the constrained solver (SLSQP) could not solve its quadratic subproblem (singular, "
+        "inconsistent or rank-deficient constraints); try other starts",
     )
 
     @classmethod

@@ -35,6 +35,9 @@ import numpy as np
 
 from . import _config  # noqa: F401  (switches on float64)
 from ._drive import Waveform, check_waveform  # noqa: F401
+from ._chain import Chain
+from ._checks import (EPSILON_MAX, EPSILON_RULE, RANGES, _is_concrete,  # noqa: F401
+                      _real, _real_array, _show, check_epsilon, check_range, check_value)
 from ._hydro import Hydrodynamics, as_hydrodynamics
 
 CASES = ("i", "ii", "iii")
@@ -49,93 +52,6 @@ def canonical_case(case) -> str:
     if key not in _CASE_ALIASES:
         raise ValueError(f"case must be one of 'i', 'ii', 'iii'; got case={case!r}")
     return _CASE_ALIASES[key]
-
-
-def _is_concrete(x) -> bool:
-    return not isinstance(x, jax.core.Tracer)
-
-
-def check_value(name: str, value, *, positive: bool = False, nonnegative: bool = False):
-    """Check a parameter that is concrete (not traced); raise ``ValueError`` naming it.
-
-    Traced values (inside ``jit``/``vmap``/``grad``) cannot be checked at trace time and are
-    passed through; the batch API validates its inputs before tracing instead.
-    """
-    if not _is_concrete(value):
-        return
-    arr = _real_array(name, value)
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite; got {name}={_show(value)}")
-    if positive and not np.all(arr > 0):
-        raise ValueError(f"{name} must be positive; got {name}={_show(value)}")
-    if nonnegative and not np.all(arr >= 0):
-        raise ValueError(f"{name} must be non-negative; got {name}={_show(value)}")
-
-
-# Nondimensional ranges where the model's float64 results neither underflow nor overflow
-# (found by property-based tests: e.g. delta = 5e16 makes P underflow to 0 and eta infinite).
-RANGES = {"omega": (1e-12, 1e12), "alpha": (0.0, 1e12), "delta": (1e-6, 1e6),
-          "gamma": (1e-3, 1e3)}
-
-
-#: Largest field amplitude |epsilon| [rad] the steady-state engine accepts: the collocation's
-#: node count grows with it (172 half-period nodes at 10 rad; ``default_nodes``).
-EPSILON_MAX = 10.0
-EPSILON_RULE = (f"within [-{EPSILON_MAX:g}, {EPSILON_MAX:g}] rad (the collocation's node count "
-                "grows with |epsilon|)")
-
-
-def check_epsilon(value) -> None:
-    """Raise ``ValueError`` if a concrete amplitude is beyond :data:`EPSILON_MAX`."""
-    if not _is_concrete(value):
-        return
-    arr = np.asarray(value, dtype=float)
-    if np.any(np.abs(arr) > EPSILON_MAX):
-        raise ValueError(f"epsilon must be {EPSILON_RULE}; got epsilon={_show(value)}")
-
-
-def check_range(name: str, value) -> None:
-    """Raise ``ValueError`` if a concrete nondimensional parameter is outside ``RANGES``."""
-    if not _is_concrete(value):
-        return
-    lo, hi = RANGES[name]
-    arr = np.asarray(value, dtype=float)
-    if np.any(arr < lo) or np.any(arr > hi):
-        raise ValueError(f"{name} must lie in [{lo:g}, {hi:g}] (beyond it float64 results "
-                         f"under- or overflow); got {name}={_show(value)}")
-
-
-def _real_array(name, value) -> np.ndarray:
-    """``value`` as a float array, or ``ValueError`` naming ``name`` for complex numbers,
-    strings, dicts and other non-numbers (never a silent truncation)."""
-    if isinstance(value, (str, bytes, dict, set)) or value is None:
-        raise ValueError(f"{name} must be a real number or array; got {name}={value!r}")
-    try:
-        arr = np.asarray(value)
-    except Exception:
-        raise ValueError(f"{name} must be a real number or array; got {name}={value!r}") from None
-    if arr.dtype.kind == "b":  # True is not an amplitude, a length or a frequency
-        raise ValueError(f"{name} must be a real number, not a boolean; got {name}={value!r}")
-    if arr.dtype.kind not in "iuf":
-        raise ValueError(f"{name} must be a real number or array; got {name}={value!r}")
-    return arr.astype(float)
-
-
-def _real(name):
-    """An ``eqx.field`` converter to float64 that refuses non-real input, naming ``name``."""
-    def convert(x):
-        _config.ensure_x64()
-        if _is_concrete(x):
-            _real_array(name, x)
-        elif jnp.iscomplexobj(x):
-            raise ValueError(f"{name} must be real; got a traced {x.dtype} value")
-        return jnp.asarray(x, dtype=jnp.float64)
-    return convert
-
-
-def _show(value):
-    arr = np.asarray(value, dtype=float)
-    return repr(float(arr)) if arr.ndim == 0 else np.array2string(arr, threshold=6)
 
 
 def _f64(x):
@@ -259,8 +175,6 @@ class Swimmer(eqx.Module):
     def chain(self):
         """This swimmer as the ``N = 1`` :class:`~jaxswim.Chain` (the engines' one model):
         ``l, k, h`` become one-element link arrays, ``h = h_tail``."""
-        from ._chain import Chain
-
         one = lambda x: x[..., None]  # noqa: E731
         return Chain(r=self.r, l=one(self.l), k=one(self.k), h=one(self.h_tail),
                      h_head=self.h_head, gamma=self.gamma, mu=self.mu, B0=self.B0,

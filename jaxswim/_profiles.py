@@ -37,20 +37,20 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from . import _config
-from ._chain import Chain, check_links, filament_chain
-from ._collocation import Collocation, collocation_steady_state
+from . import _solver
+from ._chain import Chain, check_links
 from ._design import Filament
-from ._leading_order import leading_order
 from ._metrics import RESULTS
-from ._optimize import (check_model, line_search_step, pick_start, progress_fn,
-                        raise_unconverged, solve)
+from ._problem import (OBJECTIVES, check_model, family_chain, model_metrics, positive_finite,
+                       resolve_bounds)
+from ._solver import Group as _Group
+from ._solver import pick_start, progress_fn, raise_unconverged, solve
+from ._solver import project_budgets as project
 
 #: the profiles an optimiser may free, in the order of the design vector
 PROFILES = ("magnetisation", "stiffness", "attachment")
-OBJECTIVES = ("V", "X", "eta")
 DEFAULT_RATIO = (0.1, 10.0)
 #: the uniform filament the profiles redistribute (``optimize``'s ``fix`` may change them)
 UNIFORM = ("sp", "mn", "delta")
@@ -61,15 +61,6 @@ _ENTRY = {"magnetisation": ("h", 1), "stiffness": ("k", 1), "attachment": ("k", 
 
 
 # --------------------------------------------------------------------------- structure
-@dataclasses.dataclass(frozen=True)
-class _Group:
-    name: str      # a PROFILES entry
-    start: int     # first index in y
-    size: int
-    sigma: float   # budget sum_j exp(sigma y_j) = count; 0: no budget
-    count: float
-
-
 def _groups(links: int, free: tuple) -> tuple:
     out, at = [], 0
     for name in PROFILES:
@@ -86,9 +77,29 @@ def _groups(links: int, free: tuple) -> tuple:
     return tuple(out)
 
 
-def check_free(free, links: int) -> tuple:
+def split_free(free, links: int) -> tuple:
+    """``(profiles, body)``: the :data:`PROFILES` named in ``free`` (in that order) and the
+    filament parameters among :data:`UNIFORM` freed with them, or ``ValueError`` naming the
+    problem (an unknown name, a repeated one, no profile, or ``links`` too small for one)."""
+    names = _names(free)
+    body = tuple(p for p in UNIFORM if p in names)
+    return check_free(tuple(p for p in names if p not in UNIFORM), links, free), body
+
+
+def _names(free):
+    if isinstance(free, str):
+        return tuple(s.strip() for s in free.split(",") if s.strip())
+    try:
+        return tuple(free)
+    except TypeError:
+        raise ValueError(f"free must be profile names among {', '.join(PROFILES)}; got "
+                         f"free={free!r}") from None
+
+
+def check_free(free, links: int, given=None) -> tuple:
     """``free`` as a tuple of :data:`PROFILES` names, or ``ValueError`` naming the problem
     (an unknown name, a repeated one, or ``links`` too small for the profile)."""
+    shown = free if given is None else given
     if isinstance(free, str):
         free = tuple(s.strip() for s in free.split(",") if s.strip())
     try:
@@ -98,13 +109,13 @@ def check_free(free, links: int) -> tuple:
                          f"free={free!r}") from None
     if not free:
         raise ValueError(f"free must name at least one profile among {', '.join(PROFILES)}; "
-                         f"got free={free!r}")
+                         f"got free={shown!r}")
     for name in free:
         if name not in PROFILES:
-            raise ValueError(f"unknown profile {name!r}: choose among {', '.join(PROFILES)}; "
-                             f"got free={free!r}")
+            raise ValueError(f"unknown profile {name!r}: choose among {', '.join(PROFILES)} "
+                             f"(and the filament's {', '.join(UNIFORM)}); got free={shown!r}")
     if len(set(free)) != len(free):
-        raise ValueError(f"free names a profile twice; got free={free!r}")
+        raise ValueError(f"free names a profile twice; got free={shown!r}")
     if "magnetisation" in free and links < 2:
         raise ValueError("a magnetisation profile needs at least 2 links (the budget "
                          f"sum h_j = m L fixes a single link); got links={links}")
@@ -133,13 +144,11 @@ def check_ratio(bounds_ratio) -> tuple:
 
 
 # -------------------------------------------------------------------------- the model
-def profile_chain(links: int, groups: tuple, y, consts) -> Chain:
-    """The filament of constants ``consts`` (``sp, mn, delta, mh, kappa0, gamma, epsilon``)
-    with the profiles ``y`` of ``groups`` applied (pure jax; traced values allowed)."""
-    c = dict(zip(_CONSTS, consts))
-    base = filament_chain(links, c["sp"], c["mn"], c["delta"], c["mh"], c["kappa0"],
-                          c["gamma"], c["epsilon"])
-    k, h = base.k, base.h
+def apply_profiles(ch: Chain, groups: tuple, y) -> Chain:
+    """``ch`` with the profiles ``y`` of ``groups`` applied to its joint stiffnesses and
+    link moments (pure jax; traced values allowed), by :meth:`Chain.replace`: every other
+    field, the drag model and the drive included, is the chain's own."""
+    k, h = ch.k, ch.h
     for g in groups:
         e = jnp.exp(y[g.start:g.start + g.size])
         if g.name == "magnetisation":
@@ -148,8 +157,15 @@ def profile_chain(links: int, groups: tuple, y, consts) -> Chain:
             k = k.at[1:].multiply(e)
         else:
             k = k.at[0].multiply(e[0])
-    return Chain(r=base.r, l=base.l, k=k, h=h, h_head=base.h_head, gamma=base.gamma,
-                 mu=base.mu, B0=base.B0, omega=base.omega, epsilon=base.epsilon)
+    return ch.replace(k=k, h=h)
+
+
+def profile_chain(links, groups: tuple, y, consts) -> Chain:
+    """The filament (``links``: a count or a :class:`~jaxswim.Filament`, whose drag model
+    is kept) of constants ``consts`` (``sp, mn, delta, mh, kappa0, gamma, epsilon``) with
+    the profiles ``y`` of ``groups`` applied."""
+    fam = links if isinstance(links, Filament) else Filament(links)
+    return apply_profiles(fam.chain(dict(zip(_CONSTS, consts))), groups, y)
 
 
 def profiles_of(links: int, groups: tuple, y, kappa0) -> dict:
@@ -168,98 +184,7 @@ def profiles_of(links: int, groups: tuple, y, kappa0) -> dict:
     return {"k": k, "h": h}
 
 
-def _metrics_fn(links, groups, model, n):
-    config = Collocation(n=max(int(n), 2))
-
-    def metrics(y, consts):
-        ch = profile_chain(links, groups, y, consts)
-        if model == "leading-order":
-            lo = leading_order(ch)
-            return dict(V=lo.V, X=lo.X, P=lo.P, eta=lo.eta,
-                        status=jnp.asarray(0, jnp.int32))
-        ss = collocation_steady_state(ch, config, throw=False)
-        return dict(V=ss.V, X=ss.X, P=ss.P, eta=ss.eta, status=ss.status)
-    return metrics
-
-
-# ---------------------------------------------------------------------- the feasible set
-def project(y, groups, lo, hi, fixed=None):
-    """The feasible point nearest ``y`` in Kullback-Leibler divergence of each budget group
-    (``docs/theory/optimisation.md``, "Profile optimisation"): per group, ``y -> clip(y - sigma tau)``
-    with ``tau`` such that ``sum exp(sigma y) = count``; groups without a budget are clipped.
-    ``lo, hi``: the ratio bounds (may be traced). ``fixed`` (bool, like ``y``): components
-    left as they are (the optimiser's held ones, at their bounds); the others absorb the
-    budget. Pure jax."""
-    la, lb = jnp.log(lo), jnp.log(hi)
-    fixed = jnp.zeros(y.shape, bool) if fixed is None else fixed
-    out = y
-    for g in groups:
-        sl = slice(g.start, g.start + g.size)
-        fx = fixed[sl]
-        if g.sigma == 0:
-            out = out.at[sl].set(jnp.where(fx, y[sl], jnp.clip(y[sl], la, lb)))
-            continue
-        z = g.sigma * y[sl]
-        a, b = (la, lb) if g.sigma > 0 else (-lb, -la)
-        count = g.count - jnp.sum(jnp.where(fx, jnp.exp(z), 0.0))
-
-        def excess(tau, z=z, a=a, b=b, count=count, fx=fx):
-            return jnp.sum(jnp.where(fx, 0.0, jnp.exp(jnp.clip(z - tau, a, b)))) - count
-
-        def bisect(_, ab, excess=excess):
-            t0, t1 = ab
-            mid = 0.5 * (t0 + t1)
-            pos = excess(mid) > 0
-            return jnp.where(pos, mid, t0), jnp.where(pos, t1, mid)
-
-        zmin = jnp.min(jnp.where(fx, jnp.inf, z))
-        zmax = jnp.max(jnp.where(fx, -jnp.inf, z))
-        bracket = (jnp.where(jnp.all(fx), 0.0, zmin - b), jnp.where(jnp.all(fx), 0.0, zmax - a))
-        t0, t1 = jax.lax.fori_loop(0, 200, bisect, bracket)
-        tau = 0.5 * (t0 + t1)
-        # the active set at tau, then tau in closed form on it (exact to rounding)
-        zt = z - tau
-        at_a, at_b = ~fx & (zt <= a), ~fx & (zt >= b)
-        inner = ~(at_a | at_b | fx)
-        rest = count - jnp.sum(at_a) * jnp.exp(a) - jnp.sum(at_b) * jnp.exp(b)
-        ok = jnp.any(inner) & (rest > 0)
-        lse = jax.scipy.special.logsumexp(jnp.where(inner, z, -jnp.inf))
-        tau = jnp.where(ok, lse - jnp.log(jnp.where(ok, rest, 1.0)), tau)
-        out = out.at[sl].set(jnp.where(fx, y[sl], g.sigma * jnp.clip(z - tau, a, b)))
-    return out
-
-
 _project_batch = jax.jit(jax.vmap(project, in_axes=(0, None, None, None)), static_argnums=1)
-
-
-def _normal_part(v, y, held, groups):
-    """``lam nu`` per budget group: ``nu = sigma exp(sigma y)`` the budget's normal and
-    ``lam`` the least-squares fit of ``v`` by it over the components not ``held``."""
-    out = jnp.zeros_like(v)
-    for g in groups:
-        if g.sigma == 0:
-            continue
-        sl = slice(g.start, g.start + g.size)
-        nu = g.sigma * jnp.exp(g.sigma * y[sl])
-        nuf = jnp.where(held[sl], 0.0, nu)
-        nn = jnp.vdot(nuf, nuf)
-        lam = jnp.where(nn > 0, jnp.vdot(v[sl], nuf) / jnp.where(nn > 0, nn, 1.0), 0.0)
-        out = out.at[sl].set(lam * nu)
-    return out
-
-
-def _tangent(v, y, held, groups):
-    """``v`` projected onto the tangent space of the budgets with the ``held`` components
-    fixed: zero there, the budget normal's component removed elsewhere."""
-    return jnp.where(held, 0.0, v - _normal_part(v, y, held, groups))
-
-
-def _held(y, g, groups, la, lb):
-    """Components at a bound whose multiplier-corrected loss gradient ``g - lam nu`` points
-    outwards, the multipliers fitted on the components off the bounds."""
-    low, high = y <= la + 1e-12, y >= lb - 1e-12
-    corr = g - _normal_part(g, y, low | high, groups)
-    return (low & (corr > 0)) | (high & (corr < 0))
 
 
 def budget_residuals(links, groups, y) -> dict:
@@ -274,86 +199,40 @@ def budget_residuals(links, groups, y) -> dict:
     return out
 
 
+def _metrics_fn(family, groups, model, n):
+    """``(x, consts) -> metrics`` with ``x = (y, log sp, log mn, log delta)``; the body
+    parameters that are not free come from ``consts`` (``_CONSTS`` order), exactly."""
+    size = sum(g.size for g in groups)
+
+    def metrics(x, consts, free):
+        c = dict(zip(_CONSTS, consts))
+        body = jnp.where(free, jnp.exp(x[size:]), consts[:3])
+        c.update(zip(UNIFORM, body))
+        return model_metrics(apply_profiles(family_chain(family, c), groups, x[:size]),
+                             model, n)
+    return metrics
+
+
 # ---------------------------------------------------------------------------- the solver
 @functools.lru_cache(maxsize=32)
-def _build(links, groups, model, n, memory_size):
-    """``(init, run)`` for one problem shape, both jitted: ``init(y0)`` the loop's state for
-    a batch of starts, ``run(state, lo, hi, args, gtol, stop, max_evals)`` the loop."""
-    metrics = _metrics_fn(links, groups, model, n)
-    opt = optax.scale_by_lbfgs(memory_size=memory_size)
-    c1 = 1e-4
+def _build(family, groups, model, n, memory_size, method="lbfgs"):
+    """``(init, run)`` for one problem shape: the design vector ``(y, log sp, log mn,
+    log delta)`` in the product of the budgets and the box of the filament's parameters,
+    minimised by the one loop of :func:`jaxswim._solver.build`."""
+    metrics = _metrics_fn(family, groups, model, n)
     tiny = float(np.finfo(np.float64).tiny)
+    size = sum(g.size for g in groups)
 
-    def h_fn(y, args):
-        consts, sign, index = args
-        m = metrics(y, consts)
+    def h_fn(x, args):
+        consts, sign, index, free = args
+        m = metrics(x, consts, free)
         f = jnp.stack([sign * m["V"], sign * m["X"], m["eta"]])[index]
         ok = (m["status"] == 0) & jnp.isfinite(f) & (f > 0)
         return jnp.where(ok, jnp.log(jnp.maximum(f, tiny)), -jnp.inf), (f, m)
 
-    vg = jax.value_and_grad(h_fn, has_aux=True)
-
-    def start(y0):
-        nan = jnp.asarray(jnp.nan)
-        return dict(y=y0, loss=jnp.asarray(jnp.inf), f=nan, g=jnp.zeros_like(y0),
-                    pg=jnp.zeros_like(y0), d=jnp.zeros_like(y0), t=jnp.asarray(1.0),
-                    opt=opt.init(y0), held=jnp.zeros(y0.shape, bool), it=jnp.asarray(0),
-                    evals=jnp.asarray(0), gnorm=jnp.asarray(jnp.inf), fails=jnp.asarray(0),
-                    done=jnp.asarray(False), first=jnp.asarray(True),
-                    ss_status=jnp.asarray(0, jnp.int32),
-                    metrics=dict(V=nan, X=nan, P=nan, eta=nan))
-
-    def direction(y, pg, st, held, reset):
-        st = jax.tree_util.tree_map(lambda a, b: jnp.where(reset, a, b), opt.init(y), st)
-        u, st_new = opt.update(pg, st, y)
-        d = _tangent(-u, y, held, groups)
-        bad = ~(jnp.vdot(d, pg) < 0)
-        d = jnp.where(bad, -pg, d)
-        st = jax.tree_util.tree_map(lambda a, b: jnp.where(bad, a, b), opt.init(y), st_new)
-        d = d * jnp.minimum(1.0, 1.0 / jnp.maximum(jnp.max(jnp.abs(d)), 1e-300))
-        return d, st
-
-    def loop(c, lo, hi, args, gtol, stop, max_evals):
-        la, lb = jnp.log(lo), jnp.log(hi)
-
-        def cond(c):
-            return (~c["done"]) & (c["it"] < stop) & (c["evals"] < max_evals)
-
-        def body(c):
-            y, first = c["y"], c["first"]
-            # held components stay on their bounds; the others absorb the budgets
-            yt = project(jnp.where(first, y, y + c["t"] * c["d"]), groups, lo, hi,
-                         fixed=c["held"] & ~first)
-            (ht, (ft, mt)), dh = vg(yt, args)
-            lt, gt = -ht, -dh
-            s = yt - y
-            slope0 = jnp.vdot(c["pg"], s)
-            armijo = lt <= c["loss"] + c1 * slope0
-            # where the change is at the objective's rounding level, the approximate Wolfe
-            # condition decides (Hager & Zhang): the slope must not have turned up steeply
-            noise = jnp.abs(lt - c["loss"]) <= 1e-11 * (1 + jnp.abs(c["loss"]))
-            wolfe = noise & (jnp.vdot(gt, s) <= (1 - 2 * c1) * jnp.abs(slope0))
-            accept = first | (jnp.isfinite(lt) & (slope0 < 0) & (armijo | wolfe))
-            held_t = _held(yt, gt, groups, la, lb)
-            pg_t = _tangent(gt, yt, held_t, groups)
-            gnorm_t = jnp.linalg.norm(pg_t)
-            d_t, st_t = direction(yt, pg_t, c["opt"], held_t, first)
-            t_short = 0.5 * c["t"]
-            give_up = ~accept & (t_short * jnp.max(jnp.abs(c["d"])) < 1e-14)
-            d_r, st_r = direction(y, c["pg"], c["opt"], c["held"], True)
-            return line_search_step(
-                c, accept=accept, give_up=give_up, first=first, t_reset=1.0, t_short=t_short,
-                loss=lt, f=ft, metrics=mt, gnorm=gnorm_t, gtol=gtol,
-                kept=dict(y=yt, g=gt, pg=pg_t, held=held_t),
-                restarted=dict(d=(d_t, d_r), opt=(st_t, st_r)))
-
-        return jax.lax.while_loop(cond, body, c)
-
-    @jax.jit
-    def run(carry, lo, hi, args, gtol, stop, max_evals):
-        return jax.vmap(lambda c: loop(c, lo, hi, args, gtol, stop, max_evals))(carry)
-
-    return jax.jit(jax.vmap(start)), run
+    feasible = _solver.Product((_solver.Budgets(groups, size), _solver.Box(len(UNIFORM))))
+    init, run, _ = _solver.build(h_fn, feasible, method=method, memory_size=memory_size)
+    return init, run
 
 
 # ------------------------------------------------------------------------------ results
@@ -368,14 +247,18 @@ class ProfileResult:
     - ``value, V, X, P, eta``: the objective and the metrics at the optimum (``epsilon**2``
       coefficients for the leading order, values at ``epsilon`` for the full model), in the
       filament's units (``L omega``, ``L``, ``zeta_n L^3 omega^2``).
-    - ``uniform``: the same metrics of the uniform filament; ``gain``: ``value`` over the
-      uniform filament's value of the same objective.
+    - ``uniform``: the same metrics of the uniform filament (at the start's ``sp, mn,
+      delta``); ``gain``: ``value`` over the uniform filament's value of the same objective.
+    - ``constants``: the filament's ``sp, mn, delta`` (the optimum's, for those freed with
+      the profiles; ``start`` holds their starting values), ``mh, kappa0, gamma``;
+      ``family``: the :class:`~jaxswim.Filament` (with its drag model).
     - ``grad_norm``: norm of the projected gradient of ``log f`` in ``y`` (budget tangent
       space, components held at a bound removed); ``converged``: below ``gtol``.
     - ``iterations``, ``evaluations`` (value-and-gradient evaluations, line search included)
       of the returned start; ``status``, ``reason``.
     - ``at_bound``: names of profile entries at a ratio bound: ``"h_j"`` (link ``j = 1..N``),
-      ``"k_j"`` (joint ``j = 0..N-1``; ``k_0`` the attachment, ``k[j]`` of the array).
+      ``"k_j"`` (joint ``j = 0..N-1``; ``k_0`` the attachment, ``k[j]`` of the array), and
+      of freed filament parameters at a bound.
     - ``residuals``: relative residuals of the budgets at the optimum.
     - ``starts``: per-start ``value``, ``grad_norm``, ``iterations``, ``evaluations``,
       ``converged``.
@@ -412,6 +295,16 @@ class ProfileResult:
     sign: float
     history: dict | None = None
     method: str = "lbfgs"
+    family: Filament | None = None
+    start: dict = dataclasses.field(default_factory=dict)
+
+    def chain(self) -> Chain:
+        """The optimal swimmer as a :class:`~jaxswim.Chain` (the family's drag model; the
+        filament's ``epsilon``, 0 for a leading-order result)."""
+        c = dict(self.constants, epsilon=0.0 if self.epsilon is None else self.epsilon)
+        groups = _groups(self.links, tuple(f for f in self.free if f in PROFILES))
+        return profile_chain(self.family or Filament(self.links), groups, self.y,
+                             [c[k] for k in _CONSTS])
 
     def to_dict(self) -> dict:
         """The CLI's JSON object: the optimiser's usual keys, then ``profiles``,
@@ -427,46 +320,66 @@ class ProfileResult:
                    bounds_ratio=list(self.bounds_ratio), residuals=self.residuals,
                    profiles={"k": [float(v) for v in self.k], "h": [float(v) for v in self.h]},
                    uniform=self.uniform, gain=self.gain)
+        if self.family is not None:
+            from ._hydro import hydro_label
+
+            out.update(hydro_label(self.family.hydrodynamics))
         return out
 
 
-def _problem(objective, links, free, fix, constants, gamma, model, epsilon):
-    """Check a profile problem: ``(links, free, groups, epsilon, n, p)`` with ``n`` the
-    collocation's node count (0: leading order) and ``p`` the uniform filament's checked
-    parameters; ``ValueError`` naming what is wrong."""
-    n_links = check_links(links)
-    free = check_free(free, n_links)
+def _problem(objective, links, free, fix, constants, gamma, model, epsilon, bounds=None):
+    """Check a profile problem: ``(family, free, body, groups, epsilon, n, p, lo, hi)``:
+    the :class:`~jaxswim.Filament`, the profiles and the freed filament parameters, the
+    groups, the amplitude and the collocation's node count (0: leading order), the uniform
+    filament's checked parameters and the log bounds of ``(sp, mn, delta)`` (equal for the
+    fixed ones); ``ValueError`` naming what is wrong."""
+    family = links if isinstance(links, Filament) else Filament(check_links(links))
+    n_links = family.links
+    free, body = split_free(free, n_links)
     if objective not in OBJECTIVES:
         raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)} for a profile "
                          f"optimisation; got objective={objective!r}")
-    for k, v in (("fix", fix), ("constants", constants)):
+    for k, v in (("fix", fix), ("constants", constants), ("bounds", bounds)):
         if v is not None and not isinstance(v, dict):
             raise ValueError(f"{k} must be a dict; got {k}={v!r}")
     for name in (fix or {}):
         if name not in UNIFORM:
             raise ValueError(f"fix names must be among {', '.join(UNIFORM)} for a profile "
                              f"optimisation (the uniform filament); got fix[{name!r}]")
+    for name in (bounds or {}):
+        if name not in body:
+            raise ValueError(f"bounds apply to the filament parameters freed with the "
+                             f"profiles ({', '.join(body) or 'none'}); got bounds[{name!r}]")
     for name in (constants or {}):
         if name not in ("mh", "kappa0"):
             raise ValueError(f"constants must be among mh, kappa0; got constants[{name!r}]")
     epsilon, n = check_model(model, epsilon)
-    fam = Filament(n_links)
-    p = fam.check({**fam.defaults, **fam.reference, **(fix or {}), **(constants or {}),
-                   "gamma": gamma, "epsilon": 0.0 if epsilon is None else epsilon})
+    p = family.check({**family.defaults, **family.reference, **(fix or {}), **(constants or {}),
+                      "gamma": positive_finite("gamma", gamma),
+                      "epsilon": 0.0 if epsilon is None else epsilon})
     if "magnetisation" in free and p["mn"] == 0:
         raise ValueError("a magnetisation profile needs a magnetic tail; got mn=0.0")
     if "attachment" in free and p["kappa0"] == 0:
         raise ValueError("an attachment profile needs a spring to scale; got kappa0=0.0")
-    return n_links, free, _groups(n_links, free), epsilon, n, p
+    # the body's box: the family's bounds (or those given) for the freed, the value for the rest
+    held = {k: p[k] for k in UNIFORM if k not in body}
+    _, lo, hi, _ = resolve_bounds(held, dict(bounds or {}), family)
+    for j, k in enumerate(UNIFORM):
+        if k in body and not lo[j] <= p[k] <= hi[j]:
+            raise ValueError(f"the start {k}={p[k]:g} lies outside its bounds "
+                             f"[{lo[j]:g}, {hi[j]:g}]")
+    return (family, free, body, _groups(n_links, free), epsilon, n, p, np.log(lo),
+            np.log(hi))
 
 
 def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisation"),
                       fix=None, constants=None, gamma=3.0, model="leading-order",
-                      epsilon=None, bounds_ratio=DEFAULT_RATIO, n_starts=1, seed=0,
-                      max_iterations=500, gtol=1e-8, memory_size=60,
-                      progress: bool | Callable | None = None,
+                      epsilon=None, bounds_ratio=DEFAULT_RATIO, bounds=None, n_starts=1,
+                      seed=0, max_iterations=500, gtol=1e-8, memory_size=60,
+                      method="lbfgs", progress: bool | Callable | None = None,
                       throw: bool = True, history: bool = False) -> ProfileResult:
-    """Maximise ``objective`` over the stiffness and/or magnetisation profile of a filament.
+    """Maximise ``objective`` over the stiffness and/or magnetisation profile of a filament
+    (and any of its parameters ``sp, mn, delta`` freed with them).
 
     Called by :func:`~jaxswim.optimize` when its ``free`` names profiles; see the module
     docstring for the variables, the constraints and the method.
@@ -475,20 +388,24 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
 
     - ``objective``: ``'V'``, ``'X'`` or ``'eta'`` (``V, X`` in the swimming direction of the
       uniform filament).
-    - ``links``: ``N`` (2 or more for magnetisation, 3 or more for stiffness).
-    - ``free``: profile names among :data:`PROFILES` (a tuple or a comma-separated string).
+    - ``links``: ``N`` (2 or more for magnetisation, 3 or more for stiffness), or a
+      :class:`~jaxswim.Filament` (its drag model is the one optimised).
+    - ``free``: profile names among :data:`PROFILES`, and any of ``'sp'``, ``'mn'``,
+      ``'delta'`` to optimise with them (a tuple or a comma-separated string).
     - ``fix``: the uniform filament, ``{"sp": .., "mn": .., "delta": ..}`` (defaults 3, 2,
-      10); ``constants``: ``{"mh": .., "kappa0": ..}`` (defaults 0, 2).
+      10; the start of a freed one); ``constants``: ``{"mh": .., "kappa0": ..}`` (defaults
+      0, 2); ``bounds``: ``{name: (lo, hi)}`` of a freed parameter (default: the
+      filament's, :attr:`Filament.bounds <jaxswim.Filament>`).
     - ``model``: ``'leading-order'`` or ``'full'`` (needs ``epsilon``).
     - ``bounds_ratio``: ``(lo, hi)``, the range of every ratio to the uniform value
       (``0 < lo <= 1 <= hi``; default ``(0.1, 10)``).
     - ``n_starts``: the uniform filament first, then ``n_starts - 1`` feasible random starts
       (the projection of log-uniform draws in the box; ``seed``).
+    - ``method``: ``'lbfgs'`` (default) or ``'newton'`` (the exact Hessian, restricted to
+      the budgets' tangent space).
     - ``max_iterations``, ``gtol`` (on the projected gradient of ``log f``),
       ``memory_size`` (L-BFGS pairs kept; default 60, about the number of variables at
-      N = 32: from the uniform start at N = 16 and 32, memories of 5, 10, 30, 60 and 120
-      took 93, 87, 59, 58, 58 and 107, 101, 70, 68, 68 evaluations to come within 1e-6 of
-      the optimum), ``progress`` (True: a line on stderr; or a callable
+      N = 32), ``progress`` (True: a line on stderr; or a callable
       ``(iteration, n_converged, n_starts, best)``), ``throw`` (raise ``RuntimeError`` with
       ``err.result`` when the best start did not converge), ``history`` (record every
       start's evaluations and accepted value after each iteration into ``result.history``;
@@ -499,8 +416,9 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
     """
     _config.ensure_x64()
     lo, hi = check_ratio(bounds_ratio)
-    n_links, free, groups, epsilon, n, p = _problem(objective, links, free, fix, constants,
-                                                    gamma, model, epsilon)
+    family, free, body, groups, epsilon, n, p, blo, bhi = _problem(
+        objective, links, free, fix, constants, gamma, model, epsilon, bounds)
+    n_links = family.links
     for k, v in (("max_iterations", max_iterations), ("memory_size", memory_size),
                  ("n_starts", n_starts)):
         if isinstance(v, bool) or int(v) != v or int(v) < 1:
@@ -512,12 +430,17 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
         raise ValueError(f"throw must be True or False; got throw={throw!r}")
     consts = jnp.asarray([p[k] for k in _CONSTS])
     size = sum(g.size for g in groups)
-    init, run = _build(n_links, groups, model, n, int(memory_size))
-    jlo, jhi = jnp.asarray(lo), jnp.asarray(hi)
+    bfree = np.array([k in body for k in UNIFORM])
+    init, run = _build(family, groups, model, n, int(memory_size), method)
+    data = ((jnp.asarray(lo), jnp.asarray(hi)),
+            (jnp.asarray(blo), jnp.asarray(bhi), jnp.asarray(bfree)))
+    xb = np.log([p[k] for k in UNIFORM])
     # the uniform filament's metrics (and so the swimming direction) from one evaluation by
     # the optimiser's own compiled loop: no separate compilation of the model
-    probe = run(init(jnp.zeros((1, size))), jlo, jhi,
-                (consts, jnp.asarray(1.0), jnp.asarray(0, jnp.int32)), jnp.asarray(gtol), 1, 1)
+    x_u = jnp.asarray(np.concatenate([np.zeros(size), xb])[None])
+    probe = run(init(x_u, data, 1.0), data,
+                (consts, jnp.asarray(1.0), jnp.asarray(0, jnp.int32), jnp.asarray(bfree)),
+                jnp.asarray(gtol), 1.0, 1, 1)
     u = {k: float(v[0]) for k, v in probe["metrics"].items()}
     u_status = int(probe["ss_status"][0])
     if u_status != 0 or not np.isfinite(u["V"]):
@@ -531,21 +454,22 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
     rng = np.random.default_rng(seed)
     y0 = np.zeros((int(n_starts), size))
     y0[1:] = rng.uniform(math.log(lo), math.log(hi), (int(n_starts) - 1, size))
-    y0 = np.array(_project_batch(jnp.asarray(y0), groups, jlo, jhi))
+    y0 = np.array(_project_batch(jnp.asarray(y0), groups, jnp.asarray(lo), jnp.asarray(hi)))
     y0[0] = 0.0  # the uniform filament itself, exactly
-    y0 = jnp.asarray(y0)
-    args = (consts, jnp.asarray(sign), jnp.asarray(index, jnp.int32))
+    x0 = jnp.asarray(np.concatenate([y0, np.tile(xb, (int(n_starts), 1))], axis=1))
+    args = (consts, jnp.asarray(sign), jnp.asarray(index, jnp.int32), jnp.asarray(bfree))
     record = {"evaluations": [], "value": []}
 
     def keep(carry):
         record["evaluations"].append(np.asarray(carry["evals"]))
         record["value"].append(np.asarray(carry["f"], float))
 
-    carry = solve(run, init(y0), (jlo, jhi, args, jnp.asarray(gtol)), int(max_iterations),
-                  20 * int(max_iterations), progress_fn(progress, "optimize profiles"),
-                  record=keep if history else None)
+    carry = solve(run, init(x0, data, 1.0), (data, args, jnp.asarray(gtol), 1.0),
+                  int(max_iterations), 20 * int(max_iterations),
+                  progress_fn(progress, "optimize profiles"), record=keep if history else None)
     fs, gn, conv, codes, best = pick_start(carry, gtol, objective)
-    y = np.asarray(carry["y"][best], float)
+    x = np.asarray(carry["x"][best], float)
+    y = x[:size]
     m = {k: float(v[best]) for k, v in carry["metrics"].items()}
     status, reason = RESULTS.name(codes[best]), RESULTS.message(codes[best])
     prof = profiles_of(n_links, groups, y, p["kappa0"])
@@ -556,9 +480,15 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
             v = y[g.start + j]
             if abs(v - math.log(lo)) < _AT_BOUND_TOL or abs(v - math.log(hi)) < _AT_BOUND_TOL:
                 at_bound.append(f"{tag}_{first + j}")
+    xb_opt = x[size:]
+    at_bound += [k for j, k in enumerate(UNIFORM) if bfree[j] and (
+        abs(xb_opt[j] - blo[j]) < _AT_BOUND_TOL or abs(xb_opt[j] - bhi[j]) < _AT_BOUND_TOL)]
+    constants_out = {k: p[k] for k in _CONSTS if k != "epsilon"}
+    constants_out.update({k: float(math.exp(xb_opt[j])) for j, k in enumerate(UNIFORM)
+                          if bfree[j]})
     result = ProfileResult(
-        links=n_links, objective=objective, model=model, free=free,
-        constants={k: p[k] for k in _CONSTS if k != "epsilon"}, bounds_ratio=(lo, hi), y=y,
+        links=n_links, objective=objective, model=model, free=free + body,
+        constants=constants_out, bounds_ratio=(lo, hi), y=y,
         k=prof["k"], h=prof["h"], value=float(fs[best]), V=m["V"], X=m["X"], P=m["P"],
         eta=m["eta"], uniform=uniform, gain=float(fs[best]) / u_value,
         grad_norm=float(gn[best]), iterations=int(carry["it"][best]),
@@ -567,7 +497,8 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
         starts=dict(value=fs, grad_norm=gn, iterations=np.asarray(carry["it"]),
                     evaluations=np.asarray(carry["evals"]), converged=conv),
         epsilon=epsilon, sign=sign,
-        history={k: np.array(v) for k, v in record.items()} if history else None)
+        history={k: np.array(v) for k, v in record.items()} if history else None,
+        method=method, family=family, start={k: p[k] for k in body})
     if throw and not result.converged:
         raise_unconverged(result, gtol)
     return result
@@ -576,19 +507,24 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
 def objective_fn(objective="V", links=16, *, free=("stiffness", "magnetisation"), fix=None,
                  constants=None, gamma=3.0, model="leading-order", epsilon=None):
     """``(f, size, groups, consts)``: the jitted objective ``f(y) -> value`` (``-inf``
-    where the steady state fails) of a profile problem, for other optimisers (the CMA-ES
-    and random-search baselines of ``benchmarks/profiles.py``); ``f`` vmaps over ``y``."""
-    n_links, free, groups, epsilon, n, p = _problem(objective, links, free, fix, constants,
-                                                    gamma, model, epsilon)
+    where the steady state fails) of a profile problem (profiles only), for other optimisers
+    (the CMA-ES and random-search baselines of ``benchmarks/profiles.py``); ``f`` vmaps
+    over ``y``."""
+    family, free, body, groups, epsilon, n, p, _, _ = _problem(
+        objective, links, free, fix, constants, gamma, model, epsilon)
+    if body:
+        raise ValueError(f"objective_fn takes profiles only; got free={free + body!r}")
     consts = jnp.asarray([p[k] for k in _CONSTS])
-    raw = _metrics_fn(n_links, groups, model, n)
+    raw = _metrics_fn(family, groups, model, n)
     size = sum(g.size for g in groups)
-    sign = 1.0 if float(jax.jit(raw)(jnp.zeros(size), consts)["V"]) >= 0 else -1.0
+    nofree = jnp.zeros(len(UNIFORM), bool)
+    pad = jnp.zeros(len(UNIFORM))
+    sign = 1.0 if float(jax.jit(raw)(jnp.zeros(size + 3), consts, nofree)["V"]) >= 0 else -1.0
     index = OBJECTIVES.index(objective)
 
     @jax.jit
     def f(y):
-        m = raw(y, consts)
+        m = raw(jnp.concatenate([y, pad]), consts, nofree)
         v = jnp.stack([sign * m["V"], sign * m["X"], m["eta"]])[index]
         return jnp.where((m["status"] == 0) & jnp.isfinite(v), v, -jnp.inf)
 

@@ -43,12 +43,18 @@ import numpy as np
 from . import _config
 from ._batch import as_family
 from ._chain import Chain
-from ._collocation import Collocation, collocation_steady_state, waveform_nodes
+from ._collocation import waveform_nodes
 from ._design import Filament, PaperCase
+from ._hydro import hydro_label
 from ._drive import ACTUATIONS, Waveform, _check_harmonics, peak
-from ._leading_order import leading_order
 from ._metrics import RESULTS
 from ._model import CASES
+from ._params import design_by_name, optimize_params
+from ._problem import (check_model, check_names, family_chain, family_constants,
+                       model_metrics, positive_finite, resolve_bounds, swim_sign)
+from ._profiles import (DEFAULT_RATIO, _groups, apply_profiles, check_ratio, project,
+                        split_free)
+from ._solver import slsqp
 
 CONSTRAINTS = ("peak", "rms")
 PARITIES = ("all", "odd")
@@ -70,37 +76,31 @@ def _shape(c, K, sel):
     return a, b
 
 
-def _with_drive(ch: Chain, a, b, actuation, half) -> Chain:
-    w = Waveform(a, b, actuation=actuation, half_wave=half)
-    return Chain(r=ch.r, l=ch.l, k=ch.k, h=ch.h, h_head=ch.h_head, gamma=ch.gamma, mu=ch.mu,
-                 B0=ch.B0, omega=ch.omega, epsilon=ch.epsilon, waveform=w)
+def with_drive(ch: Chain, a, b, actuation, half) -> Chain:
+    """``ch`` driven by the shape ``(a, b)`` (by :meth:`Chain.replace`: every other field,
+    the drag model included, is the chain's own)."""
+    return ch.replace(waveform=Waveform(a, b, actuation=actuation, half_wave=half))
 
 
 @functools.lru_cache(maxsize=32)
-def _build(family, model, n, K, sel_key, actuation, parity):
+def _build(family, model, n, K, sel_key, actuation, parity, groups=()):
     """The jitted value-and-gradient of the scaled objective (with the metrics as aux) for
     one problem shape: one compilation serves the waveform, its sinusoid reference (the
-    other coefficients locked at zero) and the final evaluation."""
+    other coefficients locked at zero) and the final evaluation. The design vector is
+    ``(c, log p, y)``: the free coefficients, the family's log design parameters and the
+    profiles of ``groups`` (a filament's; none by default)."""
     sel = np.asarray(sel_key)
     m = 2 * sel.size
-    config = Collocation(n=max(int(n), 2))
+    k = len(family.design)
     half = parity == "odd"
 
     def metrics(x, pfix, free, consts, case_id):
-        c, logp = x[:m], x[m:]
-        p = jnp.where(free, jnp.exp(logp), pfix)
-        q = dict(zip(family.design, p))
+        c, logp, y = x[:m], x[m:m + k], x[m + k:]
+        q = dict(zip(family.design, jnp.where(free, jnp.exp(logp), pfix)))
         q.update(zip(family.constants, consts))
-        ch = (PaperCase.chain_of_case(case_id, q, family.hydrodynamics)
-              if isinstance(family, PaperCase)
-              else family.chain(q))
+        ch = apply_profiles(family_chain(family, q, case_id), groups, y)
         a, b = _shape(c, K, sel)
-        ch = _with_drive(ch, a, b, actuation, half)
-        if model == "leading-order":
-            lo = leading_order(ch)
-            return dict(V=lo.V, X=lo.X, P=lo.P, eta=lo.eta, status=jnp.asarray(0, jnp.int32))
-        ss = collocation_steady_state(ch, config, throw=False)
-        return dict(V=ss.V, X=ss.X, P=ss.P, eta=ss.eta, status=ss.status)
+        return model_metrics(with_drive(ch, a, b, actuation, half), model, n)
 
     def loss(x, pfix, free, consts, case_id, sign, index, scale):
         mt = metrics(x, pfix, free, consts, case_id)
@@ -165,10 +165,10 @@ class WaveformResult:
     sign: float
     at_bound: list = dataclasses.field(default_factory=list)
     method: str = "slsqp"
+    profiles: dict | None = None
+    free: tuple = ()
 
     def __getattr__(self, name):
-        from ._optimize import design_by_name
-
         return design_by_name(self, name)
 
     @property
@@ -200,6 +200,9 @@ class WaveformResult:
                       ("rad" if self.actuation == "direction" else "B0"))}
         out["sinusoid"] = self.sinusoid
         out["gain"] = self.gain
+        if self.profiles is not None:
+            out.update(free=list(self.free), profiles={k: self.profiles[k] for k in ("k", "h")})
+        out.update(hydro_label(fam.hydrodynamics))
         return out
 
 
@@ -253,51 +256,54 @@ def _coefficient_starts(K, sel, constraint, n_starts, seed):
     return starts, kinds
 
 
-def _run_slsqp(vg, args, x0, K, sel, constraint, llo, lhi, max_iterations, ftol, lock):
-    """SLSQP from ``x0`` (coefficients where ``lock`` held at zero); returns ``(x, scipy
-    result, evaluations)``."""
-    from scipy.optimize import minimize
-
+def _run_slsqp(vg, args, x0, K, sel, constraint, llo, lhi, max_iterations, ftol, lock,
+               groups=(), ratio=(0.1, 10.0)):
+    """SLSQP (:func:`jaxswim._solver.slsqp`) from ``x0 = (c, log p, y)`` (coefficients where
+    ``lock`` held at zero; the profiles ``y`` of ``groups`` within ``ratio`` and on their
+    budgets, equality constraints); returns ``(x, code, message, iterations, evaluations)``."""
     m = 2 * sel.size
     nx = x0.size
-    cache = {}
+    off = m + len(llo)  # where the profiles start
 
-    def evaluate(x):
-        key = x.tobytes()
-        if key not in cache:
-            (val, _), g = vg(jnp.asarray(x), *args)
-            val, g = float(val), np.asarray(g, float)
-            if not (math.isfinite(val) and val < _FAILED and np.all(np.isfinite(g))):
-                # a failed steady state: a large value with no slope (its gradient would be
-                # NaN), from which SLSQP's line search backs off
-                val, g = _FAILED, np.zeros_like(g)
-            cache.clear()
-            cache[key] = (val, g)
-            evaluate.count += 1
-        return cache[key]
+    def value_and_grad(x):
+        (val, _), g = vg(jnp.asarray(x), *args)
+        return val, g
 
-    evaluate.count = 0
     if constraint == "peak":
         E = _peak_matrix(K, sel, max(256, 64 * K))
-        cons = {"type": "ineq", "fun": lambda x: 1.0 - (E @ x[:m]) ** 2,
-                "jac": lambda x: np.concatenate(
-                    [-2 * (E @ x[:m])[:, None] * E, np.zeros((E.shape[0], nx - m))], axis=1)}
+        cons = [{"type": "ineq", "fun": lambda x: 1.0 - (E @ x[:m]) ** 2,
+                 "jac": lambda x: np.concatenate(
+                     [-2 * (E @ x[:m])[:, None] * E, np.zeros((E.shape[0], nx - m))], axis=1)}]
     else:
-        cons = {"type": "ineq", "fun": lambda x: np.array([1.0 - x[:m] @ x[:m]]),
-                "jac": lambda x: np.concatenate([-2 * x[:m], np.zeros(nx - m)])[None]}
-    bounds = [(0.0, 0.0) if lk else (-2.0, 2.0) for lk in lock] + list(zip(llo, lhi))
+        cons = [{"type": "ineq", "fun": lambda x: np.array([1.0 - x[:m] @ x[:m]]),
+                 "jac": lambda x: np.concatenate([-2 * x[:m], np.zeros(nx - m)])[None]}]
+    for g in groups:
+        if g.sigma == 0:
+            continue
+        sl = slice(off + g.start, off + g.start + g.size)
+
+        def budget(x, g=g, sl=sl):
+            return np.array([np.sum(np.exp(g.sigma * x[sl])) / g.count - 1.0])
+
+        def budget_jac(x, g=g, sl=sl):
+            J = np.zeros((1, nx))
+            J[0, sl] = g.sigma * np.exp(g.sigma * x[sl]) / g.count
+            return J
+        cons.append({"type": "eq", "fun": budget, "jac": budget_jac})
+    ny = nx - off
+    bounds = ([(0.0, 0.0) if lk else (-2.0, 2.0) for lk in lock] + list(zip(llo, lhi))
+              + [(math.log(ratio[0]), math.log(ratio[1]))] * ny)
     # (fixed body parameters have lo = hi)
-    res = minimize(lambda x: evaluate(x)[0], x0, jac=lambda x: evaluate(x)[1],
-                   method="SLSQP", bounds=bounds, constraints=[cons],
-                   options=dict(maxiter=int(max_iterations), ftol=ftol))
-    return np.asarray(res.x, float), res, evaluate.count
+    return slsqp(value_and_grad, x0, bounds=bounds, constraints=cons,
+                 max_iterations=max_iterations, ftol=ftol, failed=_FAILED)
 
 
 def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, constraint="peak",
                       actuation="direction", parity="all", model="leading-order",
                       epsilon=None, gamma=3.0, fix=None, bounds=None, constants=None,
                       start=None, n_starts=4, seed=0, max_iterations=200, ftol=1e-12,
-                      sinusoid=True, progress: bool | Callable | None = None,
+                      sinusoid=True, free=None, bounds_ratio=DEFAULT_RATIO,
+                      progress: bool | Callable | None = None,
                       throw=True) -> WaveformResult:
     """Maximise ``objective`` over the field waveform (and any free body parameters).
 
@@ -319,16 +325,17 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
     - ``n_starts`` (default 4): the sinusoid, the square wave (peak bound) and random
       shapes (``seed``); ``max_iterations``, ``ftol``: SLSQP's.
     - ``sinusoid``: also solve the ``K = 1`` problem for the reference ``gain`` (default).
+    - ``free``, ``bounds_ratio``: with a filament, per-link profiles (and any of ``sp, mn,
+      delta``) optimised together with the waveform, as in
+      :func:`~jaxswim.optimize_profiles`: the body parameters free are then those that
+      ``free`` names (the others at ``fix`` or 3, 2, 10), the budgets are equality
+      constraints of SLSQP, and the returned profiles are projected onto them exactly.
     - ``progress``: True for a line per start on stderr, or a callable
       ``(start_index, n_starts, best_value)``; ``throw``: raise ``RuntimeError`` (result at
       ``err.result``) when no start converged.
 
     **Returns:** a :class:`WaveformResult`.
     """
-    from ._optimize import (_check_names, _positive_finite, _resolve_bounds, _sign,
-                            check_model, family_constants)
-    from ._optimize import optimize as _optimize
-
     _config.ensure_x64()
     K = _check_harmonics(harmonics)
     _check_choice("constraint", constraint, CONSTRAINTS)
@@ -342,43 +349,64 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         if not isinstance(v, bool):
             raise ValueError(f"{k} must be True or False; got {k}={v!r}")
     if links is not None:
-        if not (isinstance(case, str) and case == "i"):
+        if isinstance(case, Filament) and case.links == links:
+            family = case
+        elif not (isinstance(case, str) and case == "i"):
             raise ValueError(f"give either links or case, not both; got links={links!r}, "
                              f"case={case!r}")
-        family = Filament(links)
+        else:
+            family = Filament(links)
     else:
         family = as_family(case)
+    PARAMS = family.design
     epsilon, n = check_model(model, epsilon)
     if model == "full":
         n = waveform_nodes(epsilon, K, actuation)  # the drive's peak is at most epsilon
     for k, v in (("fix", fix), ("bounds", bounds), ("constants", constants)):
         if v is not None and not isinstance(v, dict):
             raise ValueError(f"{k} must be a dict; got {k}={v!r}")
-    fixed, lo, hi, _ = _resolve_bounds(dict(fix or {}), dict(bounds or {}), family)
+    groups, ratio = (), check_ratio(bounds_ratio)
+    if free is not None:  # profiles with the waveform: the body is what free names
+        if not isinstance(family, Filament):
+            raise ValueError("profiles (free=) need a filament: pass links=N; got "
+                             f"free={free!r} with {family.describe()}")
+        profiles, body_free = split_free(free, family.links)
+        groups = _groups(family.links, profiles)
+        check_names("fix", dict(fix or {}), PARAMS)
+        fix = {k: (fix or {}).get(k, family.reference[k]) for k in PARAMS
+               if k not in body_free}
+    elif bounds_ratio != DEFAULT_RATIO:
+        raise ValueError(f"bounds_ratio applies with profiles only (free=); got "
+                         f"bounds_ratio={bounds_ratio!r}")
+    fixed, lo, hi, _ = resolve_bounds(dict(fix or {}), dict(bounds or {}), family)
     consts, cvec = family_constants(family, constants, float(gamma), epsilon)
-    sign = _sign(family, cvec)
-    PARAMS = family.design
-    free = np.array([p not in fixed for p in PARAMS])
+    sign = swim_sign(family, cvec)
+    free_body = np.array([p not in fixed for p in PARAMS])
     pfix = np.array([fixed.get(k, 1.0) for k in PARAMS])
     case_id = CASES.index(family.case) if isinstance(family, PaperCase) else 0
 
-    # the free body parameters' start: given, or the best sinusoid's design
-    if free.any():
+    # the free body parameters' start: given, the uniform filament's (with profiles), or
+    # the best sinusoid's design
+    if free_body.any():
         if start is not None:
             if not isinstance(start, dict):
                 raise ValueError(f"start must be a dict of parameter values; got "
                                  f"start={start!r}")
-            _check_names("start", start, PARAMS)
-            body = {k: _positive_finite(f"start[{k!r}]", start.get(k, family.reference[k]))
+            check_names("start", start, PARAMS)
+            body = {k: positive_finite(f"start[{k!r}]", start.get(k, family.reference[k]))
                     for k in PARAMS}
+        elif groups:
+            body = dict(family.reference)
         else:
-            ref = _optimize(objective, family, model=model, epsilon=epsilon, gamma=gamma,
-                            fix=fix, bounds=bounds, constants=constants, throw=False)
+            ref = optimize_params(objective, family, model=model, epsilon=epsilon,
+                                  gamma=gamma, fix=fix, bounds=bounds, constants=constants,
+                                  throw=False)
             body = dict(ref.design)
         p0 = np.array([fixed.get(k, body[k]) for k in PARAMS])
     else:
         p0 = pfix
-    x_body = np.log(np.clip(p0, lo, hi))
+    ny = sum(g.size for g in groups)
+    x_body = np.concatenate([np.log(np.clip(p0, lo, hi)), np.zeros(ny)])
     llo, lhi = np.log(lo), np.log(hi)
     index = OBJECTIVES.index(objective)
     fam_key = (PaperCase("i", family.hydrodynamics) if isinstance(family, PaperCase)
@@ -387,19 +415,30 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
 
     sel = _selected(K, parity)
     vg = _build(fam_key, model, n if model == "full" else 0, K, tuple(int(v) for v in sel),
-                actuation, parity)
-    base = (jnp.asarray(pfix), jnp.asarray(free), jnp.asarray(cvec),
+                actuation, parity, groups)
+    base = (jnp.asarray(pfix), jnp.asarray(free_body), jnp.asarray(cvec),
             jnp.asarray(case_id, jnp.int32), jnp.asarray(sign), jnp.asarray(index, jnp.int32))
+    msel = sel.size
+    kb = len(PARAMS)
 
     def evaluate(x):
         (_, mt), _ = vg(jnp.asarray(x), *base, jnp.asarray(1.0))
         return {k: float(v) if k != "status" else int(v) for k, v in mt.items()}
 
+    def feasible(x):
+        """The waveform scaled onto its bound, the profiles projected onto their budgets:
+        the constraints hold on what is evaluated and returned, to rounding."""
+        c = _feasible(x[:2 * msel], K, sel, constraint)
+        y = x[2 * msel + kb:]
+        if groups:
+            y = np.asarray(project(jnp.asarray(y), groups, ratio[0], ratio[1]))
+        return np.concatenate([c, x[2 * msel:2 * msel + kb], y])
+
     def solve(n_starts_, label, sinusoid_only=False):
-        lock = np.zeros(2 * sel.size, bool)
+        lock = np.zeros(2 * msel, bool)
         if sinusoid_only:
             lock[:] = True
-            lock[0] = lock[sel.size] = False  # a_1, b_1
+            lock[0] = lock[msel] = False  # a_1, b_1
         cs, kinds = _coefficient_starts(K, sel, constraint, n_starts_, seed)
         m0 = evaluate(np.concatenate([cs[0], x_body]))
         f0 = {"V": sign * m0["V"], "X": sign * m0["X"], "eta": m0["eta"]}[objective]
@@ -411,8 +450,9 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         runs = []
         for i, c0 in enumerate(cs):
             try:
-                x, res, evals = _run_slsqp(vg, args, np.concatenate([c0, x_body]), K, sel,
-                                           constraint, llo, lhi, max_iterations, ftol, lock)
+                x, code, message, nit, evals = _run_slsqp(
+                    vg, args, np.concatenate([c0, x_body]), K, sel, constraint, llo, lhi,
+                    max_iterations, ftol, lock, groups, ratio)
             except KeyboardInterrupt:
                 if not runs:
                     raise
@@ -420,13 +460,16 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
                 print(f"optimize waveform ({label}): interrupted; returning the best of the "
                       f"{len(runs)} finished start(s) of {len(cs)}", file=sys.stderr)
                 break
-            c = _feasible(x[:2 * sel.size], K, sel, constraint)
-            xf = np.concatenate([c, x[2 * sel.size:]])
+            xf = feasible(x)
             mt = evaluate(xf)
             value = {"V": sign * mt["V"], "X": sign * mt["X"], "eta": mt["eta"]}[objective]
-            ok = bool(res.success) and mt["status"] == 0 and math.isfinite(value)
+            if mt["status"] != 0:
+                code = mt["status"]
+            elif not math.isfinite(value):
+                code = RESULTS.nonfinite
             runs.append(dict(x=xf, m=mt, value=value if mt["status"] == 0 else math.nan,
-                             converged=ok, res=res, evals=evals, kind=kinds[i]))
+                             converged=code == RESULTS.successful, code=code,
+                             message=message, nit=nit, evals=evals, kind=kinds[i]))
             report(label, i, len(cs), max((r["value"] for r in runs
                                            if math.isfinite(r["value"])), default=math.nan))
         conv = [r for r in runs if r["converged"]]
@@ -434,10 +477,13 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         if not pool:
             raise RuntimeError(f"every start of the waveform optimisation failed (K={K}, "
                                f"{constraint}, {model}): statuses "
-                               f"{[RESULTS.name(r['m']['status']) for r in runs]}")
+                               f"{[RESULTS.name(r['code']) for r in runs]}")
         return max(pool, key=lambda r: r["value"]), runs
 
-    msel = sel.size
+    def design_of(x):
+        return {k: float(v) for k, v in zip(
+            PARAMS, np.where(free_body, np.exp(x[2 * msel:2 * msel + kb]), pfix))}
+
     sin_ref = None
     if sinusoid:
         best1, _ = solve(1, "sinusoid", sinusoid_only=True)
@@ -445,31 +491,34 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
                        P=best1["m"]["P"], eta=best1["m"]["eta"],
                        converged=best1["converged"],
                        a=float(best1["x"][0]), b=float(best1["x"][msel]),
-                       design={k: float(v) for k, v in zip(
-                           PARAMS, np.where(free, np.exp(best1["x"][2 * msel:]), pfix))})
+                       design=design_of(best1["x"]))
+        if groups:
+            sin_ref["profiles"] = _profile_lists(family, groups, best1["x"][2 * msel + kb:],
+                                                 consts)
     best, runs = solve(int(n_starts), f"K={K}")
     a, b = np.zeros(K), np.zeros(K)
     a[sel - 1], b[sel - 1] = best["x"][:msel], best["x"][msel:2 * msel]
-    design = {k: float(v) for k, v in zip(PARAMS, np.where(free, np.exp(best["x"][2 * msel:]),
-                                                         pfix))}
-    xb = best["x"][2 * msel:]
-    at_bound = [k for j, k in enumerate(PARAMS) if free[j] and (
+    xb = best["x"][2 * msel:2 * msel + kb]
+    at_bound = [k for j, k in enumerate(PARAMS) if free_body[j] and (
         abs(xb[j] - llo[j]) < 1e-9 or abs(xb[j] - lhi[j]) < 1e-9)]
-    code = RESULTS.successful if best["converged"] else (
-        best["m"]["status"] if best["m"]["status"] != 0 else RESULTS.max_iterations)
+    code = best["code"]
     result = WaveformResult(
         objective=objective, model=model, family=family, harmonics=K, constraint=constraint,
-        actuation=actuation, parity=parity, design=design, fixed=fixed, a=a, b=b,
-        peak=peak(a, b), rms=float(math.sqrt(0.5 * (a @ a + b @ b))), value=best["value"],
-        V=best["m"]["V"], X=best["m"]["X"], P=best["m"]["P"], eta=best["m"]["eta"],
-        sinusoid=sin_ref, gain=(best["value"] / sin_ref["value"]) if sin_ref else None,
+        actuation=actuation, parity=parity, design=design_of(best["x"]), fixed=fixed, a=a,
+        b=b, peak=peak(a, b), rms=float(math.sqrt(0.5 * (a @ a + b @ b))),
+        value=best["value"], V=best["m"]["V"], X=best["m"]["X"], P=best["m"]["P"],
+        eta=best["m"]["eta"], sinusoid=sin_ref,
+        gain=(best["value"] / sin_ref["value"]) if sin_ref else None,
         converged=best["converged"], status=RESULTS.name(code),
-        reason=RESULTS.message(code) if code else "", message=str(best["res"].message),
-        iterations=int(best["res"].nit), evaluations=int(best["evals"]),
+        reason=RESULTS.message(code), message=best["message"], iterations=best["nit"],
+        evaluations=int(best["evals"]),
         starts=dict(value=np.array([r["value"] for r in runs]),
                     converged=np.array([r["converged"] for r in runs]),
                     kind=[r["kind"] for r in runs]),
-        epsilon=epsilon, gamma=float(gamma), sign=sign, at_bound=at_bound)
+        epsilon=epsilon, gamma=float(gamma), sign=sign, at_bound=at_bound,
+        profiles=(_profile_lists(family, groups, best["x"][2 * msel + kb:], consts)
+                  if groups else None),
+        free=tuple(g.name for g in groups))
     if throw and not result.converged:
         err = RuntimeError(f"optimize did not converge: no start converged (best: SLSQP "
                            f"{result.message!r}, status {result.status}); pass throw=False "
@@ -477,6 +526,14 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         err.result = result
         raise err
     return result
+
+
+def _profile_lists(family, groups, y, consts):
+    from ._profiles import profiles_of
+
+    prof = profiles_of(family.links, groups, y, consts["kappa0"])
+    return {"k": [float(v) for v in prof["k"]], "h": [float(v) for v in prof["h"]],
+            "y": [float(v) for v in y]}
 
 
 def _reporter(progress):

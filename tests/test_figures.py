@@ -5,7 +5,9 @@ test_units / test_presets and the experiments' own output."""
 from __future__ import annotations
 
 import argparse
-import importlib.util
+import importlib
+import subprocess
+import sys
 import json
 import os
 
@@ -18,11 +20,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def experiment(name):
-    spec = importlib.util.spec_from_file_location(f"exp_{name}",
-                                                  os.path.join(ROOT, "experiments", f"{name}.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return importlib.import_module(f"jaxswim._experiments.{name}")
 
 
 def is_png(path):
@@ -132,8 +130,39 @@ def test_stroke_of_incomplete_preset_is_refused():
 
 
 def test_experiments_do_not_call_the_cli():
-    """Dependencies point one way: experiments call the library, not the CLI."""
-    for name in os.listdir(os.path.join(ROOT, "experiments")):
-        if name.endswith(".py"):
-            with open(os.path.join(ROOT, "experiments", name)) as f:
-                assert "_cli" not in f.read(), name
+    """Dependencies point one way: experiments call the library, not the CLI; the library
+    never reads the experiments folder; the scripts there are thin."""
+    lib = os.path.join(ROOT, "jaxswim", "_experiments")
+    for folder in (os.path.join(ROOT, "experiments"), lib):
+        for name in os.listdir(folder):
+            if name.endswith(".py"):
+                with open(os.path.join(folder, name)) as f:
+                    text = f.read()
+                assert "_cli" not in text, name
+                if folder == lib:
+                    assert "__file__" not in text and "sys.path" not in text, name
+                elif name != "table1.py":
+                    assert len(text.splitlines()) < 20, name
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["reproduce", "nosuch"], "invalid choice"),
+    (["reproduce", "fig2a", "--quick", "--out", "."], "--quick does not apply to fig2a"),
+    (["reproduce", "fig2b", "--json", "--out", "."], "--json applies to table1 only"),
+    (["reproduce", "fig2a", "--out", "/no/such/folder"], "--out must be an existing folder"),
+])
+def test_reproduce_bad_input_exit_2(capsys, argv, match):
+    rc, out, err = run(capsys, *argv)
+    assert rc == 2 and match in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_reproduce_fig2a_from_anywhere(tmp_path):
+    """``jaxswim reproduce fig2a`` draws the figure in a folder far from the repository (as
+    from an installed package: nothing is loaded from experiments/)."""
+    pytest.importorskip("matplotlib")
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    r = subprocess.run([sys.executable, "-m", "jaxswim", "reproduce", "fig2a", "--out", "."],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert is_png(tmp_path / "fig2a.png") and (tmp_path / "fig2a.csv").exists()

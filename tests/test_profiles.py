@@ -232,8 +232,11 @@ def test_seed_reproducible_and_uniform_first(best8):
     (dict(free="attachment", constants=dict(kappa0=0.0)), "kappa0=0.0"),
     (dict(free="magnetisation", fix=dict(mn=0.0)), "mn=0.0"),
     (dict(free="stiffness", fix=dict(omega=1.0)), "fix names"),
-    (dict(free="stiffness", bounds={"sp": (1, 2)}), "bounds does not apply"),
-    (dict(free="stiffness", method="newton"), "method does not apply"),
+    (dict(free="stiffness", bounds={"sp": (1, 2)}), "bounds apply to the filament "
+     "parameters freed"),
+    (dict(free="stiffness,delta", bounds={"delta": (20, 30)}), "outside its bounds"),
+    (dict(free="stiffness,omega"), "unknown profile 'omega'"),
+    (dict(free="stiffness", method="bfgs"), "method must be one of"),
     (dict(free="stiffness", links=None), "needs a filament"),
     (dict(bounds_ratio=(0.1, 10)), "pass free="),
     (dict(free="stiffness", model="full"), "epsilon=None"),

@@ -1,0 +1,216 @@
+"""One way to pose a design problem: every optimiser keeps every model field, the drag model
+included, and the mixed problems (profiles with filament parameters, profiles with the
+waveform) work.
+
+Oracles: the reported optimum's metrics against a fresh evaluation of the returned design
+with the same drag model (1e-10 relative); the drag model's own effect (a bead-model optimum
+is not the RFT one); the budgets and the peak bound at the returned design; a mixed problem
+never worse than the one it contains."""
+
+import dataclasses
+import json
+
+import jax
+import numpy as np
+import pytest
+
+import jaxswim as js
+from jaxswim import _profiles, _waveforms
+from jaxswim._chain import Chain
+from jaxswim._cli import main
+from jaxswim._problem import family_chain
+
+LINKS = 3
+KINDS = ("rft", "beads", "interacting")
+BODY = {"sp": 3.0, "mn": 2.0, "delta": 10.0}
+
+
+def _family(kind, links=LINKS):
+    return js.Filament(links, js.Hydrodynamics(kind, beads=3) if kind != "rft" else "rft")
+
+
+def _rel(a, b):
+    return abs(a - b) / max(abs(b), 1e-300)
+
+
+def _same(a, b):
+    """Equal pytrees: the same structure (static fields included) and equal leaves."""
+    la, ta = jax.tree_util.tree_flatten(a)
+    lb, tb = jax.tree_util.tree_flatten(b)
+    return ta == tb and all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(la, lb))
+
+
+def _base_chain():
+    """A chain whose every field with a default is set away from it (a waveform, a bead drag
+    model), so that a transform that rebuilt the chain field by field would show."""
+    ch = _family("beads", 4).chain({**BODY, "mh": 0.5, "kappa0": 2.0, "gamma": 3.0,
+                                    "epsilon": 0.3})
+    ch = ch.replace(waveform=js.Waveform([1.0, 0.2], [0.0, 0.1]))
+    for f in dataclasses.fields(Chain):
+        if f.default is not dataclasses.MISSING:
+            assert not _same(getattr(ch, f.name), f.default), f.name
+    return ch
+
+
+@pytest.mark.parametrize("transform, changed", [
+    (lambda ch: _profiles.apply_profiles(ch, _profiles._groups(4, ("magnetisation", "stiffness")),
+                                         np.linspace(-0.3, 0.3, 7)), {"k", "h"}),
+    (lambda ch: _waveforms.with_drive(ch, np.array([0.5, 0.5]), np.array([0.1, 0.0]),
+                                      "direction", False), {"waveform"}),
+], ids=["profiles", "waveform"])
+def test_no_chain_field_is_dropped(transform, changed):
+    """Every field of the dataclass (so a new field is covered without editing this test)
+    survives the optimisers' changes of a chain, except the ones each one sets."""
+    ch = _base_chain()
+    out = transform(ch)
+    for f in dataclasses.fields(Chain):
+        same = _same(getattr(out, f.name), getattr(ch, f.name))
+        assert same != (f.name in changed), f.name
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_family_chain_carries_the_drag_model(kind):
+    fam = _family(kind)
+    ch = family_chain(fam, {**BODY, "mh": 0.0, "kappa0": 2.0, "gamma": 3.0, "epsilon": 0.0})
+    assert ch.hydrodynamics == fam.hydrodynamics
+    case = js.PaperCase("i", fam.hydrodynamics if kind != "rft" else "rft")
+    ch = family_chain(case, {"omega": 0.5, "alpha": 10.0, "delta": 2.0, "gamma": 3.0,
+                             "epsilon": 0.0})
+    assert ch.hydrodynamics == case.hydrodynamics
+
+
+def _lo_V(ch):
+    return float(js.leading_order(ch).V)
+
+
+class _Optima(dict):
+    """Profile optima by drag model, each computed once, when first asked for."""
+
+    def __missing__(self, kind):
+        self[kind] = js.optimize("V", _family(kind), free="stiffness,magnetisation")
+        return self[kind]
+
+
+@pytest.fixture(scope="module")
+def profile_optima():
+    return _Optima()
+
+
+@pytest.mark.parametrize("kind", [
+    "rft", pytest.param("beads", marks=pytest.mark.slow),
+    pytest.param("interacting", marks=pytest.mark.slow)])
+def test_profile_optimum_is_its_drag_models(profile_optima, kind):
+    res = profile_optima[kind]
+    assert res.converged and res.family.hydrodynamics == _family(kind).hydrodynamics
+    ch = res.chain()
+    assert ch.hydrodynamics == _family(kind).hydrodynamics
+    assert _rel(res.V, _lo_V(ch)) < 1e-10
+    if kind != "rft":  # the drag model matters: evaluated under RFT it is another number
+        assert _rel(res.V, _lo_V(ch.replace(hydrodynamics="rft"))) > 1e-3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", KINDS)
+def test_parameter_optimum_is_its_drag_models(kind):
+    fam = _family(kind)
+    res = js.optimize("V", fam, fix={"mn": 2.0, "delta": 10.0}, n_starts=2)
+    assert res.converged
+    q = {**res.design, **res.constants, "gamma": res.gamma, "epsilon": 0.0}
+    assert _rel(res.V, _lo_V(fam.chain(q))) < 1e-10
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", KINDS)
+def test_waveform_optimum_is_its_drag_models(kind):
+    """The issue's bug: the waveform optimiser rebuilt the chain and dropped the drag model."""
+    fam = _family(kind)
+    res = js.optimize("V", fam, waveform=2, fix=BODY, n_starts=2)
+    assert res.converged
+    q = {**res.design, "mh": 0.0, "kappa0": 2.0, "gamma": 3.0, "epsilon": 0.0}
+    ch = fam.chain(q).replace(waveform=res.waveform)
+    assert _rel(res.V, _lo_V(ch)) < 1e-10
+    assert res.to_dict().get("hydrodynamics") == (None if kind == "rft" else f"{kind}:3")
+    if kind != "rft":
+        assert _rel(res.V, _lo_V(ch.replace(hydrodynamics="rft"))) > 1e-3
+
+
+def test_profiles_with_sp_beat_profiles_alone(profile_optima):
+    """``free`` = profiles + ``sp``: one problem in the product of the budgets and the box;
+    its optimum is at least the profiles-only one (which it contains, from the same start),
+    its sp moved, and its metrics are those of its design."""
+    alone = profile_optima["rft"]
+    both = js.optimize("V", _family("rft"), free="stiffness,magnetisation,sp")
+    assert both.converged and both.free == ("magnetisation", "stiffness", "sp")
+    assert both.value >= alone.value * (1 - 1e-9)
+    assert abs(both.constants["sp"] - BODY["sp"]) > 1e-3 and both.start == {"sp": 3.0}
+    assert "sp" not in both.at_bound
+    assert _rel(both.V, _lo_V(both.chain())) < 1e-10
+    assert max(both.residuals.values()) < 1e-12
+
+
+@pytest.mark.slow
+def test_newton_on_the_budgets_converges_faster():
+    """Projected Newton with the Lagrangian's curvature on the budget manifold: the same
+    optimum as L-BFGS in fewer iterations (without the curvature term it took more)."""
+    free = "stiffness,magnetisation,sp"
+    lb = js.optimize("V", _family("rft"), free=free)
+    nt = js.optimize("V", _family("rft"), free=free, method="newton")
+    assert nt.converged and _rel(nt.value, lb.value) < 1e-10
+    assert nt.iterations < lb.iterations and nt.grad_norm < 1e-8
+
+
+@pytest.mark.slow
+def test_profiles_with_the_waveform():
+    """Profiles and a 2-harmonic waveform together (SLSQP, the budgets as equalities): the
+    returned design keeps the budgets exactly and the peak bound, its metrics are its own,
+    and it is at least the sinusoid's optimum of the same profiles problem."""
+    fam = _family("rft")
+    res = js.optimize("V", fam, free="stiffness,magnetisation", waveform=2, n_starts=2)
+    assert res.converged and res.free == ("magnetisation", "stiffness")
+    k, h = np.asarray(res.profiles["k"]), np.asarray(res.profiles["h"])
+    assert abs(h.sum() / LINKS - 1) < 1e-12 and abs((1 / k[1:]).sum() / (LINKS - 1) - 1) < 1e-12
+    assert res.peak <= 1 + 1e-12
+    groups = _profiles._groups(LINKS, res.free)
+    ch = _profiles.apply_profiles(fam.chain({**BODY, "mh": 0.0, "kappa0": 2.0, "gamma": 3.0,
+                                             "epsilon": 0.0}), groups,
+                                  np.asarray(res.profiles["y"]))
+    ch = ch.replace(waveform=res.waveform)
+    assert _rel(res.V, _lo_V(ch)) < 1e-10
+    assert res.gain >= 1 - 1e-9
+
+
+def test_cli_filament_takes_the_drag_model(capsys):
+    argv = ["filament", "--links", "3", "--sp", "3", "--mn", "2", "--delta", "10", "--json"]
+    assert main(argv) == 0
+    rft = json.loads(capsys.readouterr().out)
+    assert main(argv + ["--hydrodynamics", "beads", "--beads", "3"]) == 0
+    beads = json.loads(capsys.readouterr().out)
+    assert rft["hydrodynamics"]["kind"] == "rft" and beads["hydrodynamics"]["kind"] == "beads"
+    ch = _family("beads").chain({**BODY, "mh": 0.0, "kappa0": 2.0, "gamma": 3.0,
+                                 "epsilon": 0.0})
+    assert _rel(beads["V"], _lo_V(ch)) < 1e-10 and _rel(beads["V"], rft["V"]) > 1e-3
+
+
+@pytest.mark.slow
+def test_cli_profiles_take_the_drag_model(capsys, profile_optima):
+    assert main(["optimize", "--links", str(LINKS), "--free", "stiffness,magnetisation",
+                 "--hydrodynamics", "beads", "--beads", "3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["hydrodynamics"] == "beads:3"
+    assert _rel(out["V"], profile_optima["beads"].V) < 1e-10
+
+
+@pytest.mark.parametrize("bad", [
+    {"sp": 2e3}, {"sp": 0.0}, {"sp": float("nan")}, {"mn": 2e6}, {"delta": 0.0},
+    {"delta": 1e7}, {"mh": -2e6}, {"kappa0": -1.0}, {"gamma": 0.0}, {"epsilon": 11.0},
+    {"mn": 0.0}, {"delta": float("inf"), "mh": 1.0}])
+def test_one_owner_of_the_filament_rules(bad):
+    """``Chain.filament`` and the ``Filament`` family (batches, sweeps, optimisers, CLI)
+    refuse the same values with the same message: one statement of the rules."""
+    p = {"sp": 3.0, "mn": 2.0, "delta": 10.0, "mh": 0.0, "kappa0": 2.0, "gamma": 3.0,
+         "epsilon": 0.0, **bad}
+    with pytest.raises(ValueError) as chain_err:
+        js.Chain.filament(4, **p)
+    with pytest.raises(ValueError) as family_err:
+        js.Filament(4).check(p)
+    assert str(chain_err.value) == str(family_err.value)
