@@ -72,6 +72,7 @@ def profile_rows(links):
 
 def waveform_rows(Ks):
     import jaxswim as js
+    from jaxswim._experiments.waveforms import CASE_I  # the design the recorded rows used
 
     with open(os.path.join(ROOT, "experiments", "waveforms.csv")) as f:
         old = {(r["constraint"], int(r["K"])): float(r["gain"]) for r in csv.DictReader(f)
@@ -81,8 +82,8 @@ def waveform_rows(Ks):
     for constraint in ("peak", "rms"):
         for K in Ks:
             t = time.perf_counter()
-            r = js.optimize("V", "i", waveform=K, constraint=constraint,
-                            fix=dict(omega=0.5713, alpha=10.88, delta=1.7017), throw=False)
+            r = js.optimize("V", "i", waveform=K, constraint=constraint, fix=CASE_I,
+                            n_starts=4, throw=False)
             out.append(dict(constraint=constraint, K=K, gain=r.gain,
                             recorded_gain=old[(constraint, K)],
                             rel_diff=rel(r.gain, old[(constraint, K)]), status=r.status,

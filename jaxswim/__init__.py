@@ -59,6 +59,7 @@ from ._simulate import simulate as simulate
 from ._simulate import attracting_steady_state as attracting_steady_state
 
 from ._optimize import OptimizeResult as OptimizeResult
+from ._problem import DesignResult as DesignResult
 from ._optimize import optimize as optimize
 from ._profiles import ProfileResult as ProfileResult
 from ._waveforms import WaveformResult as WaveformResult
@@ -135,6 +136,7 @@ __all__ = [
     "shooting_steady_state",
     "simulate",
     "attracting_steady_state",
+    "DesignResult",
     "OptimizeResult",
     "optimize",
     "ProfileResult",

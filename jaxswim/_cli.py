@@ -13,7 +13,7 @@ import os
 import sys
 
 import numpy as np
-from ._hydro import DEFAULT_BEADS, KINDS as HYDRODYNAMICS
+from ._hydro import DEFAULT_BEADS, KINDS as HYDRODYNAMICS, hydro_json
 
 
 # Fig. 2(a) of the paper: the default design of `jaxswim simulate`.
@@ -103,6 +103,9 @@ def _build_parser():
                      help="leading-order (epsilon^2 coefficients) or full (values at epsilon); "
                      "default full when --epsilon is given, else leading-order")
     fil.add_argument("--grad", action="store_true", help="also d(V, X, P, eta)/d(sp, mn, delta)")
+    fil.add_argument("--attractor", action="store_true",
+                     help="--model full: where the orbit found is unstable, report the "
+                     "attractor reached from rest instead (shooting; minutes for many links)")
     fil.add_argument("--throw", action="store_true", help="exit with code 1 and the reason when the result failed (default: report its "
                     "status and reason, exit 0)")
     fil.add_argument("--json", action="store_true", help="print JSON")
@@ -229,22 +232,28 @@ def _fmt(x):
 
 def _leading(args):
     import jaxswim as js
+    from ._metrics import RESULTS
 
     sw = js.Swimmer.nondimensional(args.case, args.omega, args.alpha, args.delta, args.gamma)
     sw = sw.replace(hydrodynamics=_hydrodynamics(args))
     lo = js.leading_order(sw)
     out = {"case": js._model.canonical_case(args.case), "omega": args.omega,
            "alpha": args.alpha, "delta": args.delta, "gamma": args.gamma,
-           "hydrodynamics": _hydro_json(sw.hydrodynamics), "V": float(lo.V), "X": float(lo.X), "P": float(lo.P), "eta": float(lo.eta)}
+           "hydrodynamics": hydro_json(sw.hydrodynamics), "V": float(lo.V),
+           "X": float(lo.X), "P": float(lo.P), "eta": float(lo.eta),
+           "V_error": float(lo.V_error)}
     _check_finite(out)
+    out.update(status=RESULTS.name(lo.status), reason=RESULTS.message(lo.status))
     if args.json:
         print(json.dumps(out))
     else:
         print(f"leading order, case ({out['case']}): omega={args.omega:g} alpha={args.alpha:g}"
-              f" delta={args.delta:g} gamma={args.gamma:g}")
+              f" delta={args.delta:g} gamma={args.gamma:g}, status {out['status']}")
         print("coefficients of epsilon^2, normalised units of the case (Table I):")
         for k in ("V", "X", "P", "eta"):
             print(f"  {k:<4}{_fmt(out[k])}")
+        if out["reason"]:
+            print(f"  {out['reason']}")
     return 0
 
 
@@ -279,7 +288,7 @@ def _simulate(args):
               "reached from rest", file=sys.stderr)
     out = {"case": case, "omega": args.omega, "alpha": args.alpha, "delta": args.delta,
            "gamma": args.gamma, "epsilon": args.epsilon,
-           "hydrodynamics": _hydro_json(sw.hydrodynamics), "V": float(ss.V), "X": float(ss.X),
+           "hydrodynamics": hydro_json(sw.hydrodynamics), "V": float(ss.V), "X": float(ss.X),
            "P": float(ss.P), "eta": float(ss.eta),
            "V_error": None if ss.V_error is None else float(ss.V_error),
            "status": ss.status_name(), "reason": ss.reason(), "engine": ss.method,
@@ -363,13 +372,6 @@ def _hydrodynamics(args):
                          "beads; got --extrapolate with --hydrodynamics rft")
     return as_hydrodynamics(Hydrodynamics(kind, DEFAULT_BEADS if beads is None else beads,
                                           table or 0, ext))
-
-
-def _hydro_json(hyd):
-    if hyd.kind == "rft":
-        return {"kind": "rft", "beads": None}
-    return {"kind": hyd.kind, "beads": hyd.beads, **({"table": hyd.table} if hyd.table else {}),
-            **({"extrapolate": True} if hyd.extrapolate else {})}
 
 
 def _family(args):
@@ -468,7 +470,7 @@ def _filament(args):
     import jax
     import jax.numpy as jnp
 
-    from ._batch import design_leading_order, design_metrics
+    from ._batch import design_metrics
     from ._collocation import Collocation, default_nodes
     from ._design import Filament
     from ._metrics import RESULTS
@@ -480,6 +482,9 @@ def _filament(args):
     if model == "leading-order" and args.epsilon is not None:
         raise ValueError("--epsilon applies only to --model full (the leading order is "
                          f"epsilon-free); got --epsilon={args.epsilon!r}")
+    if args.attractor and model != "full":
+        raise ValueError("--attractor applies only to --model full (the leading order has no "
+                         "orbit to check); got --attractor without --epsilon")
     eps = 0.0 if args.epsilon is None else args.epsilon
     p = fam.check(dict(sp=args.sp, mn=args.mn, delta=args.delta, mh=args.mh,
                        kappa0=args.kappa0, gamma=args.gamma, epsilon=eps))
@@ -490,21 +495,58 @@ def _filament(args):
             V, X, P, eta, status = design_metrics(fam, q, config)
             return jnp.stack([V, X, P, eta]), status
     else:
+        from ._leading_order import leading_order
+
         def metrics(q):
-            return jnp.stack(design_leading_order(fam, q)), jnp.asarray(0)
+            lo = leading_order(fam.chain(q))
+            return jnp.stack([lo.V, lo.X, lo.P, lo.eta]), lo.status
 
     q = {k: jnp.asarray(v) for k, v in p.items()}
-    vals, status = jax.jit(metrics)(q)
     out = {"links": fam.links, **{k: p[k] for k in fam.params}, "model": model}
     out["epsilon"] = args.epsilon
-    out["hydrodynamics"] = _hydro_json(fam.hydrodynamics)
+    out["hydrodynamics"] = hydro_json(fam.hydrodynamics)
     if math.isinf(out["delta"]):
         out["delta"] = "inf"
+    why = None
+    if model == "full":
+        # as simulate: the orbit's stability, and the attractor from rest where it is not
+        # the orbit found (docs/theory/stability.md)
+        import jaxswim as js
+        from . import _simulate as _sim
+
+        ch = fam.chain(p)
+        first = js.steady_state(ch, config, throw=False, stability=True)
+        ss, why = first, None
+        if args.attractor:
+            ss, why = _sim.resolve_attractor(ch, first, verify=False)
+        vals = [ss.V, ss.X, ss.P, ss.eta]
+        status = int(ss.status)
+        out.update(stable=None if ss.stable is None or _radius(ss) is None
+                   else bool(ss.stable), floquet_radius=_radius(ss), engine=ss.method)
+        if why is not None:
+            print(f"jaxswim: warning: the periodic orbit found first ({first.method}) is "
+                  f"unstable (Floquet |mu| = {_radius(first)}); reporting the attractor "
+                  "reached from rest", file=sys.stderr)
+            out["unstable_orbit"] = {k: float(getattr(first, k)) for k in ("V", "X", "P", "eta")}
+            out["unstable_orbit"].update(stable=False, floquet_radius=_radius(first))
+        elif out["stable"] is False:
+            print(f"jaxswim: warning: the periodic orbit found is unstable (Floquet |mu| = "
+                  f"{_radius(first):.4g}): it is not the one a swimmer settles on; "
+                  "--attractor finds that one (shooting from rest: minutes for many links)",
+                  file=sys.stderr)
+    else:
+        vals, status = jax.jit(metrics)(q)
     out.update({k: float(v) for k, v in zip(("V", "X", "P", "eta"), vals)})
     out["status"] = RESULTS.name(status)
     out["reason"] = RESULTS.message(status)
     _report_status(out, args.throw)
-    if args.grad:
+    if args.grad and why is not None:
+        out["grad"] = None
+        out["grad_reason"] = ("refused: the gradients would be those of the unstable orbit "
+                              f"found first (V = {out['unstable_orbit']['V']:.6g}), not of "
+                              "the attractor reported")
+        print(f"jaxswim: warning: --grad {out['grad_reason']}", file=sys.stderr)
+    elif args.grad:
         names = fam.design
 
         def sub(x):
@@ -527,7 +569,10 @@ def _filament(args):
     print("  (units: V in L omega, X in L, P in zeta_n L^3 omega^2)")
     for k in ("V", "X", "P", "eta"):
         print(f"  {k:<4}{_fmt(out[k])}")
-    if args.grad:
+    if out.get("stable") is not None:
+        print(f"  orbit {'stable' if out['stable'] else 'UNSTABLE'} (largest Floquet "
+              f"multiplier |mu| = {out['floquet_radius']:.4g}; engine {out['engine']})")
+    if out.get("grad"):
         print("  gradients d/d(sp, mn, delta):")
         for k, g in out["grad"].items():
             print(f"    {k:<4}" + "".join(f"{_fmt(v):>15}" for v in g.values()))

@@ -114,6 +114,16 @@ def as_hydrodynamics(value) -> Hydrodynamics:
     return Hydrodynamics(value.kind, int(beads), int(table), bool(ext))
 
 
+def hydro_json(hyd: Hydrodynamics) -> dict:
+    """The drag model as the CLI's JSON reports it: ``{"kind", "beads"}`` (``beads`` None for
+    RFT), with ``table`` and ``extrapolate`` where set."""
+    hyd = as_hydrodynamics(hyd)
+    if hyd.kind == "rft":
+        return {"kind": "rft", "beads": None}
+    return {"kind": hyd.kind, "beads": hyd.beads, **({"table": hyd.table} if hyd.table else {}),
+            **({"extrapolate": True} if hyd.extrapolate else {})}
+
+
 def hydro_label(hyd: Hydrodynamics) -> dict:
     """What names a non-RFT drag model in files (sweep columns and manifests):
     ``{"hydrodynamics": "interacting:12"}`` (kind and spheres per link), or ``{}`` for RFT,

@@ -34,7 +34,7 @@ from . import _config
 from ._chain import Chain, single_design
 from ._dynamics import (_state, angle_rates, dissipation, drive_value, magnetic_power,
                         rates_given_angle_rates)
-from ._metrics import straight_drag
+from ._metrics import RESULTS, straight_drag
 
 
 class LeadingOrder(eqx.Module):
@@ -52,6 +52,12 @@ class LeadingOrder(eqx.Module):
     - ``harmonics`` (K, N+1): the first-order response to the model's drive per unit
       epsilon, ``a_1(tau) = Re sum_k harmonics[k-1] e^{i k tau}`` (``a_hat[None]`` for the
       sinusoid).
+    - ``V_error``: the rounding error of ``V``, estimated as the difference between two
+      evaluations that are equal in exact arithmetic (the first-order amplitudes with their
+      phase turned by one radian: a shift of time, which leaves every mean unchanged);
+      ``status``: :data:`RESULTS.imprecise <jaxswim.RESULTS>` where ``|V| <= 10 V_error``
+      (the speed is round-off, e.g. ``V = 7.8e-18`` for the free uniform filament, whose exact
+      leading-order speed vanishes), else ``converged`` (0).
     """
 
     V: jax.Array
@@ -66,6 +72,8 @@ class LeadingOrder(eqx.Module):
     J: jax.Array
     g: jax.Array
     harmonics: jax.Array
+    V_error: jax.Array = None
+    status: jax.Array = None
 
 
 def _instantaneous(sw: Chain, zeta):
@@ -165,12 +173,16 @@ def _leading_order_jit(sw: Chain) -> LeadingOrder:
         return jax.jvp(d1, (0.0,), (1.0,))[1]
 
     pair = lambda z: second(jnp.real(z)) + second(jnp.imag(z))  # noqa: E731
-    terms = pair(z_hat[0]) if z_hat.shape[0] == 1 else jnp.sum(jax.vmap(pair)(z_hat), axis=0)
-    V, P, P_diss = 0.25 * terms
+    both = jnp.stack([z_hat, z_hat * jnp.exp(1j)])  # the phase turned: the same means
+    terms = jnp.sum(jax.vmap(jax.vmap(pair))(both), axis=1)  # (2, 3)
+    V, P, P_diss = 0.25 * terms[0]
+    V_error = 0.25 * jnp.abs(terms[1, 0] - terms[0, 0])
+    status = jnp.where(jnp.abs(V) <= 10 * V_error, RESULTS.imprecise,
+                       RESULTS.successful).astype(jnp.int32)
     # (<a_2> = 0 by the reflection symmetry, so no first-derivative term)
     drag = straight_drag(sw)
     return LeadingOrder(
         V=V, X=2 * math.pi * V / omega, P=P, P_dissipation=P_diss, eta=V**2 / P,
         eta_lighthill=drag * V**2 / P, theta_hat=a_hat[0], phi_hat=a_hat[1], a_hat=a_hat,
-        J=J, g=g, harmonics=a_hats,
+        J=J, g=g, harmonics=a_hats, V_error=V_error, status=status,
     )

@@ -38,11 +38,12 @@ from . import _config
 from . import _solver
 from ._batch import as_family
 from ._design import Family, Filament, PaperCase
+from ._hydro import hydro_json
 from ._metrics import RESULTS
 from ._model import CASES
-from ._problem import (MODELS, OBJECTIVES, check_model, check_objective, draw_starts,
-                       family_chain, family_constants, model_metrics, objective_value,
-                       positive_finite, resolve_bounds, swim_sign)
+from ._problem import (MODELS, OBJECTIVES, DesignResult, check_model, check_objective,
+                       draw_starts, family_chain, family_constants, model_metrics,
+                       objective_value, positive_finite, resolve_bounds, swim_sign)
 from ._solver import METHODS, pick_start, progress_fn, raise_unconverged, solve
 
 PARAMS = PaperCase.design
@@ -55,16 +56,13 @@ _AT_BOUND_TOL = 1e-9  # |log p - log bound| below which a parameter is "at" the 
 
 
 def design_by_name(self, name):
-    """``__getattr__`` of the optimisers' results: the optimal design's parameters by name
-    (``res.omega``, ``res.sp``, ...)."""
-    design = self.__dict__.get("design", {})
-    if name in design:
-        return design[name]
-    raise AttributeError(name)
+    """``__getattr__`` of the optimisers' results (kept for old code: :class:`DesignResult`
+    has it)."""
+    return DesignResult.__getattr__(self, name)
 
 
 @dataclasses.dataclass(frozen=True)
-class OptimizeResult:
+class OptimizeResult(DesignResult):
     """Result of :func:`optimize`.
 
     - ``omega, alpha, delta``: the optimal design (natural units of the case).
@@ -138,8 +136,7 @@ class OptimizeResult:
     status: str = "converged"
     reason: str = ""
     method: str = "lbfgs"
-
-    __getattr__ = design_by_name
+    history: dict | None = None
 
     def to_dict(self) -> dict:
         """The CLI's JSON object (stable keys first, extras after)."""
@@ -156,6 +153,8 @@ class OptimizeResult:
         for k, v in self.constants.items():
             if k not in out:
                 out[k] = v
+        if self.family is not None:
+            out["hydrodynamics"] = hydro_json(self.family.hydrodynamics)
         if self.hessian is not None:
             out.update(hessian=self.hessian, tolerance=self.tolerance, principal=self.principal)
         return out

@@ -28,6 +28,34 @@ OBJECTIVES = ("V", "X", "eta")
 MODELS = ("leading-order", "full")
 
 
+class DesignResult:
+    """What every optimiser's result has (:class:`~jaxswim.OptimizeResult`,
+    :class:`~jaxswim.ProfileResult`, :class:`~jaxswim.WaveformResult`): the fields
+    :data:`DesignResult.FIELDS` and ``to_dict()`` (the CLI's JSON object), and the optimal
+    design's parameters by name (``res.omega``, ``res.sp``).
+
+    - ``objective``, ``model``, ``epsilon``: the problem solved;
+    - ``design``: the family's parameters at the optimum (free or fixed), a dict;
+    - ``value``: the objective there, as maximised; ``V, X, P, eta``: the metrics there;
+    - ``converged``, ``status``, ``reason``: a :class:`~jaxswim.RESULTS` name and message;
+    - ``iterations``, ``evaluations``, ``method``: of the returned start;
+    - ``at_bound``: the design variables that end on a bound;
+    - ``starts``: per-start arrays; ``history``: ``None`` unless requested.
+    """
+
+    FIELDS = ("objective", "model", "epsilon", "design", "value", "V", "X", "P", "eta",
+              "converged", "status", "reason", "iterations", "evaluations", "method",
+              "at_bound", "starts", "history")
+
+    def __getattr__(self, name):
+        if name == "design":
+            raise AttributeError(name)
+        design = self.design
+        if name in design:
+            return design[name]
+        raise AttributeError(name)
+
+
 def family_chain(family, q, case_id=None):
     """The :class:`~jaxswim.Chain` of ``family`` at the parameters ``q`` (a dict, traced
     values allowed); for a :class:`~jaxswim.PaperCase` the case is ``case_id`` (traced: one

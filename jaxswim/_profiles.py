@@ -43,8 +43,8 @@ from . import _solver
 from ._chain import Chain, check_links
 from ._design import Filament
 from ._metrics import RESULTS
-from ._problem import (OBJECTIVES, check_model, family_chain, model_metrics, positive_finite,
-                       resolve_bounds)
+from ._problem import (OBJECTIVES, DesignResult, check_model, family_chain, model_metrics,
+                       positive_finite, resolve_bounds)
 from ._solver import Group as _Group
 from ._solver import pick_start, progress_fn, raise_unconverged, solve
 from ._solver import project_budgets as project
@@ -237,7 +237,7 @@ def _build(family, groups, model, n, memory_size, method="lbfgs"):
 
 # ------------------------------------------------------------------------------ results
 @dataclasses.dataclass(frozen=True)
-class ProfileResult:
+class ProfileResult(DesignResult):
     """Result of a profile optimisation (:func:`optimize` with ``free=`` profile names).
 
     - ``k, h``: the optimal profiles, shape ``(N,)``, in filament units (``k_j`` in
@@ -298,6 +298,11 @@ class ProfileResult:
     family: Filament | None = None
     start: dict = dataclasses.field(default_factory=dict)
 
+    @property
+    def design(self) -> dict:
+        """The filament's ``sp, mn, delta`` at the optimum (the profiles are ``k``, ``h``)."""
+        return {k: self.constants[k] for k in UNIFORM}
+
     def chain(self) -> Chain:
         """The optimal swimmer as a :class:`~jaxswim.Chain` (the family's drag model; the
         filament's ``epsilon``, 0 for a leading-order result)."""
@@ -321,9 +326,9 @@ class ProfileResult:
                    profiles={"k": [float(v) for v in self.k], "h": [float(v) for v in self.h]},
                    uniform=self.uniform, gain=self.gain)
         if self.family is not None:
-            from ._hydro import hydro_label
+            from ._hydro import hydro_json
 
-            out.update(hydro_label(self.family.hydrodynamics))
+            out["hydrodynamics"] = hydro_json(self.family.hydrodynamics)
         return out
 
 

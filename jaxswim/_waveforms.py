@@ -45,13 +45,14 @@ from ._batch import as_family
 from ._chain import Chain
 from ._collocation import waveform_nodes
 from ._design import Filament, PaperCase
-from ._hydro import hydro_label
+from ._hydro import hydro_json
 from ._drive import ACTUATIONS, Waveform, _check_harmonics, peak
 from ._metrics import RESULTS
 from ._model import CASES
-from ._params import design_by_name, optimize_params
-from ._problem import (check_model, check_names, family_chain, family_constants,
-                       model_metrics, positive_finite, resolve_bounds, swim_sign)
+from ._params import optimize_params
+from ._problem import (DesignResult, check_model, check_names, family_chain,
+                       family_constants, model_metrics, positive_finite, resolve_bounds,
+                       swim_sign)
 from ._profiles import (DEFAULT_RATIO, _groups, apply_profiles, check_ratio, project,
                         split_free)
 from ._solver import slsqp
@@ -112,7 +113,7 @@ def _build(family, model, n, K, sel_key, actuation, parity, groups=()):
 
 
 @dataclasses.dataclass(frozen=True)
-class WaveformResult:
+class WaveformResult(DesignResult):
     """Result of a waveform optimisation (:func:`optimize` with ``waveform=K``).
 
     - ``a, b``: the optimal shape's sine and cosine coefficients (K,), per unit
@@ -167,9 +168,7 @@ class WaveformResult:
     method: str = "slsqp"
     profiles: dict | None = None
     free: tuple = ()
-
-    def __getattr__(self, name):
-        return design_by_name(self, name)
+    history: dict | None = None
 
     @property
     def waveform(self) -> Waveform:
@@ -202,7 +201,7 @@ class WaveformResult:
         out["gain"] = self.gain
         if self.profiles is not None:
             out.update(free=list(self.free), profiles={k: self.profiles[k] for k in ("k", "h")})
-        out.update(hydro_label(fam.hydrodynamics))
+        out["hydrodynamics"] = hydro_json(fam.hydrodynamics)
         return out
 
 

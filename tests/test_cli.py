@@ -23,9 +23,8 @@ cf = js.closed_form
 EPS = 0.2  # small enough for one shared collocation compilation (and close to eq. 12)
 DESIGN = dict(omega=0.5, alpha=10.0, delta=2.0, gamma=3.0)
 KEYS_LO = {"case", "omega", "alpha", "delta", "gamma", "hydrodynamics", "V", "X", "P",
-           "eta"}
-KEYS_SIM = KEYS_LO | {"epsilon", "status", "reason", "engine", "stable", "floquet_radius",
-                      "V_error"}
+           "eta", "V_error", "status", "reason"}
+KEYS_SIM = KEYS_LO | {"epsilon", "engine", "stable", "floquet_radius"}
 
 
 def run(capsys, *argv):

@@ -157,3 +157,24 @@ def test_dependencies_point_one_way():
         assert not (_imports(data) & engines), data
     with open(os.path.join(ROOT, "jaxswim", "_cli.py")) as f:
         assert "spec_from_file_location" not in f.read()  # loads no script by path
+
+
+def test_filament_reports_an_unstable_orbit(capsys):
+    """``filament`` checks the orbit's stability as ``simulate`` does (the second adversarial
+    pass: eps = 3 gave an unstable orbit reported ``converged``): status ``unstable``,
+    ``stable`` false, the multiplier, a warning naming ``--attractor``; a stable orbit says
+    so; ``--attractor`` needs the full model."""
+    rc = main(["filament", "--links", "8", "--sp", "3", "--mn", "2", "--delta", "10",
+               "--epsilon", "3", "--json"])
+    cap = capsys.readouterr()
+    out = json.loads(cap.out)
+    assert rc == 0 and out["status"] == "unstable" and out["stable"] is False
+    assert out["floquet_radius"] > 1 and "--attractor" in cap.err
+    rc = main(["filament", "--links", "8", "--sp", "3", "--mn", "2", "--delta", "10",
+               "--epsilon", "0.3", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["status"] == "converged" and out["stable"] is True
+    assert out["floquet_radius"] < 1
+    rc = main(["filament", "--links", "8", "--sp", "3", "--mn", "2", "--delta", "10",
+               "--attractor"])
+    assert rc == 2 and "--attractor applies only to --model full" in capsys.readouterr().err

@@ -129,7 +129,7 @@ def test_waveform_optimum_is_its_drag_models(kind):
     q = {**res.design, "mh": 0.0, "kappa0": 2.0, "gamma": 3.0, "epsilon": 0.0}
     ch = fam.chain(q).replace(waveform=res.waveform)
     assert _rel(res.V, _lo_V(ch)) < 1e-10
-    assert res.to_dict().get("hydrodynamics") == (None if kind == "rft" else f"{kind}:3")
+    assert res.to_dict()["hydrodynamics"] == {"kind": kind, "beads": None if kind == "rft" else 3}
     if kind != "rft":
         assert _rel(res.V, _lo_V(ch.replace(hydrodynamics="rft"))) > 1e-3
 
@@ -196,7 +196,7 @@ def test_cli_profiles_take_the_drag_model(capsys, profile_optima):
     assert main(["optimize", "--links", str(LINKS), "--free", "stiffness,magnetisation",
                  "--hydrodynamics", "beads", "--beads", "3", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["hydrodynamics"] == "beads:3"
+    assert out["hydrodynamics"] == {"kind": "beads", "beads": 3}
     assert _rel(out["V"], profile_optima["beads"].V) < 1e-10
 
 
@@ -214,3 +214,20 @@ def test_one_owner_of_the_filament_rules(bad):
     with pytest.raises(ValueError) as family_err:
         js.Filament(4).check(p)
     assert str(chain_err.value) == str(family_err.value)
+
+
+def test_every_result_is_a_design_result(profile_optima):
+    """The three optimisers' results have one interface: ``DesignResult.FIELDS``,
+    ``to_dict()`` and the design's parameters by name."""
+    prof = profile_optima["rft"]
+    params = js.optimize("V", _family("rft"), fix={"mn": 2.0, "delta": 10.0}, n_starts=1)
+    for res in (prof, params):
+        assert isinstance(res, js.DesignResult)
+        for name in js.DesignResult.FIELDS:
+            getattr(res, name)
+        assert isinstance(res.design, dict) and set(res.design) == {"sp", "mn", "delta"}
+        assert res.sp == res.design["sp"] and isinstance(res.to_dict(), dict)
+        with pytest.raises(AttributeError):
+            res.omega
+    assert issubclass(js.WaveformResult, js.DesignResult)
+    assert {f.name for f in dataclasses.fields(js.WaveformResult)} >= set(js.DesignResult.FIELDS)

@@ -196,3 +196,25 @@ def test_cli_reports_an_imprecise_speed(capsys):
     assert d["status"] == "imprecise" and abs(d["V"]) < d["V_error"]
     assert d["stable"] is None  # its multipliers overflow: unknown, not "unstable"
     assert main([*argv, "--throw"]) == 1
+
+
+def test_leading_order_round_off_is_imprecise(capsys):
+    """The free uniform filament's exact leading-order speed vanishes (its computed V is
+    round-off, 7.8e-18 for 8 links): ``imprecise``, with V_error of the same size, in Python
+    and on the command line; resolved speeds keep ``converged`` and a V_error many orders
+    below V (the estimate: two evaluations equal in exact arithmetic)."""
+    free = js.leading_order(js.Chain.filament(8, 3.0, 2.0, float("inf")))
+    assert int(free.status) == js.RESULTS.imprecise
+    assert abs(float(free.V)) <= 10 * float(free.V_error) and float(free.V_error) < 1e-15
+    for model in (js.Chain.filament(8, 3.0, 2.0, 10.0),
+                  js.Swimmer.nondimensional("i", 0.5713, 10.88, 1.7017),
+                  js.Swimmer.nondimensional("i", 1e-6, 10.88, 1.7017)):
+        lo = js.leading_order(model)
+        assert int(lo.status) == 0 and float(lo.V_error) < 1e-8 * abs(float(lo.V))
+    rc = main(["filament", "--links", "8", "--sp", "3", "--mn", "2", "--delta", "inf",
+               "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["status"] == "imprecise" and "round-off" in out["reason"]
+    rc = main(["leading-order", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["status"] == "converged" and out["V_error"] < 1e-8 * out["V"]
