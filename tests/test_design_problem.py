@@ -179,6 +179,7 @@ def test_profiles_with_the_waveform():
     assert res.gain >= 1 - 1e-9
 
 
+@pytest.mark.slow
 def test_cli_filament_takes_the_drag_model(capsys):
     argv = ["filament", "--links", "3", "--sp", "3", "--mn", "2", "--delta", "10", "--json"]
     assert main(argv) == 0
@@ -220,14 +221,15 @@ def test_every_result_is_a_design_result(profile_optima):
     """The three optimisers' results have one interface: ``DesignResult.FIELDS``,
     ``to_dict()`` and the design's parameters by name."""
     prof = profile_optima["rft"]
-    params = js.optimize("V", _family("rft"), fix={"mn": 2.0, "delta": 10.0}, n_starts=1)
-    for res in (prof, params):
+    params = js.optimize("V", "i")  # the Table I program, compiled by other tests too
+    for res, names in ((prof, ("sp", "mn", "delta")), (params, ("omega", "alpha", "delta"))):
         assert isinstance(res, js.DesignResult)
         for name in js.DesignResult.FIELDS:
             getattr(res, name)
-        assert isinstance(res.design, dict) and set(res.design) == {"sp", "mn", "delta"}
-        assert res.sp == res.design["sp"] and isinstance(res.to_dict(), dict)
+        assert isinstance(res.design, dict) and set(res.design) == set(names)
+        assert getattr(res, names[0]) == res.design[names[0]]
+        assert isinstance(res.to_dict(), dict)
         with pytest.raises(AttributeError):
-            res.omega
+            res.no_such_parameter
     assert issubclass(js.WaveformResult, js.DesignResult)
     assert {f.name for f in dataclasses.fields(js.WaveformResult)} >= set(js.DesignResult.FIELDS)
