@@ -366,15 +366,16 @@ def _problem(objective, links, free, fix, constants, gamma, model, epsilon, boun
         raise ValueError("a magnetisation profile needs a magnetic tail; got mn=0.0")
     if "attachment" in free and p["kappa0"] == 0:
         raise ValueError("an attachment profile needs a spring to scale; got kappa0=0.0")
-    # the body's box: the family's bounds (or those given) for the freed, the value for the rest
-    held = {k: p[k] for k in UNIFORM if k not in body}
-    _, lo, hi, _ = resolve_bounds(held, dict(bounds or {}), family)
+    # the body's box in log: the family's bounds (or those given) for the freed parameters;
+    # the others are read from the constants (exactly, inf included) and sit at 0
+    _, lo, hi, _ = resolve_bounds({}, dict(bounds or {}), family)
     for j, k in enumerate(UNIFORM):
         if k in body and not lo[j] <= p[k] <= hi[j]:
             raise ValueError(f"the start {k}={p[k]:g} lies outside its bounds "
                              f"[{lo[j]:g}, {hi[j]:g}]")
-    return (family, free, body, _groups(n_links, free), epsilon, n, p, np.log(lo),
-            np.log(hi))
+    held = np.array([k not in body for k in UNIFORM])
+    return (family, free, body, _groups(n_links, free), epsilon, n, p,
+            np.where(held, 0.0, np.log(lo)), np.where(held, 0.0, np.log(hi)))
 
 
 def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisation"),
@@ -439,7 +440,7 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
     init, run = _build(family, groups, model, n, int(memory_size), method)
     data = ((jnp.asarray(lo), jnp.asarray(hi)),
             (jnp.asarray(blo), jnp.asarray(bhi), jnp.asarray(bfree)))
-    xb = np.log([p[k] for k in UNIFORM])
+    xb = np.array([math.log(p[k]) if bfree[j] else 0.0 for j, k in enumerate(UNIFORM)])
     # the uniform filament's metrics (and so the swimming direction) from one evaluation by
     # the optimiser's own compiled loop: no separate compilation of the model
     x_u = jnp.asarray(np.concatenate([np.zeros(size), xb])[None])

@@ -233,3 +233,14 @@ def test_every_result_is_a_design_result(profile_optima):
             res.no_such_parameter
     assert issubclass(js.WaveformResult, js.DesignResult)
     assert {f.name for f in dataclasses.fields(js.WaveformResult)} >= set(js.DesignResult.FIELDS)
+
+
+def test_profiles_of_a_filament_without_cargo(profile_optima):
+    """A fixed parameter enters exactly, infinity included (``delta = inf``: no cargo), with
+    the same compiled program: the body's fixed parameters never pass through a log."""
+    with_cargo = profile_optima["rft"]
+    free = js.optimize("V", _family("rft"), free="stiffness,magnetisation",
+                       fix={"delta": float("inf")})
+    assert free.converged and free.constants["delta"] == float("inf")
+    assert np.isfinite(free.V) and _rel(free.V, with_cargo.V) > 1e-3
+    assert _rel(free.V, _lo_V(free.chain())) < 1e-10
