@@ -44,7 +44,7 @@ from ._model import CASES
 from ._problem import (MODELS, OBJECTIVES, DesignResult, check_model, check_objective,
                        draw_starts, family_chain, family_constants, model_metrics,
                        objective_value, positive_finite, resolve_bounds, swim_sign)
-from ._solver import METHODS, pick_start, progress_fn, raise_unconverged, solve
+from ._solver import METHODS, REPORT_AT_BOUND, pick_start, progress_fn, raise_unconverged, solve
 
 PARAMS = PaperCase.design
 #: Default bounds (natural units): wide enough that an optimum at one of them means the
@@ -52,13 +52,6 @@ PARAMS = PaperCase.design
 DEFAULT_BOUNDS = PaperCase.bounds
 #: Random starts are drawn log-uniformly from this box (intersected with the bounds).
 START_BOX = PaperCase.start_box
-_AT_BOUND_TOL = 1e-9  # |log p - log bound| below which a parameter is "at" the bound
-
-
-def design_by_name(self, name):
-    """``__getattr__`` of the optimisers' results (kept for old code: :class:`DesignResult`
-    has it)."""
-    return DesignResult.__getattr__(self, name)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -276,8 +269,8 @@ def optimize_params(objective="V", case="i", *, model="leading-order", epsilon=N
     p = np.where(free, np.exp(x), pfix)
 
     # bounds reached, and the direction the objective keeps increasing in
-    at_lo = free & (np.abs(x - llo) < _AT_BOUND_TOL)
-    at_hi = free & (np.abs(x - lhi) < _AT_BOUND_TOL)
+    at_lo = free & (np.abs(x - llo) < REPORT_AT_BOUND)
+    at_hi = free & (np.abs(x - lhi) < REPORT_AT_BOUND)
     k3 = len(PARAMS)
     at_bound = [PARAMS[j] for j in range(k3) if at_lo[j] or at_hi[j]]
     scale = float(carry["scale"][best])

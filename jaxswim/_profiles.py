@@ -46,7 +46,7 @@ from ._metrics import RESULTS
 from ._problem import (OBJECTIVES, DesignResult, check_model, family_chain, model_metrics,
                        positive_finite, resolve_bounds)
 from ._solver import Group as _Group
-from ._solver import pick_start, progress_fn, raise_unconverged, solve
+from ._solver import REPORT_AT_BOUND, pick_start, progress_fn, raise_unconverged, solve
 from ._solver import project_budgets as project
 
 #: the profiles an optimiser may free, in the order of the design vector
@@ -55,7 +55,6 @@ DEFAULT_RATIO = (0.1, 10.0)
 #: the uniform filament the profiles redistribute (``optimize``'s ``fix`` may change them)
 UNIFORM = ("sp", "mn", "delta")
 _CONSTS = ("sp", "mn", "delta", "mh", "kappa0", "gamma", "epsilon")
-_AT_BOUND_TOL = 1e-9
 #: how a profile's entries are named: h_1..h_N (links), k_1..k_{N-1} (joints), k_0
 _ENTRY = {"magnetisation": ("h", 1), "stiffness": ("k", 1), "attachment": ("k", 0)}
 
@@ -484,11 +483,11 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
         tag, first = _ENTRY[g.name]
         for j in range(g.size):
             v = y[g.start + j]
-            if abs(v - math.log(lo)) < _AT_BOUND_TOL or abs(v - math.log(hi)) < _AT_BOUND_TOL:
+            if abs(v - math.log(lo)) < REPORT_AT_BOUND or abs(v - math.log(hi)) < REPORT_AT_BOUND:
                 at_bound.append(f"{tag}_{first + j}")
     xb_opt = x[size:]
     at_bound += [k for j, k in enumerate(UNIFORM) if bfree[j] and (
-        abs(xb_opt[j] - blo[j]) < _AT_BOUND_TOL or abs(xb_opt[j] - bhi[j]) < _AT_BOUND_TOL)]
+        abs(xb_opt[j] - blo[j]) < REPORT_AT_BOUND or abs(xb_opt[j] - bhi[j]) < REPORT_AT_BOUND)]
     constants_out = {k: p[k] for k in _CONSTS if k != "epsilon"}
     constants_out.update({k: float(math.exp(xb_opt[j])) for j, k in enumerate(UNIFORM)
                           if bfree[j]})

@@ -47,8 +47,10 @@ C1 = 1e-4
 NOISE = 1e-11
 #: the largest step of any component per iteration (in log-variables: a factor e**3)
 MAX_STEP = 3.0
-#: |x - bound| below which a component is "at" the bound (activity, and results' at_bound)
+#: |x - bound| below which a component is at the bound for the active set
 AT_BOUND = 1e-12
+#: |x - bound| (in log) below which a result reports a design variable in ``at_bound``
+REPORT_AT_BOUND = 1e-9
 METHODS = ("lbfgs", "newton")
 _TINY = float(np.finfo(np.float64).tiny)
 

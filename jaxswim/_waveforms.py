@@ -55,7 +55,7 @@ from ._problem import (DesignResult, check_model, check_names, family_chain,
                        swim_sign)
 from ._profiles import (DEFAULT_RATIO, _groups, apply_profiles, check_ratio, project,
                         split_free)
-from ._solver import slsqp
+from ._solver import REPORT_AT_BOUND, slsqp
 
 CONSTRAINTS = ("peak", "rms")
 PARITIES = ("all", "odd")
@@ -499,7 +499,7 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
     a[sel - 1], b[sel - 1] = best["x"][:msel], best["x"][msel:2 * msel]
     xb = best["x"][2 * msel:2 * msel + kb]
     at_bound = [k for j, k in enumerate(PARAMS) if free_body[j] and (
-        abs(xb[j] - llo[j]) < 1e-9 or abs(xb[j] - lhi[j]) < 1e-9)]
+        abs(xb[j] - llo[j]) < REPORT_AT_BOUND or abs(xb[j] - lhi[j]) < REPORT_AT_BOUND)]
     code = best["code"]
     result = WaveformResult(
         objective=objective, model=model, family=family, harmonics=K, constraint=constraint,
