@@ -52,6 +52,7 @@ nav:
       - Tail profiles: guides/profiles.md
       - Field waveforms: guides/waveforms.md
       - Hydrodynamic interaction: guides/hydrodynamics.md
+      - Rigid helices in space: guides/helix.md
       - Sweeps across devices and hosts: guides/sweeps.md
       - The command line: guides/cli.md
   - Theory:
@@ -63,6 +64,7 @@ nav:
       - Optimisation: theory/optimisation.md
       - Field waveforms: theory/waveforms.md
       - Hydrodynamic interaction: theory/hydrodynamics.md
+      - The rigid helix in space: theory/helix.md
       - Corrections to the paper: theory/corrections.md
   - Validation: validation.md
   - Benchmarks:

@@ -82,6 +82,14 @@ from ._predict import table2 as table2
 from ._design import Family as Family
 from ._design import Filament as Filament
 from ._design import PaperCase as PaperCase
+from ._helix import Helix as Helix
+from ._helix import HelixState as HelixState
+from ._helix import RotatingField as RotatingField
+from ._helix import StepOut as StepOut
+from ._helix import helix_resistance as helix_resistance
+from ._helix import helix_simulate as helix_simulate
+from ._helix import helix_steady_state as helix_steady_state
+from ._helix import helix_step_out as helix_step_out
 
 import importlib.metadata as _metadata
 
@@ -160,4 +168,12 @@ __all__ = [
     "Family",
     "Filament",
     "PaperCase",
+    "Helix",
+    "HelixState",
+    "RotatingField",
+    "StepOut",
+    "helix_resistance",
+    "helix_simulate",
+    "helix_steady_state",
+    "helix_step_out",
 ]

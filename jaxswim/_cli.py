@@ -215,6 +215,32 @@ def _build_parser():
     rp.add_argument("--json", action="store_true", help="table1: print the rows as JSON")
     rp.add_argument("--quick", action="store_true",
                     help="profiles, waveforms, hydrodynamics: a short smoke run")
+    hx = sub.add_parser("helix", help="a rigid magnetic helix (optionally towing a cargo) "
+                        "under a rotating or conical field")
+    hx.add_argument("--radius", type=float, required=True, help="helix radius R")
+    hx.add_argument("--pitch", type=float, required=True,
+                    help="pitch P per turn (> 0 right-handed, < 0 left-handed)")
+    hx.add_argument("--turns", type=float, required=True, help="number of turns n (> 0)")
+    hx.add_argument("--gamma", type=float, required=True,
+                    help="RFT slenderness: c_t = 2 pi mu / gamma, c_n = 2 c_t")
+    hx.add_argument("--cargo", type=float, default=0.0,
+                    help="cargo sphere radius r (default 0: no cargo)")
+    hx.add_argument("--moment", default="1,0,0", metavar="MX,MY,MZ",
+                    help="magnetic moment in the helix's body frame (default 1,0,0)")
+    hx.add_argument("--B0", type=float, required=True, help="field magnitude")
+    hx.add_argument("--omega", type=float, required=True, help="field frequency [rad/time]")
+    hx.add_argument("--cone", type=float, default=math.pi / 2,
+                    help="cone angle [rad] (default pi/2: rotating in the x-y plane)")
+    hx.add_argument("--mu", type=float, default=1.0, help="viscosity (default 1)")
+    hx.add_argument("--start", choices=("rest", "aligned"), default="rest",
+                    help="the equilibrium's start: the state reached from rest (default) or "
+                    "the axis along the field's axis")
+    hx.add_argument("--step-out", action="store_true",
+                    help="also the step-out frequency of the swimmer's branch")
+    hx.add_argument("--grad", action="store_true",
+                    help="gradients of V (and of the step-out frequency) in the design "
+                    "(synchronous states only)")
+    hx.add_argument("--json", action="store_true", help="print JSON")
     swp = sub.add_parser("swimmer", help="Table II predictions of a real swimmer (SI units)")
     swp.add_argument("name", nargs="?", help="preset name (see --list)")
     swp.add_argument("--list", action="store_true", help="list the presets")
@@ -898,6 +924,70 @@ def _report_status(out, throw, detail=""):
           f"{extra}); the values are not trustworthy", file=sys.stderr)
 
 
+def _helix(args):
+    import jax
+
+    import jaxswim as js
+
+    try:
+        moment = [float(v) for v in args.moment.split(",")]
+    except ValueError:
+        raise ValueError(f"--moment must be three numbers MX,MY,MZ; got "
+                         f"--moment={args.moment}") from None
+    if len(moment) != 3:
+        raise ValueError(f"--moment must be three numbers MX,MY,MZ; got --moment={args.moment}")
+    h = js.Helix(args.radius, args.pitch, args.turns, args.gamma, cargo=args.cargo,
+                 moment=moment, mu=args.mu)
+    f = js.RotatingField(args.B0, args.omega, cone=args.cone)
+    ss = js.helix_steady_state(h, f, start=args.start)
+    out = {"radius": args.radius, "pitch": args.pitch, "turns": args.turns,
+           "gamma": args.gamma, "cargo": args.cargo, "moment": moment, "B0": args.B0,
+           "omega": args.omega, "cone": args.cone, "mu": args.mu, "V": float(ss.V),
+           "X": float(ss.V) * 2 * math.pi / args.omega, "velocity": [float(v) for v in np.asarray(ss.velocity)], "spin": float(ss.spin),
+           "P": float(ss.P), "eta": float(ss.eta), "regime": ss.regime_name(),
+           "V_error": float(ss.V_error), "status": ss.status_name(), "reason": ss.reason(),
+           "stable": bool(ss.stable) if bool(ss.synchronous) else None,
+           "slip_period": None if bool(ss.synchronous) else float(ss.slip_period)}
+    names = ("radius", "pitch", "turns", "cargo", "gamma")
+    if args.step_out:
+        so = js.helix_step_out(h, f, start=args.start)
+        out["step_out_omega"] = float(so.omega)
+        out["step_out_V"] = float(so.V)
+        out["step_out_status"] = so.status_name()
+    if args.grad and not bool(ss.synchronous):
+        out["grad"] = None
+        out["grad_reason"] = ("refused: the swimmer has stepped out (asynchronous); the "
+                              "gradients are those of a synchronous equilibrium")
+        print(f"jaxswim: warning: --grad {out['grad_reason']}", file=sys.stderr)
+    elif args.grad:
+        gV = jax.grad(lambda hh: js.helix_steady_state(hh, f, start=args.start,
+                                                       asynchronous=False).V)(h)
+        out["grad"] = {"V": {k: float(getattr(gV, k)) for k in names}}
+        if args.step_out:
+            gs = jax.grad(lambda hh: js.helix_step_out(hh, f, start=args.start).omega)(h)
+            out["grad"]["step_out_omega"] = {k: float(getattr(gs, k)) for k in names}
+    _report_status(out, False, f"residual {float(ss.residual):.1e}")
+    if args.json:
+        print(_dumps(out))
+        return 0
+    print(f"rigid helix: R={args.radius:g} P={args.pitch:g} n={args.turns:g} "
+          f"gamma={args.gamma:g} cargo={args.cargo:g} m=({args.moment}); field B0={args.B0:g} "
+          f"omega={args.omega:g} cone={args.cone:g}")
+    print(f"regime {out['regime']}, status {out['status']} ({ss.method})")
+    for k in ("V", "spin", "P", "eta"):
+        print(f"  {k:<5}{_fmt(out[k])}")
+    print(f"  velocity ({', '.join(_fmt(v) for v in out['velocity'])})")
+    if args.step_out:
+        print(f"  step-out frequency {_fmt(out['step_out_omega'])} "
+              f"({out['step_out_status']})")
+    if out.get("grad"):
+        for k, g in out["grad"].items():
+            print(f"  d{k}/d: " + ", ".join(f"{p} {_fmt(v)}" for p, v in g.items()))
+    if out["reason"]:
+        print(f"  {out['reason']}")
+    return 0
+
+
 def _radius(ss):
     """Largest Floquet multiplier modulus of a steady state (None if not computed)."""
     if ss.floquet is None:
@@ -943,7 +1033,7 @@ def _main(argv) -> int:
         run = {"leading-order": _leading, "simulate": _simulate, "sweep": _sweep,
                "filament": _filament,
                "optimize": _optimize, "reproduce": _reproduce,
-               "swimmer": _swimmer}[args.command]
+               "swimmer": _swimmer, "helix": _helix}[args.command]
         if args.command == "sweep":  # its chunks run under their own watchdogs
             return run(args)
         from ._watchdog import watchdog
