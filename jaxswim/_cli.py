@@ -145,6 +145,19 @@ def _build_parser():
     op = sub.add_parser("optimize", help="maximise V, X or eta over (omega, alpha, delta), or "
                         "over (sp, mn, delta) of the N-link filament with --links N")
     op.add_argument("--case", default=None, help="i, ii or iii (default i)")
+    op.add_argument("--helix", action="store_true",
+                    help="optimise a rigid helix instead: --free among radius, pitch, turns, "
+                    "cargo (default pitch,turns), the others held at --fix NAME=VALUE or "
+                    "their defaults (radius 1, pitch 2 pi, turns 2, cargo 1); maximises the "
+                    "speed at the step-out frequency, or at --omega")
+    op.add_argument("--moment", default=None, metavar="MX,MY,MZ",
+                    help="--helix only: the moment in the body frame (default 1,0,0)")
+    op.add_argument("--B0", type=float, default=None, help="--helix only: field (default 1)")
+    op.add_argument("--omega", type=float, default=None,
+                    help="--helix only: maximise the synchronous speed at this frequency "
+                    "(default: the speed at the step-out frequency)")
+    op.add_argument("--cone", type=float, default=None,
+                    help="--helix only: cone angle [rad] (default pi/2)")
     op.add_argument("--links", type=int, default=None,
                     help="optimise the N-link filament's (sp, mn, delta) instead of a paper case")
     op.add_argument("--mh", type=float, default=None,
@@ -766,9 +779,76 @@ def _optimize_profiles(args):
     return 0
 
 
+HELIX_START = dict(radius=1.0, pitch=2 * math.pi, turns=2.0, cargo=1.0)
+
+
+def _optimize_helix(args):
+    import jaxswim as js
+    from ._helix_design import HELIX_DESIGN, optimize_helix
+
+    for flag in ("case", "links", "waveform", "epsilon", "sp", "mn", "delta", "mh", "kappa0",
+                 "bounds_ratio", "constraint", "actuation", "parity", "starts", "beads",
+                 "table"):
+        if getattr(args, flag, None) is not None:
+            raise ValueError(f"--{flag.replace('_', '-')} does not apply with --helix; got "
+                             f"--{flag.replace('_', '-')}={getattr(args, flag)!r}")
+    if args.objective != "V" or args.model != "leading-order" or args.tolerance:
+        raise ValueError("--helix maximises the speed V (--objective V, no --model, no "
+                         "--tolerance)")
+    if args.hydrodynamics != "rft":
+        raise ValueError(f"--helix uses RFT only; got --hydrodynamics={args.hydrodynamics}")
+    free = tuple((args.free or "pitch,turns").split(","))
+    fix = _parse_assignments("fix", args.fix, False, HELIX_DESIGN)
+    clash = [k for k in fix if k in free]
+    if clash:
+        raise ValueError(f"--fix {clash[0]} is also --free; got --free={','.join(free)}")
+    bounds = _parse_assignments("bounds", args.bounds, True, HELIX_DESIGN)
+    p = dict(HELIX_START, **fix)
+    moment = _moment_arg(args.moment or "1,0,0")
+    h = js.Helix(p["radius"], p["pitch"], p["turns"], args.gamma, cargo=p["cargo"],
+                 moment=moment)
+    B0 = 1.0 if args.B0 is None else args.B0
+    cone = math.pi / 2 if args.cone is None else args.cone
+    f = js.RotatingField(B0, 1e-3 if args.omega is None else args.omega, cone=cone)
+    res = optimize_helix(h, f, free=free, bounds=bounds,
+                         objective="step_out_speed" if args.omega is None else "V",
+                         method=args.method, throw=False)
+    out = res.to_dict()
+    out.update(gamma=args.gamma, moment=moment, B0=B0, cone=cone, free=list(free))
+    if args.throw and not res.converged:
+        raise RuntimeError(f"optimize did not converge: {res.status}: {res.reason}")
+    if args.json:
+        print(_dumps(out))
+        return 0
+    print(f"rigid helix, maximise {res.objective} over {', '.join(free)}: {res.status}"
+          f" ({res.iterations} iterations)")
+    for k, v in res.design.items():
+        print(f"  {k:<7}{v: .6g}{'   (free)' if k in free else ''}")
+    print(f"  V      {res.V: .6e} at omega {res.omega: .6e}")
+    if res.at_bound:
+        print(f"  at a bound: {', '.join(res.at_bound)}")
+    return 0
+
+
+def _moment_arg(text):
+    try:
+        moment = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ValueError(f"--moment must be three numbers MX,MY,MZ; got --moment={text}") from None
+    if len(moment) != 3:
+        raise ValueError(f"--moment must be three numbers MX,MY,MZ; got --moment={text}")
+    return moment
+
+
 def _optimize(args):
     import jaxswim as js
 
+    if args.helix:
+        return _optimize_helix(args)
+    for flag in ("moment", "B0", "omega", "cone"):
+        if getattr(args, flag) is not None:
+            raise ValueError(f"--{flag} applies only with --helix; got --{flag}="
+                             f"{getattr(args, flag)!r}")
     if args.waveform is not None:
         return _optimize_waveform(args)
     for flag in ("constraint", "actuation", "parity"):
@@ -929,13 +1009,7 @@ def _helix(args):
 
     import jaxswim as js
 
-    try:
-        moment = [float(v) for v in args.moment.split(",")]
-    except ValueError:
-        raise ValueError(f"--moment must be three numbers MX,MY,MZ; got "
-                         f"--moment={args.moment}") from None
-    if len(moment) != 3:
-        raise ValueError(f"--moment must be three numbers MX,MY,MZ; got --moment={args.moment}")
+    moment = _moment_arg(args.moment)
     h = js.Helix(args.radius, args.pitch, args.turns, args.gamma, cargo=args.cargo,
                  moment=moment, mu=args.mu)
     f = js.RotatingField(args.B0, args.omega, cone=args.cone)

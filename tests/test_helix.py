@@ -152,10 +152,12 @@ def test_slip_orbit_spin_follows_adler(oblique):
     assert np.all(mu[:, :2] < 1) and np.allclose(mu[:, 2], 1, atol=1e-6)
 
 
-def test_simulation_from_rest_settles_on_the_equilibrium():
-    # (0.6 of this design's step-out frequency, 0.02416: test_step_out_is_the_edge...)
+@pytest.mark.parametrize("cone", [math.pi / 2, 1.0])
+def test_simulation_from_rest_settles_on_the_equilibrium(cone):
+    # a rotating and a conical field; omega 0.0145 is 0.6 of this design's step-out frequency
+    # in the rotating field (0.02416: test_step_out_is_the_edge_of_synchrony)
     h = js.Helix(1.0, 3.0, 2.5, 3.0, cargo=0.5, moment=(1.0, 0.3, 0.2))
-    f = js.RotatingField(1.0, 0.0145)
+    f = js.RotatingField(1.0, 0.0145, cone=cone)
     ss = js.helix_steady_state(h, f)
     assert ss.regime_name() == "synchronous"
     T = 2 * math.pi / float(f.omega)
@@ -317,3 +319,37 @@ def test_cli_helix_bad_input_exits_2(argv, capsys):
     rc = main(["--no-cache", "helix", *[s for kv in base.items() for s in kv]])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and err[0].startswith("jaxswim: error:")
+
+
+@pytest.mark.slow
+def test_design_by_gradients_is_a_maximum():
+    # the cargo-towing helix fastest at step-out (cargo radius = helix radius): the optimum
+    # is a maximum of a direct evaluation of the step-out speed in each free parameter
+    from jaxswim._helix_design import optimize_helix
+
+    h = js.Helix(1.0, 2 * math.pi, 2.0, 3.0, cargo=1.0, moment=(1.0, 0.0, 0.0))
+    f = js.RotatingField(1.0, 1e-3)
+    res = optimize_helix(h, f, free=("pitch", "turns"))
+    assert res.converged and res.at_bound == []
+    best = float(js.helix_step_out(res.helix, f).V)
+    assert best == pytest.approx(res.value, rel=1e-12)
+    for name in ("pitch", "turns"):
+        for s in (0.98, 1.02):
+            other = eqx.tree_at(lambda x: getattr(x, name), res.helix,
+                                getattr(res.helix, name) * s)
+            assert float(js.helix_step_out(other, f).V) < best
+    # about one turn (Walker et al. 2015), a helix angle near 45 degrees
+    assert 0.8 < res.design["turns"] < 1.6
+    angle = math.degrees(math.atan(res.design["pitch"] / (2 * math.pi)))
+    assert 35 < angle < 55
+
+
+@pytest.mark.slow
+def test_cli_optimize_helix(capsys):
+    from jaxswim._cli import main
+
+    rc = main(["--no-cache", "optimize", "--helix", "--free", "turns", "--fix", "pitch=6",
+               "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["status"] == "converged" and out["design"]["pitch"] == 6.0
+    assert out["free"] == ["turns"] and out["omega"] > 0 and out["V"] > 0
