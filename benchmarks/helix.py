@@ -117,7 +117,7 @@ def main(argv=None):
     ok = np.asarray(ss.synchronous)
     hp, fp = jax.tree_util.tree_map(lambda x: x[:B_peer], (h, f))
     rows = []
-    for settle in (200.0, 800.0):
+    for settle in (200.0, 800.0, 3200.0):
         peer = integration_peer(settle)
         t_peer, all_peer = timed(lambda: peer(hp, fp)[0])
         V_peer, steps = peer(hp, fp)

@@ -564,7 +564,7 @@ def _speed_error(qd, solved, res):
 
 
 def collocation_steady_state(model, config: Collocation | None = None, *,
-                             throw: bool = True, stability: bool = False) -> SteadyState:
+                             throw: bool = True, stability: bool = False, field=None):
     """Periodic steady state of one design by Fourier collocation; see the module docstring.
 
     **Arguments:** ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one
@@ -581,8 +581,25 @@ def collocation_steady_state(model, config: Collocation | None = None, *,
     **Returns:** a :class:`SteadyState` (``residual`` is Newton's estimate of the orbit's relative error;
     ``status`` a :class:`~jaxswim.RESULTS` code). Pure and differentiable; ``jax.vmap`` it
     over a batched model for many designs at once.
+
+    A :class:`~jaxswim.Helix` with ``field=`` a :class:`~jaxswim.RotatingField` is solved by
+    :func:`~jaxswim.helix_steady_state` (a :class:`~jaxswim.HelixState`; its stability is
+    always checked, ``config`` does not apply).
     """
     _config.ensure_x64()
+    from ._helix import Helix, helix_steady_state
+
+    if isinstance(model, Helix):
+        if config is not None:
+            raise ValueError(f"config (Collocation) does not apply to a Helix; got "
+                             f"config={config!r}")
+        if field is None:
+            raise ValueError("a Helix needs its field: steady_state(helix, field=RotatingField"
+                             "(B0, omega))")
+        return helix_steady_state(model, field, throw=throw)
+    if field is not None:
+        raise ValueError(f"field applies to a Helix only (a Chain carries its own drive); got "
+                         f"field={field!r}")
     if config is not None and not isinstance(config, Collocation):
         raise ValueError(f"config must be a Collocation; got config={config!r}")
     config = Collocation() if config is None else config

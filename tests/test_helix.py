@@ -261,6 +261,18 @@ def test_batch_equals_single_and_traced_path(oblique):
         np.testing.assert_allclose(traced[i], one.V, rtol=1e-12)
 
 
+def test_steady_state_dispatches_a_helix():
+    h = js.Helix(1.0, 3.0, 2.5, 3.0, cargo=0.5, moment=(1.0, 0.3, 0.2))
+    f = js.RotatingField(1.0, 0.0145)
+    ss = js.steady_state(h, field=f)
+    assert isinstance(ss, js.HelixState)
+    assert float(ss.V) == float(js.helix_steady_state(h, f).V)
+    with pytest.raises(ValueError, match="field"):
+        js.steady_state(h)
+    with pytest.raises(ValueError, match="field"):
+        js.steady_state(js.Swimmer.nondimensional("i", 0.5, 10.0, 2.0, 3.0, 0.4), field=f)
+
+
 def test_traced_invalid_input_is_invalid():
     radius = jnp.array([1.0, -1.0])
     fn = jax.jit(jax.vmap(lambda r: js.helix_steady_state(
@@ -353,3 +365,21 @@ def test_cli_optimize_helix(capsys):
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and out["status"] == "converged" and out["design"]["pitch"] == 6.0
     assert out["free"] == ["turns"] and out["omega"] > 0 and out["V"] > 0
+
+
+@pytest.mark.slow
+def test_the_reversed_branch_has_its_own_fold():
+    # the forward- and reversed-axis branches of a helix with a cargo: each fold is found
+    # from its own branch. (Measured: the two folds' frequencies and speeds agree to round-off
+    # for this design, while the branches' speeds below the fold differ: docs/theory/helix.md.)
+    h = js.Helix(1.0, 3.0, 2.0, 3.0, cargo=1.0, moment=(1.0, 0.0, 0.0))
+    f = js.RotatingField(1.0, 0.0087)
+    flip = np.asarray(expso3(jnp.array([math.pi, 0.0, 0.0]))) @ np.asarray(H.rot_z(math.pi / 2))
+    fwd = js.helix_step_out(h, f)
+    rev = js.helix_step_out(h, f, start=flip)
+    assert fwd.status_name() == rev.status_name() == "converged"
+    assert float(fwd.orientation[2, 2]) > 0.99 and float(rev.orientation[2, 2]) < -0.99
+    for s, sync in ((0.999, True), (1.001, False)):
+        ss = js.helix_steady_state(h, js.RotatingField(1.0, s * float(fwd.omega)),
+                                   asynchronous=False)
+        assert bool(ss.synchronous) is sync
