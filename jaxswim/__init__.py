@@ -90,6 +90,8 @@ from ._helix import helix_resistance as helix_resistance
 from ._helix import helix_simulate as helix_simulate
 from ._helix import helix_steady_state as helix_steady_state
 from ._helix import helix_step_out as helix_step_out
+from ._helix import helix_reduced as helix_reduced
+from ._helix import ReducedHelix as ReducedHelix
 from ._helix_design import HelixDesignResult as HelixDesignResult
 from ._helix_design import optimize_helix as optimize_helix
 
@@ -178,6 +180,8 @@ __all__ = [
     "helix_simulate",
     "helix_steady_state",
     "helix_step_out",
+    "helix_reduced",
+    "ReducedHelix",
     "HelixDesignResult",
     "optimize_helix",
 ]

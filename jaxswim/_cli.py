@@ -1022,6 +1022,9 @@ def _helix(args):
            "V_error": float(ss.V_error), "status": ss.status_name(), "reason": ss.reason(),
            "stable": bool(ss.stable) if bool(ss.synchronous) else None,
            "slip_period": None if bool(ss.synchronous) else float(ss.slip_period)}
+    red = js.helix_reduced(h, f)
+    out["reduced"] = {"V": float(red.V_mean), "spin": float(red.spin),
+                      "step_out_omega": float(red.step_out_omega)}
     names = ("radius", "pitch", "turns", "cargo", "gamma")
     if args.step_out:
         so = js.helix_step_out(h, f, start=args.start)
@@ -1054,6 +1057,8 @@ def _helix(args):
     if args.step_out:
         print(f"  step-out frequency {_fmt(out['step_out_omega'])} "
               f"({out['step_out_status']})")
+    print(f"  reduced axisymmetric model: V {_fmt(out['reduced']['V'])}, step-out "
+          f"{_fmt(out['reduced']['step_out_omega'])}")
     if out.get("grad"):
         for k, g in out["grad"].items():
             print(f"  d{k}/d: " + ", ".join(f"{p} {_fmt(v)}" for p, v in g.items()))

@@ -191,6 +191,55 @@ def resistance(helix: Helix):
     return helix_resistance(helix) + cargo_resistance(helix)
 
 
+class ReducedHelix(eqx.Module):
+    """The reduced axisymmetric model of a helix swimmer (the textbook limit): only the axial
+    couple of the resistance, ``a = R[U_z, U_z]``, ``b = R[U_z, W_z]``, ``c = R[W_z, W_z]``.
+
+    - ``V``: the synchronous speed ``-(b / a) omega``;
+    - ``step_out_omega``: ``|m_perp| B0 sin(cone) / C_eff``, ``C_eff = c - b^2 / a``;
+    - ``spin``: the mean spin, ``omega`` below step-out and Adler's
+      ``omega - sqrt(omega^2 - omega_so^2)`` above it;
+    - ``V_mean``: ``-(b / a) spin``, the mean speed of the reduced model;
+    - ``a``, ``b``, ``c``, ``C_eff``.
+    """
+
+    V: jax.Array
+    step_out_omega: jax.Array
+    spin: jax.Array
+    V_mean: jax.Array
+    a: jax.Array
+    b: jax.Array
+    c: jax.Array
+    C_eff: jax.Array
+
+
+def helix_reduced(helix: Helix, field: RotatingField) -> ReducedHelix:
+    """The reduced axisymmetric model's speed and step-out frequency (``docs/theory/helix.md``,
+    "The textbook limit"): a closed form from the exact 6x6 resistance, exact for a helix
+    whose axis stays on ``e_z``; a finite helix departs by ``O(n^-2)`` in its turns ``n``.
+    Traceable; batched inputs give batched outputs."""
+    _config.ensure_x64()
+    _check_pair(helix, field, "helix_reduced")
+    shape = _broadcast(helix, field)
+    if shape != ():
+        h, f = _flatten(helix, field, shape)
+        out = jax.vmap(_reduced)(h, f)
+        return jax.tree_util.tree_map(lambda x: x.reshape(shape), out)
+    return _reduced(helix, field)
+
+
+def _reduced(helix, field):
+    R = resistance(helix)
+    a, b, c = R[2, 2], R[2, 5], R[5, 5]
+    C_eff = c - b * b / a
+    m = helix.moment
+    so = jnp.hypot(m[0], m[1]) * field.B0 * jnp.sin(field.cone) / C_eff
+    w = field.omega
+    spin = jnp.where(w <= so, w, w - jnp.sqrt(jnp.maximum(w**2 - so**2, 0.0)))
+    return ReducedHelix(V=-(b / a) * w, step_out_omega=so, spin=spin, V_mean=-(b / a) * spin,
+                        a=a, b=b, c=c, C_eff=C_eff)
+
+
 class _Body(eqx.Module):
     """What the dynamics need of one design: ``G`` (6, 3), the velocities ``(U, W)`` per
     unit torque (the torque columns of the mobility); ``m`` (3,); ``A`` (3, 3) the

@@ -67,25 +67,24 @@ def test_resistance_matches_quadrature(radius, pitch, turns, gamma):
     assert np.min(np.linalg.eigvalsh(R)) > 0
 
 
-def _reduced(h):
-    """The reduced axisymmetric model from the 6x6: a, b, c of the axial couple."""
-    R = np.asarray(H.resistance(h))
-    a, b, c = R[2, 2], R[2, 5], R[5, 5]
-    return a, b, c - b * b / a
-
-
 @pytest.fixture(scope="module")
 def textbook():
     """Synchronous speed and step-out of transversely magnetised helices of n turns, with
-    the reduced model's (batched: one program)."""
+    the reduced model's (batched: one program each)."""
     turns = np.array([4.0, 8.0, 16.0])
     helices = js.Helix(1.0, 3.0, jnp.asarray(turns), 3.0, moment=(1.0, 0.0, 0.0))
-    red = [_reduced(js.Helix(1.0, 3.0, n, 3.0)) for n in turns]
-    so_red = np.array([1.0 / ceff for _, _, ceff in red])
+    unit = js.helix_reduced(helices, js.RotatingField(1.0, 1.0))
+    # the reduced model by hand, from the 6x6 resistance: U = -(b/a) omega, m B0 / C_eff
+    R = [np.asarray(H.resistance(js.Helix(1.0, 3.0, n, 3.0))) for n in turns]
+    ceff = np.array([r[5, 5] - r[2, 5] ** 2 / r[2, 2] for r in R])
+    np.testing.assert_allclose(unit.step_out_omega, 1.0 / ceff, rtol=1e-14)
+    so_red = np.asarray(unit.step_out_omega)
     field = js.RotatingField(1.0, jnp.asarray(0.3 * so_red))
     ss = js.helix_steady_state(helices, field)
     so = js.helix_step_out(helices, field)
-    U_red = np.array([-(b / a) for a, b, _ in red]) * 0.3 * so_red
+    U_red = np.asarray(js.helix_reduced(helices, field).V)
+    np.testing.assert_allclose(U_red, [-(r[2, 5] / r[2, 2]) * 0.3 * s for r, s in zip(R, so_red)],
+                               rtol=1e-14)
     return turns, ss, so, U_red, so_red
 
 
