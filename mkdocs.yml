@@ -64,7 +64,7 @@ nav:
       - Optimisation: theory/optimisation.md
       - Field waveforms: theory/waveforms.md
       - Hydrodynamic interaction: theory/hydrodynamics.md
-      - The rigid helix in space: theory/helix.md
+      - Swimmers in space: theory/helix.md
       - Corrections to the paper: theory/corrections.md
   - Validation: validation.md
   - Benchmarks:

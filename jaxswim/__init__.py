@@ -92,6 +92,8 @@ from ._helix import helix_steady_state as helix_steady_state
 from ._helix import helix_step_out as helix_step_out
 from ._helix import helix_reduced as helix_reduced
 from ._helix import ReducedHelix as ReducedHelix
+from ._chain3d import planar_orbit_stability_3d as stability_in_space
+from ._chain3d import simulate3d as simulate_in_space
 from ._helix_design import HelixDesignResult as HelixDesignResult
 from ._helix_design import optimize_helix as optimize_helix
 
@@ -182,6 +184,8 @@ __all__ = [
     "helix_step_out",
     "helix_reduced",
     "ReducedHelix",
+    "stability_in_space",
+    "simulate_in_space",
     "HelixDesignResult",
     "optimize_helix",
 ]

@@ -1,0 +1,246 @@
+"""The chain in space: the cargo and its ``N`` links as rigid bodies with orientations in
+SO(3), joined by rotational springs, under a field in space (``docs/theory/helix.md``, "The
+chain in space").
+
+A :class:`~jaxswim.Chain` (RFT drag) is read as a spatial body: link ``j`` is a straight
+slender rod along its body ``x`` axis, magnetised along it (``h_j``); the cargo's head moment
+``h_head`` is along the cargo's ``x`` axis; the spring at joint ``j`` acts on the relative
+rotation of the two bodies it joins, with bending stiffness ``k_j`` about the two axes
+normal to the front body's axis and twist stiffness ``twist * k_j`` about it. A link's spin
+about its own axis has the rotational drag ``axial_drag * c_n l^3 / 12`` (a stand-in: RFT
+gives none; any positive value is exact for motions without spin, the planar ones among
+them; equal to the bending drag by default, so that the twist is no stiffer than the bend).
+
+State: joint 0's position ``x`` (3,) and the unit quaternions of the cargo and of every link
+(``(N + 1, 4)``, body to lab). The twists solve the ``3 N + 6`` balance equations (the planar
+chain's rows, each now a 3-vector): total force, total torque about joint 0, and for every
+joint the torque about it on the bodies in front plus the spring's. With every moment, the
+field and the state in the x-y plane, the motion stays in the plane and equals the planar
+engine's (``tests/test_chain3d.py`` holds the rates to round-off).
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+
+from . import _config
+from ._chain import Chain, as_chain
+from ._dynamics import drive
+from ._so3 import quat_rate, quat_to_matrix
+
+
+def _log_rotation(R):
+    """The rotation vector of a rotation matrix (angle below pi), smooth at the identity."""
+    c = jnp.clip(0.5 * (jnp.trace(R) - 1.0), -1.0, 1.0)
+    v = 0.5 * jnp.stack([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    s2 = v @ v  # sin^2 of the angle
+    small = s2 < 1e-6
+    s = jnp.sqrt(jnp.where(small, 1.0, s2))
+    angle = jnp.arctan2(s, c)
+    # angle / sin(angle), with its series near 0
+    factor = jnp.where(small, 1.0 + s2 / 6.0 + 3.0 * s2**2 / 40.0, angle / s)
+    return factor * v
+
+
+def field_in_space(ch: Chain, t):
+    """The drive in the lab frame at time ``t``: ``B0 (cos psi, sin psi, 0)`` for a field
+    direction ``psi``, ``B0 (b_x, b_y, 0)`` for a coil field."""
+    p = drive(ch, ch.omega * t)
+    if jnp.ndim(p) == 0:
+        return ch.B0 * jnp.stack([jnp.cos(p), jnp.sin(p), jnp.zeros_like(p)])
+    return ch.B0 * jnp.stack([p[0], p[1], jnp.zeros_like(p[0])])
+
+
+def balance3d(ch: Chain, Qs, twist_rates, B, *, twist=1.0, axial_drag=1.0):
+    """Residual (3N + 6,) of the balance at orientations ``Qs`` (N + 1, 3, 3) (cargo first)
+    and unknowns ``twist_rates = (U_0, W_c, W_1..W_N)`` (3N + 6,) in the field ``B`` (3,):
+    linear in the unknowns (the rows of :func:`jaxswim._dynamics.balance`, as 3-vectors,
+    same scaling)."""
+    N = ch.l.shape[0]
+    U0 = twist_rates[:3]
+    W = twist_rates[3:].reshape(N + 1, 3)
+    Qc, QL = Qs[0], Qs[1:]
+    t_hat = QL[:, :, 0]  # link axes (N, 3)
+    seg = ch.l[:, None] * t_hat
+    start = jnp.cumsum(seg, axis=0) - seg  # joint j's position from joint 0 (N, 3)
+    centre = start + 0.5 * seg
+    dseg = ch.l[:, None] * jnp.cross(W[1:], t_hat)
+    v = U0 + (jnp.cumsum(dseg, axis=0) - dseg) + 0.5 * dseg
+    c_t = 2 * math.pi * ch.mu / ch.gamma
+    c_n = 2 * c_t
+    vt = jnp.sum(v * t_hat, axis=-1, keepdims=True)
+    f = -ch.l[:, None] * (c_t * vt * t_hat + c_n * (v - vt * t_hat))
+    Wt = jnp.sum(W[1:] * t_hat, axis=-1, keepdims=True)
+    spin_drag = axial_drag * c_n * ch.l**3 / 12  # a stand-in: RFT has no axial torque
+    M = -(c_n * ch.l**3 / 12)[:, None] * (W[1:] - Wt * t_hat) - spin_drag[:, None] * Wt * t_hat
+    M = M + ch.h[:, None] * jnp.cross(t_hat, B)
+    r_c = -ch.r * Qc[:, 0]
+    v_c = U0 + jnp.cross(W[0], r_c)
+    f_c = -6 * math.pi * ch.mu * ch.r * v_c
+    M_c = -8 * math.pi * ch.mu * ch.r**3 * W[0] + ch.h_head * jnp.cross(Qc[:, 0], B)
+    link_torque = M + jnp.cross(centre, f)
+    cargo_torque = M_c + jnp.cross(r_c, f_c)
+    force = f_c + jnp.sum(f, axis=0)
+    total = cargo_torque + jnp.sum(link_torque, axis=0)
+    front_f = f_c + (jnp.cumsum(f, axis=0) - f)
+    front = cargo_torque + (jnp.cumsum(link_torque, axis=0) - link_torque) \
+        - jnp.cross(start, front_f)
+    # the spring at joint j on the front body (j: the cargo for j = 0, else link j): its
+    # stiffness in the front body's frame (twist about its x axis), on the rotation vector of
+    # the back link relative to it
+    Qf = Qs[:-1]
+    rel = jax.vmap(lambda a, b: _log_rotation(a.T @ b))(Qf, QL)  # front-body frame (N, 3)
+    stiff = jnp.stack([twist * ch.k, ch.k, ch.k], axis=-1)
+    spring = jnp.einsum("nij,nj->ni", Qf, stiff * rel)
+    joints = front + spring
+    # no cargo: joint 0's spring holds link 1 to the cargo's orientation at once (as in the
+    # planar engine: the cargo is a drag-free point, its rotation rate that of link 1)
+    joints = joints.at[0].set(jnp.where(ch.r > 0, joints[0],
+                                        (W[1] - W[0]) * ch.l[0] ** 3))
+    scale = ch.gamma / (2 * math.pi * ch.mu)
+    return scale * jnp.concatenate([-force, -total, joints.ravel()])
+
+
+def twists3d(ch: Chain, Qs, B, **kw):
+    """The unknowns ``(U_0, W_c, W_1..W_N)`` (3N + 6,) at orientations ``Qs`` (N+1, 3, 3) in
+    the field ``B`` (3,): the balance is linear in them (its Jacobian by autodiff)."""
+    n = 3 * ch.l.shape[0] + 6
+    zero = jnp.zeros(n)
+    A = jax.jacfwd(lambda u: balance3d(ch, Qs, u, B, **kw))(zero)
+    return jnp.linalg.solve(A, -balance3d(ch, Qs, zero, B, **kw))
+
+
+def vector_field3d(t, y, args):
+    """diffrax vector field of ``y = (x (3), quaternions (N + 1, 4) flattened)``; ``args``:
+    ``(chain, twist, axial_drag)``. The quaternions carry the pull ``lam (1 - |q|^2) q`` back
+    onto the unit sphere (``lam = omega``)."""
+    ch, twist, axial_drag = args
+    N = ch.l.shape[0]
+    q = y[3:].reshape(N + 1, 4)
+    Qs = jax.vmap(quat_to_matrix)(q)
+    u = twists3d(ch, Qs, field_in_space(ch, t), twist=twist, axial_drag=axial_drag)
+    W = u[3:].reshape(N + 1, 3)
+    lam = ch.omega
+    dq = jax.vmap(quat_rate)(q, W) + lam * (1 - jnp.sum(q * q, axis=1, keepdims=True)) * q
+    return jnp.concatenate([u[:3], dq.ravel()])
+
+
+def planar_state(ch: Chain, q):
+    """The spatial state of the planar state ``q = (x, y, theta, phi_1..phi_N)``: joint 0 at
+    ``(x, y, 0)`` and the bodies turned about ``e_z`` by their absolute angles."""
+    beta = jnp.concatenate([q[2:3], q[2] + jnp.cumsum(q[3:])])
+    quats = jnp.stack([jnp.cos(beta / 2), jnp.zeros_like(beta), jnp.zeros_like(beta),
+                       jnp.sin(beta / 2)], axis=1)
+    return jnp.concatenate([q[:2], jnp.zeros(1), quats.ravel()])
+
+
+def simulate3d(model, t1, *, y0=None, ts=None, twist=1.0, axial_drag=1.0, rtol=1e-11,
+               atol=1e-13, max_steps=1_000_000):
+    """Integrate the chain in space from ``y0`` (default: rest, every body along ``+x``) to
+    ``t1`` (diffrax Tsit5). Returns ``(ts, ys)``, ``ys`` (n, 3 + 4 (N + 1))."""
+    import diffrax
+
+    _config.ensure_x64()
+    ch = as_chain(model)
+    if ch.hydrodynamics.kind != "rft":
+        raise ValueError("the chain in space has RFT drag only; got hydrodynamics="
+                         f"{ch.hydrodynamics.kind!r}")
+    N = ch.l.shape[0]
+    if y0 is None:
+        y0 = planar_state(ch, jnp.zeros(N + 3))
+    t1 = jnp.asarray(t1, jnp.float64)
+    ts = jnp.stack([jnp.zeros(()), t1]) if ts is None else jnp.asarray(ts, jnp.float64)
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(vector_field3d), diffrax.Tsit5(), 0.0, t1, dt0=None,
+        y0=jnp.asarray(y0, jnp.float64), args=(ch, twist, axial_drag),
+        stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
+        saveat=diffrax.SaveAt(ts=ts), max_steps=max_steps)
+    return sol.ts, sol.ys
+
+
+
+#: Out-of-plane multipliers within this of |mu| = 1 are neutral.
+NEUTRAL_TOL = 1e-9
+
+
+def _perturbed_start(y0, delta, N):
+    """``y0`` with each body turned by the rotation vector ``delta[i]`` (lab frame)."""
+    from ._so3 import quat_mul, quat_of_vector
+
+    q = y0[3:].reshape(N + 1, 4)
+    q = jax.vmap(lambda d, qi: quat_mul(quat_of_vector(d), qi))(delta.reshape(N + 1, 3), q)
+    return jnp.concatenate([y0[:3], q.ravel()])
+
+
+def planar_orbit_stability_3d(model, *, twist=1.0, axial_drag=1.0, rtol=1e-11):
+    """Floquet multipliers of the planar periodic orbit in space: the chain's collocation
+    orbit (``steady_state``'s), started as a spatial state at ``t = 0`` and integrated over
+    one period by the chain in space, with the monodromy of the bodies' rotation vectors by
+    forward-mode differentiation (diffrax ``ForwardMode``).
+
+    The orbit is symmetric under the reflection ``z -> -z``, so the monodromy splits into
+    the in-plane block (the ``z`` components: the planar engine's ``N + 1`` multipliers) and
+    the out-of-plane block (the ``x, y`` components, ``2 (N + 1)``: tilts of the bodies out
+    of the plane and the links' twists). ``stable_3d``: every out-of-plane multiplier has
+    ``|mu| < 1``. The twist modes depend on the stand-in ``twist`` and ``axial_drag``; they
+    decay for any positive values. Needs a cargo (``r > 0``).
+
+    One out-of-plane multiplier has come out as 1 to round-off in every design tried (its
+    eigenvector turns the whole swimmer about its long axis): a neutral mode, on which the
+    linear analysis says nothing. ``stable_3d`` is therefore ``True`` when every other
+    out-of-plane multiplier has ``|mu| < 1 - NEUTRAL_TOL`` and none exceeds ``1 +
+    NEUTRAL_TOL``, ``False`` when one exceeds it, and the count of neutral ones is reported.
+
+    **Returns:** ``dict(in_plane=(N+1,), out_of_plane=(2N+2,), stable_3d=bool,
+    neutral=int, return_error=float, coupling=float)`` (``return_error``: how far the
+    integrated orbit is from returning, max over the bodies' rotation vectors;
+    ``coupling``: the largest in-plane/out-of-plane entry of the monodromy, 0 by symmetry).
+    """
+    from ._collocation import default_nodes, periodic_orbit
+
+    _config.ensure_x64()
+    ch = as_chain(model)
+    if ch.hydrodynamics.kind != "rft":
+        raise ValueError("the chain in space has RFT drag only; got hydrodynamics="
+                         f"{ch.hydrodynamics.kind!r}")
+    if not float(ch.r) > 0:
+        raise ValueError(f"planar_orbit_stability_3d needs a cargo (r > 0); got r={float(ch.r)!r}")
+    N = ch.l.shape[0]
+    tau, A, *_ = periodic_orbit(ch, default_nodes(float(ch.epsilon)))
+    a0 = A[0]  # tau = 0
+    y0 = planar_state(ch, jnp.concatenate([jnp.zeros(2), a0]))
+    T = 2 * math.pi / ch.omega
+    return _stability(ch, y0, T, twist, axial_drag, rtol, N)
+
+
+def _stability(ch, y0, T, twist, axial_drag, rtol, N):
+    import diffrax
+
+    from ._so3 import vee_asym
+
+    Q0 = jax.vmap(quat_to_matrix)(y0[3:].reshape(N + 1, 4))
+
+    def ret(delta):
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(vector_field3d), diffrax.Tsit5(), 0.0, T, dt0=None,
+            y0=_perturbed_start(y0, delta, N), args=(ch, twist, axial_drag),
+            stepsize_controller=diffrax.PIDController(rtol=rtol, atol=rtol * 1e-2),
+            adjoint=diffrax.ForwardMode(), max_steps=1_000_000)
+        QT = jax.vmap(quat_to_matrix)(sol.ys[-1, 3:].reshape(N + 1, 4))
+        return jax.vmap(lambda a, b: vee_asym(a @ b.T))(QT, Q0).ravel()
+
+    zero = jnp.zeros(3 * (N + 1))
+    M = jax.jit(jax.jacfwd(ret))(zero)
+    err = float(jnp.max(jnp.abs(jax.jit(ret)(zero))))
+    iz = jnp.arange(N + 1) * 3 + 2
+    ixy = jnp.sort(jnp.concatenate([jnp.arange(N + 1) * 3, jnp.arange(N + 1) * 3 + 1]))
+    mz = jnp.linalg.eigvals(M[jnp.ix_(iz, iz)])
+    mxy = jnp.linalg.eigvals(M[jnp.ix_(ixy, ixy)])
+    size = jnp.abs(mxy)
+    neutral = jnp.abs(size - 1) <= NEUTRAL_TOL
+    return dict(in_plane=mz, out_of_plane=mxy,
+                stable_3d=bool(jnp.all(neutral | (size < 1))), neutral=int(jnp.sum(neutral)),
+                return_error=err, coupling=float(jnp.max(jnp.abs(M[jnp.ix_(iz, ixy)]))))
