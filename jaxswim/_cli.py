@@ -81,6 +81,10 @@ def _build_parser():
                      "integrator_failed")
     sim.add_argument("--grad", action="store_true",
                      help="also d(V, X, P, eta)/d(omega, alpha, delta)")
+    sim.add_argument("--stability-3d", action="store_true",
+                     help="also the Floquet multipliers of the orbit in space (out-of-plane "
+                     "tilts and twists; RFT only): JSON keys stable_3d, out_of_plane_radius, "
+                     "neutral_modes")
     sim.add_argument("--throw", action="store_true", help="exit with code 1 and the reason when the result failed (default: report its "
                     "status and reason, exit 0)")
     sim.add_argument("--grad-method", default="implicit",
@@ -337,6 +341,8 @@ def _simulate(args):
     if why is not None:
         out["unstable_orbit" if why == "unstable" else "other_stable_orbit"] = earlier
     _report_status(out, args.throw, f"residual {float(ss.residual):.1e}")
+    if args.stability_3d:
+        out.update(_stability_3d(sw, why))
     if args.grad and why is not None:
         # the gradients differentiate the collocation orbit, which is not the one reported
         out["grad"] = None
@@ -377,6 +383,12 @@ def _simulate(args):
         print(f"  (error estimate of V: {out['V_error']:.2e}"
               + ("; larger than 1e-3 |V|: V is round-off" if out["status"] == "imprecise"
                  else "") + ")")
+    if args.stability_3d and out["stable_3d"] is None:
+        print(f"  stability in space {out['stable_3d_reason']}")
+    elif args.stability_3d:
+        print(f"  in space: {'stable' if out['stable_3d'] else 'UNSTABLE'} out of the plane "
+              f"(largest out-of-plane |mu| = {out['out_of_plane_radius']:.4g}; "
+              f"{out['neutral_modes']} neutral mode(s), |mu| = 1)")
     if args.grad and out["grad"] is None:
         print(f"  gradients {out['grad_reason']}")
     elif args.grad:
@@ -1065,6 +1077,23 @@ def _helix(args):
     if out["reason"]:
         print(f"  {out['reason']}")
     return 0
+
+
+def _stability_3d(sw, why):
+    """The JSON keys of the orbit's stability in space (``js.stability_in_space``)."""
+    import jaxswim as js
+
+    if sw.hydrodynamics.kind != "rft":
+        raise ValueError(f"--stability-3d needs --hydrodynamics rft (the chain in space has "
+                         f"RFT drag only); got --hydrodynamics={sw.hydrodynamics.kind}")
+    if why is not None:  # the collocation orbit is not the one reported
+        return {"stable_3d": None, "stable_3d_reason": "refused: the orbit reported is not "
+                "the collocation orbit the spatial monodromy starts from"}
+    r = js.stability_in_space(sw)
+    mu = np.abs(np.asarray(r["out_of_plane"]))
+    rest = mu[np.abs(mu - 1) > 1e-9]
+    return {"stable_3d": bool(r["stable_3d"]), "neutral_modes": int(r["neutral"]),
+            "out_of_plane_radius": float(rest.max()) if rest.size else None}
 
 
 def _radius(ss):

@@ -80,3 +80,15 @@ def test_in_plane_multipliers_equal_the_planar_engine():
                                np.sort(np.abs(np.asarray(ss.floquet))), rtol=1e-7, atol=1e-14)
     assert r["coupling"] == 0.0 and r["return_error"] < 1e-10
     assert r["neutral"] == 1 and r["stable_3d"]
+
+
+@pytest.mark.slow
+def test_cli_stability_3d(capsys):
+    import json
+
+    from jaxswim._cli import main
+
+    rc = main(["--no-cache", "simulate", "--stability-3d", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["stable_3d"] is True and out["neutral_modes"] == 1
+    assert 0 < out["out_of_plane_radius"] < 1
