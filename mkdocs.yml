@@ -52,7 +52,7 @@ nav:
       - Tail profiles: guides/profiles.md
       - Field waveforms: guides/waveforms.md
       - Hydrodynamic interaction: guides/hydrodynamics.md
-      - Rigid helices in space: guides/helix.md
+      - Swimmers in space: guides/helix.md
       - Sweeps across devices and hosts: guides/sweeps.md
       - The command line: guides/cli.md
   - Theory:
