@@ -3,7 +3,8 @@ equilibrium by Newton on SO(3)) against a vmapped diffrax time integration from 
 same accuracy, side by side in one run.
 
 The designs: ``B`` helices with random radius, pitch, turns, cargo and moment direction
-(seeded), each at 0.5 of its reduced model's step-out frequency (synchronous). The peer is
+(seeded), each at 0.5 of its reduced model's step-out frequency (synchronous, all but the
+few the table counts: those are timed too, and left out of the error columns). The peer is
 the same rotating-frame dynamics integrated from rest (diffrax Tsit5, ``rtol = 1e-10``) for
 ``SETTLE`` magnetic times, the speed read at the end: its error against the equilibrium's
 speed is measured and reported, so that "the same accuracy" is a number, not a claim.
@@ -121,7 +122,7 @@ def main(argv=None):
         peer = integration_peer(settle)
         t_peer, all_peer = timed(lambda: peer(hp, fp)[0])
         V_peer, steps = peer(hp, fp)
-        err = np.abs(np.asarray(V_peer) / np.asarray(ss.V[:B_peer]) - 1)
+        err = np.abs(np.asarray(V_peer) / np.asarray(ss.V[:B_peer]) - 1)[ok[:B_peer]]
         rows.append(dict(settle_magnetic_times=settle, designs=B_peer, median_s=t_peer,
                          times_s=all_peer, designs_per_s=B_peer / t_peer,
                          median_rel_error=float(np.median(err)),
@@ -135,7 +136,10 @@ def main(argv=None):
         source=source_info(os.path.join(HERE, "..", "jaxswim")),
         synchronous=dict(designs=B, median_s=t_sync, times_s=all_sync,
                          designs_per_s=rate_sync, synchronous_fraction=float(np.mean(ok)),
-                         max_residual=float(np.max(np.asarray(ss.residual)))),
+                         not_synchronous=int(np.sum(~ok)),
+                         not_synchronous_status=[str(n) for n in
+                                                 np.asarray(ss.status_name())[~ok]],
+                         max_residual=float(np.max(np.asarray(ss.residual)[ok]))),
         integration=rows,
         ratio=[rate_sync / r["designs_per_s"] for r in rows])
     os.makedirs(os.path.join(HERE, "results"), exist_ok=True)
@@ -148,7 +152,8 @@ def main(argv=None):
              f"jax {jax.__version__}; median of {REPEATS}):", "",
              "| method | designs/s | error of V |", "|---|---|---|",
              f"| relative equilibrium (Newton on SO(3), vmapped) | {rate_sync:.4g} | "
-             f"residual <= {out['synchronous']['max_residual']:.1e} |"]
+             f"residual <= {out['synchronous']['max_residual']:.1e} "
+             f"({B - out['synchronous']['not_synchronous']}/{B} synchronous) |"]
     for r, q in zip(rows, out["ratio"]):
         lines.append(f"| diffrax from rest, {r['settle_magnetic_times']:g} magnetic times "
                      f"(vmapped, {r['designs']} designs) | {r['designs_per_s']:.4g} "
