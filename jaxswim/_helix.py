@@ -491,20 +491,22 @@ def _branch_residual(y, p):
     return W - y[2] * jnp.asarray(_EZ)
 
 
-def _branch_newton(p, y0, tol, max_iterations):
-    """Newton on :func:`_branch_residual` (no derivatives); ``(y, |r| / omega, its)``."""
+def _newton(residual, y0, p, tol, max_iterations, max_rotation=math.inf):
+    """Newton on ``residual(y, p) = 0`` for a small vector ``y`` whose first three entries are
+    a rotation vector and whose last is a frequency (no derivatives): each step is limited
+    to a rotation of ``max_rotation`` [rad]; stops when the step, ``|d rotation| + |d omega|
+    / |omega|``, is below ``tol``. Returns ``(y, last step, iterations)``."""
 
     def cond(c):
         return (c[1] > tol) & (c[2] < max_iterations)
 
     def step(c):
         y, _, it = c
-        r = _branch_residual(y, p)
-        J = jax.jacfwd(_branch_residual)(y, p)
-        dy = -jnp.linalg.solve(J, r)
-        y = y + jnp.where(jnp.all(jnp.isfinite(dy)), dy, 0.0)
-        err = jnp.linalg.norm(_branch_residual(y, p)) / jnp.abs(y[2])
-        return y, jnp.where(jnp.isfinite(err), err, jnp.inf), it + 1
+        dy = -jnp.linalg.solve(jax.jacfwd(residual)(y, p), residual(y, p))
+        dy = jnp.where(jnp.all(jnp.isfinite(dy)), dy, 0.0)
+        dy = dy / jnp.maximum(jnp.linalg.norm(dy[:-1]) / max_rotation, 1.0)
+        size = jnp.linalg.norm(dy[:-1]) + jnp.abs(dy[-1]) / jnp.abs(y[-1])
+        return y + dy, jnp.where(jnp.isfinite(size), size, jnp.inf), it + 1
 
     return jax.lax.while_loop(cond, step, (y0, jnp.asarray(jnp.inf), jnp.asarray(0)))
 
@@ -576,7 +578,7 @@ def _step_out(helix, field, start, tol):
 
     # the way omega increases along the branch: one turn each way
     def turn(Q_ref, y, th):
-        yn, err, _ = _branch_newton((helix_c, field_c, Q_ref, th), y, 1e-12, 30)
+        yn, err, _ = _newton(_branch_residual, y, (helix_c, field_c, Q_ref, th), 1e-12, 30)
         Qn = rot_z(th) @ expso3(jnp.stack([yn[0], yn[1], 0.0])) @ Q_ref
         return Qn, yn, err
 
@@ -601,24 +603,9 @@ def _step_out(helix, field, start, tol):
     # Newton on the fold system from the last point before the fold
     p_c = (helix_c, field_c, Q_ref)
 
-    def fcond(c):
-        return (c[1] > tol) & (c[2] < FOLD_ITERATIONS)
-
-    def fstep(c):
-        z, _, it = c
-        r = _fold_residual(z, p_c)
-        J = jax.jacfwd(_fold_residual)(z, p_c)
-        dz = -jnp.linalg.solve(J, r)
-        dz = jnp.where(jnp.all(jnp.isfinite(dz)), dz, 0.0)
-        # a step of at most one march turn: the fold is within one turn of the start
-        big = jnp.maximum(jnp.linalg.norm(dz[:3]) / STEP_OUT_TURN, 1.0)
-        dz = dz / big
-        size = jnp.linalg.norm(dz[:3]) + jnp.abs(dz[3]) / jnp.abs(z[3])
-        return z + dz, jnp.where(jnp.isfinite(size), size, jnp.inf), it + 1
-
+    # (a step of at most one march turn: the fold is within one turn of the start)
     z0 = jnp.concatenate([jnp.zeros(3), y[2:3]])
-    z, err, _ = jax.lax.while_loop(fcond, fstep, (z0, jnp.asarray(jnp.inf),
-                                                  jnp.asarray(0)))
+    z, err, _ = _newton(_fold_residual, z0, p_c, tol, FOLD_ITERATIONS, STEP_OUT_TURN)
     z = jax.lax.stop_gradient(z)
     res = jnp.max(jnp.abs(_fold_residual(z, p_c)[:3])) / jnp.abs(z[3])
     # the fold as a function of the design: exact derivatives of every order
