@@ -139,7 +139,7 @@ FILE_SECONDS = {"test_optimize.py": 300, "test_waveforms.py": 220, "test_chain.p
                 "test_hydro.py": 110, "test_gradients.py": 100, "test_profiles.py": 100,
                 "test_hang.py": 70, "test_stability.py": 60, "test_design.py": 60,
                 "test_results.py": 60, "test_sweep.py": 60, "test_inputs.py": 60,
-                "test_traced_validity.py": 40}
+                "test_traced_validity.py": 40, "test_helix.py": 30, "test_chain3d.py": 10}
 
 
 @pytest.hookimpl(tryfirst=True)

@@ -69,8 +69,8 @@ def test_resistance_matches_quadrature(radius, pitch, turns, gamma):
 
 @pytest.fixture(scope="module")
 def textbook():
-    """Synchronous speed and step-out of transversely magnetised helices of n turns, with
-    the reduced model's (batched: one program each)."""
+    """Synchronous speeds of transversely magnetised helices of n turns, with the reduced
+    model's (batched: one program)."""
     turns = np.array([4.0, 8.0, 16.0])
     helices = js.Helix(1.0, 3.0, jnp.asarray(turns), 3.0, moment=(1.0, 0.0, 0.0))
     unit = js.helix_reduced(helices, js.RotatingField(1.0, 1.0))
@@ -81,28 +81,38 @@ def textbook():
     so_red = np.asarray(unit.step_out_omega)
     field = js.RotatingField(1.0, jnp.asarray(0.3 * so_red))
     ss = js.helix_steady_state(helices, field)
-    so = js.helix_step_out(helices, field)
     U_red = np.asarray(js.helix_reduced(helices, field).V)
     np.testing.assert_allclose(U_red, [-(r[2, 5] / r[2, 2]) * 0.3 * s for r, s in zip(R, so_red)],
                                rtol=1e-14)
-    return turns, ss, so, U_red, so_red
+    return turns, ss, helices, field, U_red, so_red
+
+
+def _order(turns, d):
+    """Fitted order p of |d| ~ n^-p."""
+    return -np.polyfit(np.log(turns), np.log(np.abs(d)), 1)[0]
 
 
 def test_textbook_limit(textbook):
-    turns, ss, so, U_red, so_red = textbook
-    assert all(s == "synchronous" for s in ss.regime_name())
-    assert all(s == "converged" for s in so.status_name())
-    dV = np.abs(np.asarray(ss.V) / U_red - 1)
-    dso = np.abs(np.asarray(so.omega) / so_red - 1)
     # the wobble of a finite helix: the departure falls as n^-2 (fitted order 2 +- 0.15)
-    for d in (dV, dso):
-        order = -np.polyfit(np.log(turns), np.log(d), 1)[0]
-        assert 1.85 < order < 2.15, (d, order)
-    assert dV[-1] < 1e-3 and dso[-1] < 1e-3
+    turns, ss, _, _, U_red, _ = textbook
+    assert all(s == "synchronous" for s in ss.regime_name())
+    dV = np.asarray(ss.V) / U_red - 1
+    assert 1.85 < _order(turns, dV) < 2.15, dV
+    assert abs(dV[-1]) < 1e-3
+
+
+@pytest.mark.slow
+def test_textbook_step_out(textbook):
+    turns, _, helices, field, _, so_red = textbook
+    so = js.helix_step_out(helices, field)
+    assert all(s == "converged" for s in so.status_name())
+    dso = np.asarray(so.omega) / so_red - 1
+    assert 1.85 < _order(turns, dso) < 2.15, dso
+    assert abs(dso[-1]) < 1e-3
 
 
 def test_synchronous_is_an_equilibrium_and_power_is_dissipated(textbook):
-    _, ss, _, _, so_red = textbook
+    _, ss, _, _, _, so_red = textbook
     assert np.all(np.asarray(ss.residual) <= 1e-12)
     np.testing.assert_allclose(ss.spin, 0.3 * so_red, rtol=1e-12)  # turns with the field
     np.testing.assert_allclose(ss.P, ss.P_dissipation, rtol=1e-12)
