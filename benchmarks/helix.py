@@ -3,8 +3,8 @@ equilibrium by Newton on SO(3)) against a vmapped diffrax time integration from 
 same accuracy, side by side in one run.
 
 The designs: ``B`` helices with random radius, pitch, turns, cargo and moment direction
-(seeded), each at 0.5 of its reduced model's step-out frequency (synchronous, all but the
-few the table counts: those are timed too, and left out of the error columns). The peer is
+(seeded), each at 0.5 of its step-out frequency with the axis held on e_z (synchronous,
+all but the few the table counts: those are timed too, and left out of the error columns). The peer is
 the same rotating-frame dynamics integrated from rest (diffrax Tsit5, ``rtol = 1e-10``) for
 ``SETTLE`` magnetic times, the speed read at the end: its error against the equilibrium's
 speed is measured and reported, so that "the same accuracy" is a number, not a claim.
@@ -48,12 +48,12 @@ def designs(B, seed=0):
     h = js.Helix(jnp.asarray(radius), jnp.asarray(pitch), jnp.asarray(turns),
                  jnp.full(B, 3.0), cargo=jnp.asarray(cargo), moment=jnp.asarray(moment),
                  mu=jnp.ones(B))
-    # 0.5 of the reduced model's step-out frequency G_zz |m_perp| B0
+    # 0.5 of the step-out frequency with the axis held on e_z (B0 = 1)
     import jax
 
-    G = jax.vmap(lambda hh: H._body(hh).G)(h)
-    est = np.asarray(G[:, 5, 2]) * np.hypot(moment[:, 0], moment[:, 1])
-    return H._flatten(h, js.RotatingField(1.0, jnp.asarray(0.5 * est)), (B,))
+    unit = js.RotatingField(1.0, 1.0)
+    est = jax.vmap(lambda hh: H._estimated_step_out(H._body(hh), unit))(h)
+    return H._flatten(h, js.RotatingField(1.0, 0.5 * est), (B,))
 
 
 def timed(fn):

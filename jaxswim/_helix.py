@@ -283,14 +283,21 @@ def _magnetic_rate(body: _Body, field: RotatingField):
     return jnp.linalg.norm(body.G[3:]) * jnp.linalg.norm(body.m) * field.B0
 
 
+def _estimated_step_out(body: _Body, field: RotatingField):
+    """The step-out frequency of the axis held on ``e_z``: ``G_zz |m_perp| B0 sin c``
+    (``G_zz`` the mobility's spin per axial torque). The starts, the slip period's guess and
+    the step-out search's fallback frequency use it; :func:`helix_reduced` is the closed
+    form of the textbook limit."""
+    m = body.m
+    return body.G[5, 2] * jnp.hypot(m[0], m[1]) * field.B0 * jnp.sin(field.cone)
+
+
 def _aligned_guess(body: _Body, field: RotatingField):
     """The reduced model's equilibrium: the axis along ``e_z``, the transverse moment
-    lagging the field by ``asin(omega / omega_so)`` (``omega_so`` its step-out frequency
-    ``G_zz |m_perp| B0 sin c``)."""
+    lagging the field by ``asin(omega / omega_so)`` (:func:`_estimated_step_out`)."""
     m = body.m
     beta = jnp.arctan2(m[1], m[0])
-    m_perp = jnp.hypot(m[0], m[1])
-    omega_so = body.G[5, 2] * m_perp * field.B0 * jnp.sin(field.cone)
+    omega_so = _estimated_step_out(body, field)
     ratio = field.omega / jnp.where(omega_so > 0, omega_so, 1.0)
     lag = jnp.where(omega_so > 0, jnp.arcsin(jnp.clip(ratio, 0.0, 1.0)), 0.5 * math.pi)
     return rot_z(-beta - lag)
@@ -564,9 +571,7 @@ class StepOut(eqx.Module):
 def _step_out(helix, field, start, tol):
     """One design's :class:`StepOut` (traceable)."""
     helix_c, field_c = jax.lax.stop_gradient((helix, field))
-    body_c = _body(helix_c)
-    m = body_c.m
-    est = body_c.G[5, 2] * jnp.hypot(m[0], m[1]) * field_c.B0 * jnp.sin(field_c.cone)
+    est = _estimated_step_out(_body(helix_c), field_c)
     low = eqx.tree_at(lambda f: f.omega, field_c, 0.3 * jnp.abs(est))
     both = jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), field_c, low)
     sync = jax.vmap(lambda f: _sync_state(helix_c, f, start=start, tol=NEWTON_TOL,
@@ -679,14 +684,12 @@ def _lab_vector_field(t, y, args):
 SETTLE_LENGTH = 40.0
 
 
-def _periods(body: _Body, field: RotatingField):
-    """The reduced model's slip period ``2 pi / s`` and spin period ``2 pi / (omega - s)``,
-    ``s = sqrt(omega^2 - omega_so^2)`` (taken at least ``omega / 20``)."""
-    m = body.m
-    omega_so = body.G[5, 2] * jnp.hypot(m[0], m[1]) * field.B0 * jnp.sin(field.cone)
+def _slip_period(body: _Body, field: RotatingField):
+    """The reduced model's slip period ``2 pi / s``, ``s = sqrt(omega^2 - omega_so^2)``
+    (taken at least ``omega / 20``): the shooting's first guess."""
+    omega_so = _estimated_step_out(body, field)
     slip = jnp.sqrt(jnp.maximum(field.omega**2 - omega_so**2, (field.omega / 20) ** 2))
-    spin = jnp.maximum(field.omega - slip, 1e-300)
-    return 2 * math.pi / slip, 2 * math.pi / spin
+    return 2 * math.pi / slip
 
 
 def _orbit_field(t, y, args):
@@ -738,7 +741,7 @@ def _asynchronous(helix: Helix, field: RotatingField, rtol, max_steps):
     q_s = sol.ys[-1, :4]
     q_s = q_s / jnp.sqrt(q_s @ q_s)
     settled = sol.result == diffrax.RESULTS.successful
-    T0 = _periods(body, field)[0]
+    T0 = _slip_period(body, field)
 
     def residual(z, q_ref):
         # the return (3) and the phase condition: no turn of the start about e_z (1)
