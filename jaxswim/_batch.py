@@ -7,7 +7,6 @@ import sys
 import time
 from typing import Callable
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -17,6 +16,7 @@ from . import _config
 from ._collocation import Collocation, collocation_steady_state, default_nodes
 from ._leading_order import leading_order
 from ._metrics import CONVERGED, INVALID, NOT_CONVERGED, RESULTS, STATUS_NAMES
+from ._programs import stored
 from ._design import Family, PaperCase
 from ._model import Swimmer
 
@@ -69,7 +69,7 @@ def as_family(case) -> Family:
     return case if isinstance(case, Family) else PaperCase(case)
 
 
-@eqx.filter_jit
+@stored("batch")
 def _chunk_eval(family, p, config, stability=False):
     return jax.vmap(lambda q: design_metrics(family, q, config, stability))(p)
 

@@ -552,6 +552,11 @@ def _filament(args):
             lo = leading_order(fam.chain(q))
             return jnp.stack([lo.V, lo.X, lo.P, lo.eta]), lo.status
 
+        from ._programs import Stored
+
+        # the chain's construction and the expansion as one stored program (jaxswim._programs)
+        metrics = Stored(metrics, "filament-leading-order", repr(fam))
+
     q = {k: jnp.asarray(v) for k, v in p.items()}
     out = {"links": fam.links, **{k: p[k] for k in fam.params}, "model": model}
     out["epsilon"] = args.epsilon
@@ -586,7 +591,7 @@ def _filament(args):
                   "--attractor finds that one (shooting from rest: minutes for many links)",
                   file=sys.stderr)
     else:
-        vals, status = jax.jit(metrics)(q)
+        vals, status = metrics(q)
     out.update({k: float(v) for k, v in zip(("V", "X", "P", "eta"), vals)})
     out["status"] = RESULTS.name(status)
     out["reason"] = RESULTS.message(status)
@@ -1123,6 +1128,11 @@ def _warning_line(message, category, filename, lineno, file=None, line=None):
 
 def main(argv=None) -> int:
     import warnings
+
+    # Before jaxlib's LAPACK kernels load scipy's OpenBLAS (which reads it once): its
+    # spinning threads slow the LU steps on a small machine (docs/benchmarks.md, "The
+    # chain"). A user's own setting wins.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
     shown, warnings.showwarning = warnings.showwarning, _warning_line
     try:

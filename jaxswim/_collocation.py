@@ -52,6 +52,7 @@ from ._leading_order import first_order_orbit
 from ._linalg import inverse
 from ._model import EPSILON_MAX, EPSILON_RULE
 from ._metrics import SteadyState, make_steady_state, raise_if_failed, status_code
+from ._programs import stored
 
 # (max |epsilon|, half-period nodes m): chosen so that the highest retained harmonic (m - 1)
 # is below 1e-7 of the largest over the benchmark box and the stiff corner, which keeps V and
@@ -464,7 +465,7 @@ def periodic_orbit(model, n: int, *, tol=1e-10, max_iterations=30,
     return _periodic_orbit(sw, n, tol=tol, max_iterations=max_iterations, solver=solver)
 
 
-@eqx.filter_jit
+@stored("periodic-orbit")
 def _periodic_orbit(sw: Chain, n: int, *, tol, max_iterations, solver):
     sw = tabulate(sw)  # the drag's table, once per design (Hydrodynamics(table=...))
     if not half_wave(sw) and isinstance(solver, FourierSolve):
@@ -611,7 +612,7 @@ def collocation_steady_state(model, config: Collocation | None = None, *,
     return _collocation_jit(sw, config, n, throw, stability)
 
 
-@eqx.filter_jit
+@stored("steady-state")
 def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool,
                      stability: bool = False) -> SteadyState:
     design, sw = sw, tabulate(sw)

@@ -44,6 +44,10 @@ def _guard_lapack_threads() -> bool:
 
 
 _guard_lapack_threads()
+# XLA's C++ log prints a warning for every executable loaded from the persistent compilation
+# cache ("Assume version compatibility. PjRt-IFRT does not track XLA executable versions"):
+# noise to a user. Errors still show; read once, when jaxlib loads; a user's setting wins.
+os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
 
 import jax  # noqa: E402
 
@@ -87,14 +91,23 @@ def default_cache_dir() -> str | None:
     return os.path.join(base, "jaxswim", "jax")
 
 
-def enable_compilation_cache(path: str | None = None) -> str | None:
+#: Environment variable that switches the stored traced programs off (``off``/``0``).
+PROGRAMS_ENV = "JAXSWIM_PROGRAMS"
+
+
+def enable_compilation_cache(path: str | None = None, programs: bool | None = None
+                             ) -> str | None:
     """Switch on JAX's persistent compilation cache, so that a repeated call with the same
-    shapes loads its compiled code from disk instead of compiling again (the CLI does this
-    on every call; ``jaxswim --no-cache`` or ``JAXSWIM_CACHE_DIR=off`` turns it off).
+    shapes loads its compiled code from disk instead of compiling again, and keep the
+    traced programs of jaxswim's entry points there too, so that it skips tracing as well
+    (:mod:`jaxswim._programs`; docs/benchmarks.md, "Start-up"). The CLI does this on every
+    call; ``jaxswim --no-cache`` or ``JAXSWIM_CACHE_DIR=off`` turns both off.
 
     **Arguments:** ``path``: the cache folder (created if missing); default
-    :func:`default_cache_dir`. **Returns:** the folder used, or ``None`` when disabled or
-    the folder cannot be created (then nothing is cached and a warning is printed).
+    :func:`default_cache_dir`. ``programs``: store the traced programs (default: yes,
+    unless ``$JAXSWIM_PROGRAMS`` is ``off`` or ``0``). **Returns:** the folder used, or
+    ``None`` when disabled or the folder cannot be created (then nothing is cached and a
+    warning is printed).
     """
     import os
     import sys
@@ -113,4 +126,9 @@ def enable_compilation_cache(path: str | None = None) -> str | None:
     # cache every compilation (the defaults skip those under 1 s, most of a CLI call's)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    from . import _programs
+
+    if programs is None:
+        programs = os.environ.get(PROGRAMS_ENV, "on").strip().lower() not in ("off", "0")
+    _programs.set_directory(path if programs else None)  # the traced programs (jax.export)
     return path

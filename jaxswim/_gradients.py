@@ -39,17 +39,19 @@ from __future__ import annotations
 import functools
 import math
 
-import diffrax
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _lazy
 from . import _config
 from ._collocation import Collocation, collocation_steady_state, default_nodes, periodic_orbit
 from ._dynamics import vector_field
 from ._metrics import CONVERGED
 from ._design import PaperCase
 from ._model import CASES, Swimmer, canonical_case, preset_swimmer
+
+diffrax = _lazy.module("diffrax")  # imported on first use (start-up time)
 
 METHODS = ("implicit", "reverse", "forward", "naive", "fd")
 PARAMETERS = PaperCase.params  # the family names its parameters once
@@ -98,7 +100,7 @@ def _periods(sw, n_nodes, from_rest, periods, solver, adjoint, rtol, atol, max_s
 
 
 # --------------------------------------------------------------------------- factory
-SOLVERS = {"kvaerno5": diffrax.Kvaerno5, "dopri8": diffrax.Dopri8, "tsit5": diffrax.Tsit5}
+SOLVERS = ("kvaerno5", "dopri8", "tsit5")  # diffrax.Kvaerno5, .Dopri8, .Tsit5
 
 
 def _swimmer(case_id, p):
@@ -211,7 +213,7 @@ class _CentralDifferences:
 @functools.lru_cache(maxsize=64)
 def _kernel(kind, params, solver, n_nodes, max_steps):
     _config.ensure_x64()
-    solver_cls = SOLVERS[solver]
+    solver_cls = getattr(diffrax, {"kvaerno5": "Kvaerno5", "dopri8": "Dopri8", "tsit5": "Tsit5"}[solver])
     idx = np.asarray([PARAMETERS.index(p) for p in params])
     config = Collocation(n=n_nodes)
 

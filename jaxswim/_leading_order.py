@@ -35,6 +35,7 @@ from ._chain import Chain, single_design
 from ._dynamics import (_state, angle_rates, dissipation, drive_value, magnetic_power,
                         rates_given_angle_rates)
 from ._metrics import RESULTS, straight_drag
+from ._programs import stored
 
 
 class LeadingOrder(eqx.Module):
@@ -153,7 +154,7 @@ def leading_order(model) -> LeadingOrder:
     return _leading_order_jit(single_design(model, "leading_order"))
 
 
-@eqx.filter_jit
+@stored("leading-order")
 def _leading_order_jit(sw: Chain) -> LeadingOrder:
     z0 = jnp.zeros(2 * sw.links + 3, dtype=jnp.float64)
     J, g, k, s_hat, a_hats = first_order(sw)

@@ -142,7 +142,7 @@ class Swimmer(eqx.Module):
         for name, value in (("omega", omega), ("alpha", alpha), ("delta", delta),
                             ("gamma", gamma)):
             check_range(name, value)
-        return preset_swimmer(CASES.index(case), omega, alpha, delta, gamma, epsilon)
+        return _preset_jit(CASES.index(case), omega, alpha, delta, gamma, epsilon)
 
     def scales(self, case) -> "Scales":
         """The units of ``case`` for this swimmer (Table I); see :class:`Scales`."""
@@ -206,6 +206,11 @@ def preset_swimmer(case_index, omega, alpha, delta, gamma, epsilon) -> Swimmer:
                    gamma=gamma, mu=one, k=alpha * math.pi / 6.0, h_tail=h_tail,
                    h_head=jnp.where(head, h0 * one, zero), B0=one, omega=omega,
                    epsilon=epsilon)
+
+
+# one program for the preset's dozen array operations: called eagerly (the CLI), each
+# would be its own small executable to load from the compilation cache (about 30 ms each)
+_preset_jit = jax.jit(preset_swimmer, static_argnums=0)
 
 
 def _check_preset(sw: Swimmer, case: str) -> None:

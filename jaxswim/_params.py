@@ -178,8 +178,9 @@ def _build(objective, family, model, n, use_log, memory_size, method="lbfgs"):
         ok = (m["status"] == 0) & jnp.isfinite(f) & ((f > 0) if use_log else True)
         return jnp.where(ok, h, -jnp.inf), (f, m)
 
+    key = None if callable(objective) else repr((objective, family, model, n))
     init, run, vg = _solver.build(h_fn, _solver.Box(len(family.design)), method=method,
-                                  memory_size=memory_size, use_log=use_log)
+                                  memory_size=memory_size, use_log=use_log, key=key)
 
     @jax.jit
     def log_hessian(x, args):

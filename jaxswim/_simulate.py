@@ -14,17 +14,19 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _lazy
 from . import _config
 from ._chain import as_chain, single_design
 from ._dynamics import angle_rates, psi, vector_field
 from ._leading_order import first_order_orbit
 from ._metrics import RESULTS, SteadyState, make_steady_state, raise_if_failed, status_code
+
+diffrax = _lazy.module("diffrax")  # imported on first use (start-up time)
 
 
 class Trajectory(eqx.Module):

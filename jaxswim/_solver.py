@@ -37,9 +37,12 @@ import sys
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
+from . import _lazy
 from ._metrics import RESULTS
+from ._programs import Stored
+
+optax = _lazy.module("optax")  # imported on first use (start-up time)
 
 #: the Armijo constant
 C1 = 1e-4
@@ -236,7 +239,7 @@ def _normal_part(v, y, held, groups):
 
 
 # ---------------------------------------------------------------------------- the loop
-def build(h_fn, feasible, *, method="lbfgs", memory_size=10, use_log=True):
+def build(h_fn, feasible, *, method="lbfgs", memory_size=10, use_log=True, key=None):
     """``(init, run, evaluate)`` of the multi-start loop for the objective ``h_fn``.
 
     - ``h_fn(x, args) -> (h, (f, metrics))``: the quantity maximised (``log f`` or ``f``;
@@ -249,6 +252,11 @@ def build(h_fn, feasible, *, method="lbfgs", memory_size=10, use_log=True):
     ``init(x0 (S, n), data, t0)`` makes the state of ``S`` starts; ``run(state, data, args,
     gtol, t0, stop, max_evals)`` (jitted) advances them until each has converged, stalled,
     or reached ``stop`` iterations or ``max_evals`` evaluations.
+
+    ``key``: a string naming everything ``h_fn`` closes over (its objective, model family
+    and model); given, ``init`` and ``run`` keep their lowered programs on disk
+    (:class:`jaxswim._programs.Stored`), so a new process skips tracing them. ``None``
+    (the default, and for a user's callable objective): plain ``jax.jit``.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}; got method={method!r}")
@@ -364,13 +372,14 @@ def build(h_fn, feasible, *, method="lbfgs", memory_size=10, use_log=True):
 
         return jax.lax.while_loop(cond, body, c)
 
-    @jax.jit
     def run(carry, data, args, gtol, t0, stop, max_evals):
         return jax.vmap(lambda c: loop(c, data, args, gtol, t0, stop, max_evals))(carry)
 
-    @jax.jit
     def init(x0, data, t0):
         return jax.vmap(lambda x: start(x, data, t0))(x0)
+
+    full = None if key is None else f"{key} {method} {memory_size} {use_log} {F!r}"
+    run, init = Stored(run, "solver-run", full), Stored(init, "solver-init", full)
 
     return init, run, vg
 

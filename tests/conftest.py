@@ -21,6 +21,10 @@ import os
 _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 os.environ["JAXSWIM_CACHE_DIR"] = os.environ.get("JAXSWIM_TEST_CACHE",
                                                  os.path.join(_ROOT, ".jax_cache"))
+# The stored traced programs (jaxswim._programs) save a repeated call's tracing; a test
+# session runs each program once from a clean clone, where storing only costs an export.
+# tests/test_programs.py switches them on where it tests them (also for subprocesses).
+os.environ["JAXSWIM_PROGRAMS"] = "off"
 
 import jax  # noqa: E402
 import pytest  # noqa: E402
@@ -139,7 +143,8 @@ FILE_SECONDS = {"test_optimize.py": 300, "test_waveforms.py": 220, "test_chain.p
                 "test_hydro.py": 110, "test_gradients.py": 100, "test_profiles.py": 100,
                 "test_hang.py": 70, "test_stability.py": 60, "test_design.py": 60,
                 "test_results.py": 60, "test_sweep.py": 60, "test_inputs.py": 60,
-                "test_traced_validity.py": 40, "test_helix.py": 30, "test_chain3d.py": 10}
+                "test_traced_validity.py": 40, "test_helix.py": 30, "test_programs.py": 20,
+                "test_chain3d.py": 10}
 
 
 @pytest.hookimpl(tryfirst=True)
