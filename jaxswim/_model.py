@@ -142,7 +142,9 @@ class Swimmer(eqx.Module):
         for name, value in (("omega", omega), ("alpha", alpha), ("delta", delta),
                             ("gamma", gamma)):
             check_range(name, value)
-        return _preset_jit(CASES.index(case), omega, alpha, delta, gamma, epsilon)
+        sw = _preset_jit(CASES.index(case), omega, alpha, delta, gamma, epsilon)
+        sw.__check_init__()  # the Swimmer's own checks, on the values (skipped under jit)
+        return sw
 
     def scales(self, case) -> "Scales":
         """The units of ``case`` for this swimmer (Table I); see :class:`Scales`."""

@@ -74,6 +74,7 @@ SLOW_TIER = {
     "tests/test_gradient_methods.py::test_ad_method_matches_central_differences[i-forward]",  # 28 s
     "tests/test_gradient_methods.py::test_ad_method_matches_central_differences[i-implicit]",  # 19 s
     "tests/test_gradient_methods.py::test_ad_method_matches_central_differences[i-reverse]",  # 57 s
+    "tests/test_gradient_methods.py::test_ad_method_matches_central_differences[ii-reverse]",  # 47 s
     "tests/test_gradients.py::test_gradient_with_respect_to_a_physical_parameter",  # 19 s
     "tests/test_gradients.py::test_jacobian_matches_central_differences[i]",  # 22 s
     "tests/test_hessian.py::test_hessian_at_the_stiff_corner[i]",  # 30 s
@@ -144,6 +145,7 @@ FILE_SECONDS = {"test_optimize.py": 300, "test_waveforms.py": 220, "test_chain.p
                 "test_hang.py": 70, "test_stability.py": 60, "test_design.py": 60,
                 "test_results.py": 60, "test_sweep.py": 60, "test_inputs.py": 60,
                 "test_traced_validity.py": 40, "test_helix.py": 30, "test_programs.py": 20,
+                "test_design_problem.py": 130,
                 "test_chain3d.py": 10}
 
 
