@@ -93,6 +93,13 @@ def _prepare_lapack() -> None:
         jax.jit(jnp.linalg.solve).lower(jnp.eye(1), jnp.ones(1))
 
 
+def _aval(x):
+    """``(shape, dtype, weak_type)`` of an input as ``jax.jit`` sees it (a Python number is
+    weakly typed)."""
+    a = jax.typeof(x) if hasattr(jax, "typeof") else jax.core.get_aval(x)
+    return tuple(a.shape), np.dtype(a.dtype), bool(getattr(a, "weak_type", False))
+
+
 def _is_tracer(x) -> bool:
     return isinstance(x, jax.core.Tracer)
 
@@ -121,20 +128,30 @@ class Stored:
 
     **Arguments:** ``fun``: a pure function of pytrees of arrays; ``name``: a label for the
     files; ``key``: a string of the options the trace depends on beyond the arguments
-    (``None``: the function is never stored, e.g. a user's callable objective).
+    (``None``: the function is never stored, e.g. a user's callable objective);
+    ``scalars``: ``"static"`` (the default, as ``equinox.filter_jit``: a Python number is
+    part of the program) or ``"traced"`` (as ``jax.jit``: a Python number is a weakly typed
+    input, so a new value needs no new program, e.g. an iteration count).
     """
 
-    def __init__(self, fun, name: str, key: str | None = ""):
+    def __init__(self, fun, name: str, key: str | None = "", scalars: str = "static"):
+        if scalars not in ("static", "traced"):
+            raise ValueError(f"scalars must be 'static' or 'traced'; got scalars={scalars!r}")
         self.fun, self.name, self.key = fun, name, key
-        self.jitted = eqx.filter_jit(fun)
+        self.traced_scalars = scalars == "traced"
+        self.jitted = jax.jit(fun) if self.traced_scalars else eqx.filter_jit(fun)
         self._memory = {}
         functools.update_wrapper(self, fun)
+
+    def _dynamic(self, x) -> bool:
+        return eqx.is_array(x) or (self.traced_scalars and isinstance(x, (bool, int, float))
+                                   and not isinstance(x, np.generic))
 
     def __call__(self, *args, **kwargs):
         folder = directory()
         if folder is None or self.key is None:
             return self.jitted(*args, **kwargs)
-        dyn, static = eqx.partition((args, kwargs), eqx.is_array)
+        dyn, static = eqx.partition((args, kwargs), self._dynamic)
         leaves, tree = jax.tree.flatten(dyn)
         if any(_is_tracer(x) for x in leaves):
             return self.jitted(*args, **kwargs)
@@ -152,8 +169,7 @@ class Stored:
 
     # -- internals
     def _digest(self, leaves, tree, static):
-        avals = tuple((tuple(x.shape), str(x.dtype), bool(getattr(x, "weak_type", False)))
-                      for x in leaves)
+        avals = tuple(_aval(x) for x in leaves)
         with np.printoptions(threshold=sys.maxsize):  # an array in a static field: whole
             text = repr((self.name, self.key, str(tree), static, avals, fingerprint()))
         if " at 0x" in text:  # an object known only by its address: no stable key
@@ -182,9 +198,7 @@ class Stored:
             return out_leaves
 
         flat.__name__ = flat.__qualname__ = self.name.replace("-", "_")  # for JAX's logs
-        specs = [jax.ShapeDtypeStruct(x.shape, x.dtype,
-                                      weak_type=bool(getattr(x, "weak_type", False)))
-                 for x in leaves]
+        specs = [jax.ShapeDtypeStruct(a[0], a[1], weak_type=a[2]) for a in map(_aval, leaves)]
         try:
             blob = jax.export.export(jax.jit(flat))(*specs).serialize()
             template = jax.tree.unflatten(box["tree"], range(box["tree"].num_leaves))

@@ -379,7 +379,9 @@ def build(h_fn, feasible, *, method="lbfgs", memory_size=10, use_log=True, key=N
         return jax.vmap(lambda x: start(x, data, t0))(x0)
 
     full = None if key is None else f"{key} {method} {memory_size} {use_log} {F!r}"
-    run, init = Stored(run, "solver-run", full), Stored(init, "solver-init", full)
+    # as jax.jit: the iteration counts and tolerances are traced (one program for them all)
+    run = Stored(run, "solver-run", full, scalars="traced")
+    init = Stored(init, "solver-init", full, scalars="traced")
 
     return init, run, vg
 

@@ -155,3 +155,27 @@ def test_cli_second_call_loads_instead_of_tracing(tmp_path):
     assert "tracing + transforming leading_order for" in log1
     assert "tracing + transforming leading_order for" not in log2
     assert any(n.startswith("leading-order-") for n in os.listdir(tmp_path / "programs"))
+
+
+def test_traced_scalars_need_no_new_program(folder):
+    """As under ``jax.jit``, an iteration count passed as a Python number is an input: a new
+    value reuses the program (the design solver's loop is called with a new ``stop`` for
+    every chunk of iterations)."""
+    traces = []
+
+    def loop(x, stop, tol):
+        traces.append(1)
+        return jax.lax.fori_loop(0, stop, lambda i, v: v * 0.5 + tol, x)
+
+    f = _programs.Stored(loop, "loop", "k", scalars="traced")
+    for stop in (1, 2, 5):
+        assert float(f(jnp.asarray(8.0), stop, 0.25)) == pytest.approx(
+            float(jax.jit(loop)(8.0, stop, 0.25)), rel=1e-15)
+    assert len(_files(folder)) == 1
+    assert len(traces) == 2  # once for the export, once for the reference jit
+    g = _programs.Stored(lambda x, n: x * n, "static", "k")  # the default: n is static
+    g(jnp.asarray(2.0), 3)
+    g(jnp.asarray(2.0), 4)
+    assert len(_files(folder)) == 3
+    with pytest.raises(ValueError, match="scalars"):
+        _programs.Stored(loop, "bad", "k", scalars="dynamic")
