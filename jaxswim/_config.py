@@ -74,6 +74,9 @@ def ensure_x64() -> None:
         )
 
 
+#: The values of ``$JAXSWIM_CACHE_DIR`` and ``$JAXSWIM_PROGRAMS`` that switch them off.
+OFF = ("", "off", "0", "none")
+
 #: Environment variable naming the persistent compilation cache folder of the CLI
 #: (``off`` or an empty value disables it).
 CACHE_ENV = "JAXSWIM_CACHE_DIR"
@@ -86,12 +89,12 @@ def default_cache_dir() -> str | None:
 
     if CACHE_ENV in os.environ:
         value = os.environ[CACHE_ENV].strip()
-        return None if value in ("", "off", "0", "none") else os.path.expanduser(value)
+        return None if value.lower() in OFF else os.path.expanduser(value)
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return os.path.join(base, "jaxswim", "jax")
 
 
-#: Environment variable that switches the stored traced programs off (``off``/``0``).
+#: Environment variable that switches the stored traced programs off (:data:`OFF`).
 PROGRAMS_ENV = "JAXSWIM_PROGRAMS"
 
 
@@ -105,7 +108,7 @@ def enable_compilation_cache(path: str | None = None, programs: bool | None = No
 
     **Arguments:** ``path``: the cache folder (created if missing); default
     :func:`default_cache_dir`. ``programs``: store the traced programs (default: yes,
-    unless ``$JAXSWIM_PROGRAMS`` is ``off`` or ``0``). **Returns:** the folder used, or
+    unless ``$JAXSWIM_PROGRAMS`` is one of :data:`OFF`). **Returns:** the folder used, or
     ``None`` when disabled or the folder cannot be created (then nothing is cached and a
     warning is printed).
     """
@@ -129,6 +132,6 @@ def enable_compilation_cache(path: str | None = None, programs: bool | None = No
     from . import _programs
 
     if programs is None:
-        programs = os.environ.get(PROGRAMS_ENV, "on").strip().lower() not in ("off", "0")
+        programs = os.environ.get(PROGRAMS_ENV, "on").strip().lower() not in OFF
     _programs.set_directory(path if programs else None)  # the traced programs (jax.export)
     return path

@@ -100,7 +100,8 @@ def _periods(sw, n_nodes, from_rest, periods, solver, adjoint, rtol, atol, max_s
 
 
 # --------------------------------------------------------------------------- factory
-SOLVERS = ("kvaerno5", "dopri8", "tsit5")  # diffrax.Kvaerno5, .Dopri8, .Tsit5
+#: the time integrators by name: diffrax class names (resolved on use: diffrax loads lazily)
+SOLVERS = {"kvaerno5": "Kvaerno5", "dopri8": "Dopri8", "tsit5": "Tsit5"}
 
 
 def _swimmer(case_id, p):
@@ -213,7 +214,7 @@ class _CentralDifferences:
 @functools.lru_cache(maxsize=64)
 def _kernel(kind, params, solver, n_nodes, max_steps):
     _config.ensure_x64()
-    solver_cls = getattr(diffrax, {"kvaerno5": "Kvaerno5", "dopri8": "Dopri8", "tsit5": "Tsit5"}[solver])
+    solver_cls = getattr(diffrax, SOLVERS[solver])
     idx = np.asarray([PARAMETERS.index(p) for p in params])
     config = Collocation(n=n_nodes)
 

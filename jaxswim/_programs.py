@@ -54,13 +54,9 @@ def directory() -> str | None:
     return _state["dir"]
 
 
-@functools.lru_cache(maxsize=1)
-def fingerprint() -> str:
-    """A digest of the installed jaxswim sources, jax, jaxlib and the default backend."""
-    import jaxlib
-
+def source_digest(root: str) -> str:
+    """SHA-256 of the names and text of every ``.py`` file under ``root``."""
     h = hashlib.sha256()
-    root = os.path.dirname(os.path.abspath(__file__))
     for folder, dirs, files in sorted(os.walk(root)):
         dirs.sort()
         for name in sorted(files):
@@ -69,6 +65,15 @@ def fingerprint() -> str:
                 h.update(os.path.relpath(path, root).encode())
                 with open(path, "rb") as f:
                     h.update(f.read())
+    return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def fingerprint() -> str:
+    """A digest of the installed jaxswim sources, jax, jaxlib and the default backend."""
+    import jaxlib
+
+    h = hashlib.sha256(source_digest(os.path.dirname(os.path.abspath(__file__))).encode())
     h.update(f"jax {jax.__version__} jaxlib {jaxlib.__version__}".encode())
     h.update(f" backend {jax.default_backend()} x64 {jax.config.jax_enable_x64}".encode())
     return h.hexdigest()
@@ -83,7 +88,6 @@ def _prepare_lapack() -> None:
     jumps through an unset pointer (a segmentation fault, jax 0.9: docs/benchmarks.md,
     "Start-up"). Lowering one small solve does the binding, as any traced program would."""
     try:  # what the lowering rules call (jaxlib 0.4.3x to 0.9)
-        import numpy as np
         from jaxlib import lapack
 
         lapack.prepare_lapack_call("getrf_ffi", np.float64)
@@ -105,7 +109,7 @@ def _is_tracer(x) -> bool:
 
 
 class _Entry:
-    """One loaded program: ``call(*leaves)`` and how to rebuild its output."""
+    """One loaded program, called with the input leaves; it rebuilds the output's tree."""
 
     def __init__(self, blob, template, out_static):
         # the output's tree is rebuilt here from a template (its arrays numbered): a
@@ -123,8 +127,8 @@ class _Entry:
 
 class Stored:
     """``fun`` under ``jax.jit``, whose lowered program is kept on disk per input signature
-    (see the module's docstring). Arrays are traced; every other leaf is static, as under
-    ``equinox.filter_jit``.
+    (see the module's docstring). Arrays are traced; other leaves are static, as under
+    ``equinox.filter_jit``, except Python numbers with ``scalars="traced"``.
 
     **Arguments:** ``fun``: a pure function of pytrees of arrays; ``name``: a label for the
     files; ``key``: a string of the options the trace depends on beyond the arguments

@@ -84,10 +84,20 @@ def test_anything_that_changes_the_trace_changes_the_file(folder, monkeypatch):
     assert len(_files(folder)) == n + 1
 
 
-def test_fingerprint_covers_the_sources():
+def test_fingerprint_covers_the_sources(tmp_path):
     fp = _programs.fingerprint()
     assert len(fp) == 64 and fp == _programs.fingerprint()
     assert jax.__version__ and isinstance(fp, str)
+    # a copy of the package's sources digests alike; an edit to any one file changes it
+    import shutil
+
+    src = os.path.dirname(_programs.__file__)
+    copy = tmp_path / "jaxswim"
+    shutil.copytree(src, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert _programs.source_digest(str(copy)) == _programs.source_digest(src)
+    edited = copy / "_helix.py"
+    edited.write_text(edited.read_text() + "\n# an edit\n")
+    assert _programs.source_digest(str(copy)) != _programs.source_digest(src)
 
 
 def test_a_damaged_file_is_traced_afresh(folder):
