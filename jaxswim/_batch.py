@@ -34,10 +34,19 @@ def nondimensional_metrics(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, co
     ``epsilon`` is concrete (a number, even inside ``jit``), the node count is chosen from it
     here, before it would become a traced value.
 
-    **Arguments:** ``case`` (``"i"``, ``"ii"``, ``"iii"``); ``omega`` (drive frequency in
-    units of ``1/t_m``), ``alpha = t_m / t_k``, ``delta`` (size ratio), ``gamma`` (default
-    3), ``epsilon`` (field amplitude [rad], default 0.4): scalars, or arrays under ``vmap``;
-    ``config``: a :class:`~jaxswim.Collocation` (default: chosen from ``epsilon``).
+    **Arguments:**
+
+    - ``case``: ``"i"``, ``"ii"`` or ``"iii"`` (Table I of the paper).
+    - ``omega``: drive frequency [1 / t_m], > 0.
+    - ``alpha``: stiffness ratio ``t_m / t_k`` (dimensionless), >= 0.
+    - ``delta``: size ratio ``l / r`` (dimensionless), > 0.
+    - ``gamma``: tail slenderness factor ``log(l/a)`` (dimensionless; default 3).
+    - ``epsilon``: field amplitude [rad] (default 0.4).
+    - ``config``: a :class:`~jaxswim.Collocation` (default ``None``: its node count chosen
+      from ``epsilon``).
+
+    ``omega``, ``alpha``, ``delta``, ``gamma`` and ``epsilon`` are scalars, or arrays under
+    ``vmap``.
 
     **Returns:** five float64 scalars ``(V, X, P, eta, status)``; ``status`` is a
     :data:`~jaxswim.RESULTS` code (0: converged).
@@ -189,10 +198,21 @@ def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsi
       with its parameters as keywords, e.g. ``steady_state_batch(Filament(16), sp=..., mn=...,
       delta=10.0, epsilon=0.3)`` (``gamma``, ``epsilon`` keep their defaults 3, 0.4).
       Arrays broadcast to one shape ``(n,)``.
+    - ``omega``: drive frequency [1 / t_m]; ``alpha``: stiffness ratio ``t_m / t_k``;
+      ``delta``: size ratio ``l / r``: a paper case's design, in the normalised units of
+      ``case``, each required (default ``None``: given as a keyword instead). A
+      :class:`~jaxswim.Filament` takes ``delta`` positionally or as a keyword, and no
+      ``omega`` or ``alpha``.
+    - ``gamma``: slenderness factor of the tail (default 3); ``epsilon``: field amplitude
+      [rad] (default 0.4).
+    - ``params``: the family's other parameters as keywords (e.g. ``sp``, ``mn``, ``mh``,
+      ``kappa0`` of a :class:`~jaxswim.Filament`), arrays or numbers.
     - ``config``: a :class:`Collocation`; by default its node count is chosen once from the
       largest valid ``|epsilon|``, so every chunk reuses one compilation.
-    - ``chunk``: designs per vmapped call (the last is padded); memory is bounded by it.
-    - ``progress``: ``True`` for a progress line on stderr, or a callable ``(done, total)``.
+    - ``chunk``: designs per vmapped call (the last is padded); memory is bounded by it
+      (default 2048).
+    - ``progress``: ``True`` for a progress line on stderr, or a callable ``(done, total)``
+      (default ``None``: silent).
     - ``devices``: the devices to spread each chunk over (default: all local devices).
     - ``throw``: ``False`` (the default for batches, which exist to survey designs that may
       fail): return every design's status; ``True``: raise a ``RuntimeError`` naming the
@@ -204,10 +224,11 @@ def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsi
       9.1x slower on 2 CPU cores).
 
     **Returns:** a dict of numpy arrays ``V, X, P, eta`` (float64, NaN only where ``status``
-    is ``INVALID``), ``status`` (int :class:`~jaxswim.RESULTS` codes: 0 converged,
-    1 Newton not converged, 2 invalid, 3 under-resolved, 4 non-finite) and ``reason`` (object
-    array of strings: the parameter and value for invalid designs, the
-    :class:`~jaxswim.RESULTS` message for other failures, '' when converged).
+    is ``INVALID``), each of shape ``(n,)``; ``status`` (int :class:`~jaxswim.RESULTS` codes:
+    0 converged, 1 Newton not converged, 2 invalid, 3 under-resolved, 4 non-finite,
+    8 unstable, 9 imprecise, 10 outside the drag table) and ``reason`` (object array of
+    strings: the parameter and value for invalid designs, the :class:`~jaxswim.RESULTS`
+    message for other failures, '' when converged).
     """
     _config.ensure_x64()
     from ._chain import Chain

@@ -140,7 +140,30 @@ def planar_state(ch: Chain, q):
 def simulate3d(model, t1, *, y0=None, ts=None, twist=1.0, axial_drag=1.0, rtol=1e-11,
                atol=1e-13, max_steps=1_000_000):
     """Integrate the chain in space from ``y0`` (default: rest, every body along ``+x``) to
-    ``t1`` (diffrax Tsit5). Returns ``(ts, ys)``, ``ys`` (n, 3 + 4 (N + 1))."""
+    ``t1`` (diffrax Tsit5).
+
+    The state is joint 0's position ``x`` (3,) and the unit quaternions (body to lab) of the
+    cargo and of every link, ``(N + 1, 4)`` flattened; the chain's drive is the field in the
+    x-y plane (:func:`jaxswim._chain3d.field_in_space`). RFT drag only.
+
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` with RFT drag (its
+      drive included).
+    - ``t1``: the final time [time]; the integration starts at ``t = 0``.
+    - ``y0``: the initial state, shape (3 + 4 (N + 1),); default: rest, joint 0 at the
+      origin and every body along ``+x`` (the planar state ``q = 0``).
+    - ``ts``: save times, shape (n,) [time]; default ``[0, t1]``.
+    - ``twist``: the joints' twist stiffness relative to their bending stiffness ``k_j``
+      [-]; default 1.
+    - ``axial_drag``: a link's rotational drag for spin about its own axis, in units of its
+      bending drag ``c_n l^3 / 12`` (a stand-in: RFT gives none) [-]; default 1.
+    - ``rtol``, ``atol``: diffrax's PID tolerances; defaults ``1e-11`` and ``1e-13``.
+    - ``max_steps``: diffrax's step limit; default 1 000 000.
+
+    **Returns:** ``(ts, ys)``: the save times (n,) [time] and the states ``ys``,
+    shape (n, 3 + 4 (N + 1)).
+    """
     import diffrax
 
     _config.ensure_x64()
@@ -193,6 +216,18 @@ def planar_orbit_stability_3d(model, *, twist=1.0, axial_drag=1.0, rtol=1e-11):
     linear analysis says nothing. ``stable_3d`` is therefore ``True`` when every other
     out-of-plane multiplier has ``|mu| < 1 - NEUTRAL_TOL`` and none exceeds ``1 +
     NEUTRAL_TOL``, ``False`` when one exceeds it, and the count of neutral ones is reported.
+
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` with RFT drag and a
+      cargo (``r > 0``); its drive (``omega``, ``epsilon``) sets the orbit and its period
+      ``2 pi / omega``.
+    - ``twist``: the joints' twist stiffness relative to their bending stiffness ``k_j``
+      [-]; default 1.
+    - ``axial_drag``: a link's rotational drag for spin about its own axis, in units of its
+      bending drag ``c_n l^3 / 12`` (a stand-in: RFT gives none) [-]; default 1.
+    - ``rtol``: diffrax's relative tolerance over the period (its absolute tolerance is
+      ``rtol * 1e-2``); default ``1e-11``.
 
     **Returns:** ``dict(in_plane=(N+1,), out_of_plane=(2N+2,), stable_3d=bool,
     neutral=int, return_error=float, coupling=float)`` (``return_error``: how far the

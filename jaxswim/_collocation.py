@@ -61,8 +61,19 @@ _NODE_TABLE = ((0.3, 10), (0.45, 12), (0.6, 14), (1.0, 18), (1.6, 26))
 
 
 def default_nodes(epsilon_max: float) -> int:
-    """Half-period collocation nodes ``m`` that resolve amplitudes up to ``epsilon_max``
-    (at most 172, at the largest amplitude accepted, ``|epsilon| = 10`` rad)."""
+    """Half-period collocation nodes ``m`` that resolve amplitudes up to ``epsilon_max``.
+
+    A table up to ``|epsilon| = 1.6`` (10 nodes at 0.3, 12 at 0.45, 14 at 0.6, 18 at 1, 26
+    at 1.6), then ``2 ceil(8 |epsilon| + 6)``: at most 172, at the largest amplitude
+    accepted, ``|epsilon| = 10`` rad.
+
+    **Arguments:**
+
+    - ``epsilon_max``: the largest field amplitude [rad] to resolve (its sign is ignored);
+      ``ValueError`` above 10.
+
+    **Returns:** the node count ``m`` on the half period (an even Python int).
+    """
     eps = abs(float(epsilon_max))
     if not eps <= EPSILON_MAX:
         raise ValueError(f"epsilon must be {EPSILON_RULE}; got epsilon={epsilon_max!r}")
@@ -90,16 +101,21 @@ def waveform_nodes(peak: float, harmonics: int, actuation: str = "direction") ->
 class Collocation(eqx.Module):
     """Configuration of the collocation engine.
 
-    - ``n``: number of nodes on the half period (even; harmonics up to ``n - 1``), or
-      ``None`` to choose from the amplitude (:func:`default_nodes`; for traced ``epsilon``,
-      the value for ``epsilon <= 1.6``).
+    **Fields:** (all static)
+
+    - ``n``: number of nodes on the half period (even, ``>= 2``; harmonics up to ``n - 1``),
+      or ``None`` (default) to choose from the amplitude (:func:`default_nodes`; for traced
+      ``epsilon``, the value for ``epsilon <= 1.6``).
     - ``tol``: Newton stops when its estimate of the orbit's error, relative to ``max|a|``,
       is below ``tol`` (the last step, or that times ``theta / (1 - theta)`` once the steps
-      contract by ``theta``: ``docs/theory/steady-state.md``, "Stopping Newton's method").
-    - ``max_iterations``: Newton iterations at most.
-    - ``tail_tol``: largest allowed ratio of the highest retained harmonic to the largest.
-    - ``precision_tol``: largest allowed ratio of ``V``'s error estimate to ``|V|``; above it
-      the status is ``RESULTS.imprecise`` (``docs/theory/stability.md``, "Precision of the mean speed").
+      contract by ``theta``: ``docs/theory/steady-state.md``, "Stopping Newton's method");
+      default 1e-10.
+    - ``max_iterations``: Newton iterations at most (default 30).
+    - ``tail_tol``: largest allowed ratio of the highest retained harmonic to the largest
+      (default 1e-7); above it the status is ``RESULTS.tail_under_resolved``.
+    - ``precision_tol``: largest allowed ratio of ``V``'s error estimate to ``|V|`` (default
+      1e-3); above it the status is ``RESULTS.imprecise`` (``docs/theory/stability.md``,
+      "Precision of the mean speed").
     - ``solver``: how Newton's linear systems are solved, a :class:`DenseSolve` or
       :class:`FourierSolve`; ``None`` (default): :func:`auto_solver` (dense LU).
     """
@@ -305,8 +321,12 @@ class FourierSolve(LinearSolver):
     ``(N+1)``-square blocks, inverted once per Newton step, ``O(n (N+1)^3)`` instead of the dense
     LU's ``O(n^3 (N+1)^3)``; the fastest for long chains.
 
-    - ``sweeps``: at most this many Richardson sweeps ``x <- x + P^-1 (r - J x)`` per solve;
-    - ``rtol``: a solve stops when its last correction is below ``rtol`` of ``max |x|``.
+    **Fields:** (static)
+
+    - ``sweeps``: at most this many Richardson sweeps ``x <- x + P^-1 (r - J x)`` per solve
+      (a positive int; default 40).
+    - ``rtol``: a solve stops when its last correction is below ``rtol`` of ``max |x|``
+      (relative; default 1e-14).
 
     A solve that has not converged in ``sweeps`` leaves Newton's step inexact, which Newton's
     own test (and so the status) reports.
@@ -489,18 +509,31 @@ FLOQUET_STEPS = 256
 
 
 def orbit_floquet(sw: Chain, A, steps: int = FLOQUET_STEPS):
-    """Floquet multipliers ``(N+1,)`` (complex) of the half-wave-antisymmetric orbit with
-    half-period node values ``A`` (n, N+1), without a time integrator (or of the orbit on
-    the full period, ``A`` (2n, N+1), for a drive that is not half-wave symmetric: then the
-    variational equation is integrated over the whole period with ``2 steps`` steps and
-    ``Phi`` is the monodromy).
+    """Floquet multipliers of a collocation orbit, without a time integrator.
+
+    The orbit is the half-wave-antisymmetric one with half-period node values ``A``
+    (n, N+1), or the orbit on the full period, ``A`` (2n, N+1), for a drive that is not
+    half-wave symmetric: then the variational equation is integrated over the whole period
+    with ``2 steps`` steps and ``Phi`` is the monodromy.
 
     The variational equation ``d(da)/dtau = J(a(tau), psi(tau)) da / omega`` along the
     orbit's trigonometric interpolant is integrated over the half period by the fourth-order
     Magnus method (two Gauss points per step, ``expm`` of each step's generator: exact for a
     constant ``J``, so stiff designs are safe), giving ``Phi``; the one-period monodromy is
-    ``(-Phi)^2`` (``docs/theory/stability.md``, "Orbit stability"). Pure jnp: it jits, vmaps and is
-    cached by the persistent compilation cache.
+    ``(-Phi)^2`` (``docs/theory/stability.md``, "Orbit stability"). Pure jnp: it jits, vmaps
+    and is cached by the persistent compilation cache.
+
+    **Arguments:**
+
+    - ``sw``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one design), its
+      drive included.
+    - ``A``: the orbit's angles ``(theta, phi_1..phi_N)`` [rad] at the collocation nodes,
+      shape (n, N+1) on the half period (or (2n, N+1) on the full period), e.g.
+      :func:`periodic_orbit`'s ``A``.
+    - ``steps``: Magnus steps over the half period (default ``FLOQUET_STEPS`` = 256).
+
+    **Returns:** the multipliers ``mu``, complex, shape (N+1,): the eigenvalues of the
+    one-period monodromy matrix (the orbit is stable when ``max |mu| < 1``).
     """
     half = half_wave(sw)
     _, Einv, kc, ks = _basis(sw, A.shape[0])
@@ -542,6 +575,11 @@ def _orbit_rates(sw: Chain, tau, A, with_solved: bool = False):
 def orbit_rates(model, n: int):
     """The periodic orbit with the full rates at its nodes, for drawing strokes and paths.
 
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one design).
+    - ``n``: collocation nodes on the half period (even).
+
     **Returns:** ``(tau, A, residual, tail, qdot)``: :func:`periodic_orbit`'s nodes, angles,
     Newton error estimate and tail ratio, and ``qdot`` (n, N+3) at the nodes (half period; the
     other half follows from the reflection symmetry). Pure; jit it for speed.
@@ -568,20 +606,28 @@ def collocation_steady_state(model, config: Collocation | None = None, *,
                              throw: bool = True, stability: bool = False, field=None):
     """Periodic steady state of one design by Fourier collocation; see the module docstring.
 
-    **Arguments:** ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one
-    design: a batched model raises ``ValueError``; vmap this function or use
-    ``steady_state_batch``); ``config``: a :class:`Collocation`; ``throw``: raise on
-    failure (the default, as in diffrax and optimistix: a runtime error carrying the
-    :class:`~jaxswim.RESULTS` message, also under ``jit``/``vmap``, where any failed member
-    raises), or, with ``throw=False``, return the failure in ``status``; ``stability``: also
-    compute the orbit's Floquet multipliers (:func:`orbit_floquet`: the variational equation
-    along the orbit by a fourth-order Magnus method) into ``floquet`` and ``stable``; an
-    unstable orbit then has status ``RESULTS.unstable`` (off by default; the CLI's
-    ``simulate`` always checks).
+    **Arguments:**
 
-    **Returns:** a :class:`SteadyState` (``residual`` is Newton's estimate of the orbit's relative error;
-    ``status`` a :class:`~jaxswim.RESULTS` code). Pure and differentiable; ``jax.vmap`` it
-    over a batched model for many designs at once.
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one design: a
+      batched model raises ``ValueError``; vmap this function or use
+      ``steady_state_batch``), or a :class:`~jaxswim.Helix` (with ``field``).
+    - ``config``: a :class:`Collocation` (default ``None``: ``Collocation()``, its node count
+      chosen from ``epsilon``).
+    - ``throw``: raise on failure (the default, ``True``, as in diffrax and optimistix: a
+      runtime error carrying the :class:`~jaxswim.RESULTS` message, also under
+      ``jit``/``vmap``, where any failed member raises), or, with ``throw=False``, return
+      the failure in ``status``.
+    - ``stability``: also compute the orbit's Floquet multipliers (:func:`orbit_floquet`:
+      the variational equation along the orbit by a fourth-order Magnus method) into
+      ``floquet`` and ``stable``; an unstable orbit then has status ``RESULTS.unstable``
+      (default ``False``; the CLI's ``simulate`` always checks).
+    - ``field``: a :class:`~jaxswim.RotatingField`, for a :class:`~jaxswim.Helix` only
+      (default ``None``; a chain carries its own drive, and passing one raises
+      ``ValueError``).
+
+    **Returns:** a :class:`SteadyState` (``residual`` is Newton's estimate of the orbit's
+    relative error; ``status`` a :class:`~jaxswim.RESULTS` code). Pure and differentiable;
+    ``jax.vmap`` it over a batched model for many designs at once.
 
     A :class:`~jaxswim.Helix` with ``field=`` a :class:`~jaxswim.RotatingField` is solved by
     :func:`~jaxswim.helix_steady_state` (a :class:`~jaxswim.HelixState`; its stability is

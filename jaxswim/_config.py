@@ -66,7 +66,13 @@ def x64_only(fn):
 
 
 def ensure_x64() -> None:
-    """Raise ``RuntimeError`` if JAX's 64-bit mode has been switched off."""
+    """Raise ``RuntimeError`` if JAX's 64-bit mode has been switched off.
+
+    Every public entry point calls it (at trace time), so that a user who switched
+    ``jax_enable_x64`` off after importing jaxswim gets an error instead of float32 results.
+
+    **Returns:** ``None`` (it only checks).
+    """
     if not jax.config.jax_enable_x64:
         raise RuntimeError(
             "jaxswim requires float64: jax_enable_x64 was switched off after importing "

@@ -114,7 +114,18 @@ def _number(name, value) -> float:
 
 @dataclasses.dataclass(frozen=True)
 class PaperCase(Family):
-    """The paper's swimmer (Gutman & Or 2016) in the normalised units of ``case``."""
+    """The paper's swimmer (Gutman & Or 2016) in the normalised units of ``case``.
+
+    Parameters ``omega, alpha, delta, gamma, epsilon`` (``gamma`` default 3, ``epsilon``
+    default 0); an optimiser frees ``omega, alpha, delta``.
+
+    **Fields:**
+
+    - ``case``: ``'i'``, ``'ii'`` or ``'iii'`` (or ``1``, ``2``, ``3``; stored as the
+      canonical name), the magnetisation preset of Table I (default ``'i'``).
+    - ``hydrodynamics``: the drag model, a :class:`~jaxswim.Hydrodynamics` or a kind name
+      (``"rft"``, ``"beads"``, ``"interacting"``); default ``Hydrodynamics()``, RFT.
+    """
 
     case: str = "i"
     hydrodynamics: Hydrodynamics = Hydrodynamics()
@@ -155,7 +166,18 @@ class PaperCase(Family):
 
 @dataclasses.dataclass(frozen=True)
 class Filament(Family):
-    """The uniform magnetic filament of ``links`` links with a cargo (or none: ``delta=inf``)."""
+    """The uniform magnetic filament of ``links`` links with a cargo (or none: ``delta=inf``).
+
+    Parameters ``sp, mn, delta, mh, kappa0, gamma, epsilon`` (defaults ``mh = 0``,
+    ``kappa0 = 2``, ``gamma = 3``, ``epsilon = 0``; ``docs/theory/chain.md``, "The filament
+    preset"); an optimiser frees ``sp, mn, delta``.
+
+    **Fields:**
+
+    - ``links``: the number of links ``N`` of the filament (a positive int; default 16).
+    - ``hydrodynamics``: the drag model, a :class:`~jaxswim.Hydrodynamics` or a kind name
+      (``"rft"``, ``"beads"``, ``"interacting"``); default ``Hydrodynamics()``, RFT.
+    """
 
     links: int = 16
     hydrodynamics: Hydrodynamics = Hydrodynamics()

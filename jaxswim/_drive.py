@@ -53,17 +53,19 @@ def _coefficients(name, value):
 class Waveform(eqx.Module):
     """A periodic drive shape of ``K`` harmonics (module docstring).
 
-    **Arguments:**
+    **Fields:**
 
     - ``a``: sine coefficients ``a_1..a_K``, shape ``(K,)`` (dimensionless: the drive is
       ``epsilon`` times the shape; ``K >= 1``).
     - ``b``: cosine coefficients ``b_1..b_K``, shape ``(K,)`` (default zeros).
-    - ``actuation``: ``"direction"`` (default) or ``"coils"``.
+    - ``actuation``: ``"direction"`` (default: the field's direction is ``epsilon w`` [rad])
+      or ``"coils"`` (a coil field ``B_y = B0 epsilon w`` across a fixed ``B_x = B0``);
+      static.
     - ``half_wave``: whether the drive has odd harmonics only, so that the steady state is
       half-wave antisymmetric and the collocation solves half the period; ``None``
       (default): decided from the coefficients (traced coefficients: ``False``, the full
       period, which is correct for every drive). ``True`` with a non-zero even harmonic
-      raises ``ValueError``.
+      raises ``ValueError``. Static.
 
     Leading batch axes are allowed (``(..., K)``) for ``vmap``.
     """

@@ -155,7 +155,19 @@ def magnetic_torques(model, q, psi_t):
 @_config.x64_only
 def balance(model, q, qdot, psi_t):
     """Residual ``G = A(q) qdot - b`` of the ``N + 3`` balance equations (see the module
-    docstring). Affine in ``qdot``; zero on solutions. Shape ``(N + 3,)``."""
+    docstring). Affine in ``qdot``; zero on solutions.
+
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one design).
+    - ``q``: the state ``(x, y, theta, phi_1..phi_N)`` ([length], then [rad]), shape (N+3,).
+    - ``qdot``: its rate ``dq/dt`` ([length / time], then [rad / time]), shape (N+3,).
+    - ``psi_t``: the drive value (:func:`drive`): the field direction [rad] (a scalar), or
+      for the ``"coils"`` actuation the field vector ``(B_x, B_y) / B0``, shape (2,).
+
+    **Returns:** ``G``, shape ``(N + 3,)``: the forces and torques of the module docstring's
+    rows, negated as there and scaled by ``gamma / (2 pi mu)``.
+    """
     ch = as_chain(model)
     B = _Bodies(ch, q, qdot)
     M_mag, M_head = magnetic_torques(ch, q, psi_t)
@@ -175,7 +187,21 @@ def balance(model, q, qdot, psi_t):
 
 @_config.x64_only
 def assemble(model, q, psi_t):
-    """``A(q)`` (N+3, N+3) and ``b`` (N+3,), from the force balance by autodiff."""
+    """``A(q)`` (N+3, N+3) and ``b`` (N+3,), from the force balance by autodiff.
+
+    ``A`` is the Jacobian of :func:`balance` in ``qdot`` and ``b`` minus its value at
+    ``qdot = 0``, so that the rates solve ``A qdot = b``.
+
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one design).
+    - ``q``: the state ``(x, y, theta, phi_1..phi_N)`` ([length], then [rad]), shape (N+3,).
+    - ``psi_t``: the drive value (:func:`drive`): the field direction [rad] (a scalar), or
+      for the ``"coils"`` actuation the field vector ``(B_x, B_y) / B0``, shape (2,).
+
+    **Returns:** ``(A, b)``: ``A`` shape (N+3, N+3), ``b`` shape (N+3,) (the balance's
+    scaling, ``gamma / (2 pi mu)``).
+    """
     ch = as_chain(model)
     q = jnp.asarray(q, dtype=jnp.float64)
     zero = jnp.zeros(q.shape, dtype=q.dtype)
@@ -215,7 +241,21 @@ def solve_rates(A, b):
 
 @_config.x64_only
 def rates(model, q, psi_t):
-    """``qdot`` (N+3,) at state ``q`` (N+3,) and field direction ``psi_t``."""
+    """``qdot`` (N+3,) at state ``q`` (N+3,) and field direction ``psi_t``.
+
+    Solves the balance ``A(q) qdot = b`` (:func:`assemble`) by block elimination of the
+    translational rows.
+
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one design).
+    - ``q``: the state ``(x, y, theta, phi_1..phi_N)`` ([length], then [rad]), shape (N+3,).
+    - ``psi_t``: the drive value (:func:`drive`): the field direction [rad] (a scalar), or
+      for the ``"coils"`` actuation the field vector ``(B_x, B_y) / B0``, shape (2,).
+
+    **Returns:** ``qdot = (x', y', theta', phi_1'..phi_N')`` ([length / time], then
+    [rad / time]), shape (N+3,).
+    """
     A, b = assemble(model, q, psi_t)
     return solve_rates(A, b)
 
@@ -258,13 +298,40 @@ def rates_given_angle_rates(model, a, adot, psi_t, *, with_solved: bool = False)
 
 @_config.x64_only
 def angle_rates(model, a, psi_t):
-    """``(theta, phi_1..phi_N)'`` (N+1,) of the closed angle dynamics at angles ``a``."""
+    """``(theta, phi_1..phi_N)'`` (N+1,) of the closed angle dynamics at angles ``a``.
+
+    The right-hand side ``f(a, psi)`` of ``a' = f(a, psi)``, which does not depend on
+    ``(x, y)``.
+
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one design).
+    - ``a``: the angles ``(theta, phi_1..phi_N)`` [rad], shape (N+1,).
+    - ``psi_t``: the drive value (:func:`drive`): the field direction [rad] (a scalar), or
+      for the ``"coils"`` actuation the field vector ``(B_x, B_y) / B0``, shape (2,).
+
+    **Returns:** the angle rates [rad / time], shape (N+1,).
+    """
     return rates(model, _state(a), psi_t)[2:]
 
 
 @_config.x64_only
 def magnetic_power(model, q, qdot, psi_t):
-    """Power delivered by the field, ``sum_j M_j beta_j' + M_head theta'``."""
+    """Power delivered by the field, ``sum_j M_j beta_j' + M_head theta'``.
+
+    ``M_j`` and ``M_head`` are the field's torques on link ``j`` and on the cargo, and
+    ``beta_j = theta + phi_1 + .. + phi_j`` the absolute link angles.
+
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one design).
+    - ``q``: the state ``(x, y, theta, phi_1..phi_N)`` ([length], then [rad]), shape (N+3,).
+    - ``qdot``: its rate ``dq/dt`` ([length / time], then [rad / time]), shape (N+3,).
+    - ``psi_t``: the drive value (:func:`drive`): the field direction [rad] (a scalar), or
+      for the ``"coils"`` actuation the field vector ``(B_x, B_y) / B0``, shape (2,).
+
+    **Returns:** the power [energy / time], a scalar.
+    """
     M_mag, M_head = magnetic_torques(model, q, psi_t)
     betad = qdot[2] + _cumsum(qdot[3:])
     return jnp.sum(M_mag * betad) + M_head * qdot[2]
@@ -272,7 +339,19 @@ def magnetic_power(model, q, qdot, psi_t):
 
 @_config.x64_only
 def dissipation(model, q, qdot):
-    """Rate of viscous dissipation, ``-sum over bodies (f . v + M w)`` (>= 0)."""
+    """Rate of viscous dissipation, ``-sum over bodies (f . v + M w)`` (>= 0).
+
+    ``f``, ``M`` are the drag force and torque on each body (the links and the cargo) and
+    ``v``, ``w`` its velocity and angular velocity, in the model's drag model.
+
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one design).
+    - ``q``: the state ``(x, y, theta, phi_1..phi_N)`` ([length], then [rad]), shape (N+3,).
+    - ``qdot``: its rate ``dq/dt`` ([length / time], then [rad / time]), shape (N+3,).
+
+    **Returns:** the dissipated power [energy / time], a scalar ``>= 0``.
+    """
     B = _Bodies(as_chain(model), q, qdot)
     return -(jnp.sum(B.f * B.v) + jnp.sum(B.M * B.betad) + jnp.dot(B.f_c, B.v_c)
              + B.M_c * B.thd)
@@ -280,7 +359,16 @@ def dissipation(model, q, qdot):
 
 @_config.x64_only
 def elastic_power(model, q, qdot):
-    """Rate of change of the springs' energy, ``sum_j k_j phi_j phi_j'``."""
+    """Rate of change of the springs' energy, ``sum_j k_j phi_j phi_j'``.
+
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one design).
+    - ``q``: the state ``(x, y, theta, phi_1..phi_N)`` ([length], then [rad]), shape (N+3,).
+    - ``qdot``: its rate ``dq/dt`` ([length / time], then [rad / time]), shape (N+3,).
+
+    **Returns:** the power [energy / time], a scalar.
+    """
     ch = as_chain(model)
     return jnp.sum(ch.k * q[3:] * qdot[3:])
 
@@ -290,7 +378,19 @@ def vector_field(t, y, model):
     """diffrax vector field of the augmented state ``y = (q, W, E)`` (N+5,).
 
     ``W`` is the work done by the field and ``E`` the energy dissipated by viscosity since
-    ``t0``. Pure, jit/vmap/grad-able; the model travels as ``args``.
+    ``t0``. Pure, jit/vmap/grad-able; the model travels as ``args``, e.g.
+    ``diffrax.diffeqsolve(diffrax.ODETerm(vector_field), ..., args=model)``.
+
+    **Arguments:**
+
+    - ``t``: time [time]; the drive is ``psi(t)`` (:func:`psi`).
+    - ``y``: the augmented state ``(x, y, theta, phi_1..phi_N, W, E)`` ([length], [rad],
+      then [energy]), shape (N+5,).
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one design), its
+      drive included.
+
+    **Returns:** ``dy/dt = (qdot, P_field, P_dissipation)``, shape (N+5,):
+    :func:`rates`, :func:`magnetic_power` and :func:`dissipation` at ``(t, q)``.
     """
     ch = as_chain(model)
     q = y[:-2]
@@ -305,7 +405,16 @@ def vector_field(t, y, model):
 @_config.x64_only
 def bodies(model, q):
     """Positions for drawing: ``(cargo centre (2,), link start points (N+1, 2))`` at ``q``,
-    in the lab frame (joint 0 at ``q[:2]``)."""
+    in the lab frame (joint 0 at ``q[:2]``).
+
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one design).
+    - ``q``: the state ``(x, y, theta, phi_1..phi_N)`` ([length], then [rad]), shape (N+3,).
+
+    **Returns:** ``(centre, points)`` [length]: the cargo's centre, shape (2,), and the
+    joints ``0..N-1`` followed by the tail's free end, shape (N+1, 2).
+    """
     ch = as_chain(model)
     B = _Bodies(ch, q, jnp.zeros_like(q))
     ends = jnp.concatenate([B.start, B.start[-1:] + ch.l[-1] * jnp.stack(

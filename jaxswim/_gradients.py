@@ -258,22 +258,29 @@ def metric_gradients(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, *, metho
 
     **Arguments:**
 
-    - ``case``: ``'i'``, ``'ii'`` or ``'iii'``; ``omega, alpha, delta, gamma, epsilon``: the
-      design (numbers), in the paper's normalised units of ``case``.
+    - ``case``: ``'i'``, ``'ii'`` or ``'iii'``.
+    - ``omega``, ``alpha``, ``delta``, ``gamma``, ``epsilon``: the design (numbers), in the
+      paper's normalised units of ``case``: drive frequency [1 / t_m], stiffness ratio
+      ``t_m / t_k``, size ratio ``l / r``, tail slenderness factor (default 3) and field
+      amplitude [rad] (default 0.4).
     - ``method``: ``'implicit'`` (collocation + implicit-function theorem, default),
       ``'reverse'`` / ``'forward'`` (reverse / forward mode through diffrax over one period
       from the periodic orbit), ``'naive'`` (reverse mode through ``periods`` periods from
       rest) or ``'fd'`` (central differences of the collocation metrics, relative step
       ``fd_step``). See the module docstring.
-    - ``params``: names among ``omega, alpha, delta, gamma, epsilon`` to differentiate in.
-    - ``periods``: periods from rest (``'naive'`` only). ``fd_step``: ``'fd'`` only.
-    - ``solver`` (``'kvaerno5'``, ``'dopri8'`` or ``'tsit5'``), ``rtol, atol, max_steps``:
-      diffrax options of the time-domain methods (PID step-size control).
+    - ``params``: names among ``omega, alpha, delta, gamma, epsilon`` to differentiate in
+      (default ``("omega", "alpha", "delta")``).
+    - ``periods``: periods from rest (``'naive'`` only; default 20).
+    - ``fd_step``: the relative finite-difference step (``'fd'`` only; default 1e-5).
+    - ``solver`` (``'kvaerno5'``, the default, ``'dopri8'`` or ``'tsit5'``), ``rtol``,
+      ``atol``, ``max_steps`` (defaults 1e-10, 1e-12, 100000): diffrax options of the
+      time-domain methods (PID step-size control).
     - ``n_nodes``: collocation half-period nodes (default: ``default_nodes(epsilon)``).
-    - ``return_values``: also return the metrics' values as the method computes them.
+    - ``return_values``: also return the metrics' values as the method computes them
+      (default ``False``).
     - ``check``: raise ``RuntimeError`` when the collocation did not converge or a diffrax
-      solve failed (e.g. ``max_steps`` reached); with ``False`` the numbers come back as
-      they are.
+      solve failed (e.g. ``max_steps`` reached; default ``True``); with ``False`` the
+      numbers come back as they are.
 
     **Returns:** ``{metric: {param: derivative}}`` (floats) for ``metric`` in
     ``V, X, P, eta``; with ``return_values=True``, ``(values, gradients)`` where ``values`` is

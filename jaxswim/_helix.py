@@ -65,17 +65,18 @@ class Helix(eqx.Module):
     axis at the helix's base, and the cargo's centre at ``(0, 0, -r)``. Any consistent units
     (the nondimensional examples use ``mu = 1``).
 
-    **Arguments:**
+    **Fields:**
 
     - ``radius``: helix radius ``R`` (> 0) [length].
     - ``pitch``: pitch ``P`` (non-zero; ``P > 0`` right-handed, ``P < 0`` left-handed)
       [length per turn].
     - ``turns``: number of turns ``n`` (> 0, any real) [-].
-    - ``gamma``: the RFT slenderness, ``c_t = 2 pi mu / gamma`` and ``c_n = 2 c_t`` (> 0).
+    - ``gamma``: the RFT slenderness, ``c_t = 2 pi mu / gamma`` and ``c_n = 2 c_t`` (> 0)
+      [-].
     - ``cargo``: the cargo's radius ``r`` (>= 0; 0: no cargo) [length]; default 0.
-    - ``moment``: the magnetic moment ``m`` (3,) in the body frame (non-zero) [torque per
-      field]; default ``(1, 0, 0)``, transverse to the axis.
-    - ``mu``: viscosity (> 0); default 1.
+    - ``moment``: the magnetic moment ``m``, shape (3,), in the body frame (non-zero)
+      [A m^2, torque per field]; default ``(1, 0, 0)``, transverse to the axis.
+    - ``mu``: viscosity (> 0) [Pa s]; default 1.
 
     Every field may carry leading batch dimensions (``moment``: ``(..., 3)``); concrete
     values are checked here, once; traced invalid values give the status ``invalid``.
@@ -111,9 +112,15 @@ class RotatingField(eqx.Module):
     """A uniform field of magnitude ``B0`` turning at ``omega`` about ``e_z`` on a cone:
     ``B(t) = B0 (sin c cos wt, sin c sin wt, cos c)``.
 
-    **Arguments:** ``B0`` (> 0) [field]; ``omega`` (> 0) [rad/time]; ``cone`` the cone
-    angle ``c`` in ``[0, pi]`` [rad], default ``pi/2`` (the field rotates in the x-y plane).
-    At ``t = 0`` the rotating part points along ``x``.
+    **Fields:**
+
+    - ``B0``: the field's magnitude (> 0) [T].
+    - ``omega``: its angular frequency about ``e_z`` (> 0) [rad / time].
+    - ``cone``: the cone angle ``c`` in ``[0, pi]`` [rad]; default ``pi/2`` (the field
+      rotates in the x-y plane).
+
+    At ``t = 0`` the rotating part points along ``x``. Every field may carry leading batch
+    dimensions; concrete values are checked here.
     """
 
     B0: jax.Array = eqx.field(converter=_real("B0"))
@@ -158,7 +165,17 @@ def helix_resistance(helix: Helix):
     body frame: ``(F, T) = -R (U, W)`` for the body's velocity ``U`` at the origin and its
     angular velocity ``W``. RFT integrated exactly (to round-off) along the centreline as
     the Gramian ``int_0^{2 pi n} exp(th Xi) R_0 exp(th Xi)^T d th`` of the screw motion,
-    by Van Loan's block exponential (``docs/theory/helix.md``)."""
+    by Van Loan's block exponential (``docs/theory/helix.md``).
+
+    **Arguments:**
+
+    - ``helix``: one (unbatched) :class:`Helix` (``jax.vmap`` it for a batch); its ``cargo``
+      and ``moment`` do not enter.
+
+    **Returns:** the resistance ``R``, shape (6, 6), symmetric, in the blocks of ``(U, W)``
+    and ``(F, T)``: [N s / m] (force per velocity), [N s] (force per angular velocity and
+    torque per velocity), [N m s] (torque per angular velocity).
+    """
     R, hp = helix.radius, helix.pitch / (2 * math.pi)
     ell = jnp.sqrt(R**2 + hp**2)
     ct = 2 * math.pi * helix.mu / helix.gamma
@@ -195,12 +212,19 @@ class ReducedHelix(eqx.Module):
     """The reduced axisymmetric model of a helix swimmer (the textbook limit): only the axial
     couple of the resistance, ``a = R[U_z, U_z]``, ``b = R[U_z, W_z]``, ``c = R[W_z, W_z]``.
 
-    - ``V``: the synchronous speed ``-(b / a) omega``;
-    - ``step_out_omega``: ``|m_perp| B0 sin(cone) / C_eff``, ``C_eff = c - b^2 / a``;
+    **Fields:**
+
+    - ``V``: the synchronous speed ``-(b / a) omega`` [length / time];
+    - ``step_out_omega``: ``|m_perp| B0 sin(cone) / C_eff``, ``C_eff = c - b^2 / a``
+      [rad / time];
     - ``spin``: the mean spin, ``omega`` below step-out and Adler's
-      ``omega - sqrt(omega^2 - omega_so^2)`` above it;
-    - ``V_mean``: ``-(b / a) spin``, the mean speed of the reduced model;
-    - ``a``, ``b``, ``c``, ``C_eff``.
+      ``omega - sqrt(omega^2 - omega_so^2)`` above it [rad / time];
+    - ``V_mean``: ``-(b / a) spin``, the mean speed of the reduced model [length / time];
+    - ``a``, ``b``, ``c``: the axial couple of the swimmer's resistance (helix and cargo, about
+      the body origin) [N s / m], [N s], [N m s];
+    - ``C_eff``: the effective rotational drag ``c - b^2 / a`` [N m s].
+
+    Each has the broadcast batch shape of the helix and the field (scalars for one design).
     """
 
     V: jax.Array
@@ -217,7 +241,16 @@ def helix_reduced(helix: Helix, field: RotatingField) -> ReducedHelix:
     """The reduced axisymmetric model's speed and step-out frequency (``docs/theory/helix.md``,
     "The textbook limit"): a closed form from the exact 6x6 resistance, exact for a helix
     whose axis stays on ``e_z``; a finite helix departs by ``O(n^-2)`` in its turns ``n``.
-    Traceable; batched inputs give batched outputs."""
+    Traceable; batched inputs give batched outputs.
+
+    **Arguments:**
+
+    - ``helix``: a :class:`Helix` (its transverse moment ``|m_perp|`` enters).
+    - ``field``: a :class:`RotatingField` (its ``B0``, ``omega`` and ``cone``). Either may be
+      batched: the result has their broadcast batch shape.
+
+    **Returns:** a :class:`ReducedHelix`.
+    """
     _config.ensure_x64()
     _check_pair(helix, field, "helix_reduced")
     shape = _broadcast(helix, field)
@@ -363,28 +396,37 @@ def _newton_sync(body: _Body, field: RotatingField, Q0, tol, max_iterations):
 class HelixState(eqx.Module):
     """The swimmer's mean motion under a rotating or conical field.
 
-    - ``V``: mean speed along the field's axis ``e_z``; ``velocity`` (3,): the mean velocity.
-    - ``spin``: mean angular velocity about ``e_z`` (``omega`` when synchronous).
-    - ``P``: mean power of the field (``T . W``), equal to the mean dissipation
-      ``P_dissipation``; ``eta = V^2 / P`` (the project's normalisation) and
-      ``eta_lighthill = C V^2 / P`` with ``C`` the drag of the rigid swimmer towed along
-      ``e_z`` without turning.
+    **Fields:**
+
+    - ``V``: mean speed along the field's axis ``e_z`` [length / time]; ``velocity``, shape
+      (3,): the mean velocity, ``(0, 0, V)`` [length / time].
+    - ``spin``: mean angular velocity about ``e_z`` (``omega`` when synchronous)
+      [rad / time].
+    - ``P``: mean power of the field (``T . W``) [W], equal to the mean dissipation
+      ``P_dissipation`` [W]; ``eta``: ``V^2 / P`` (the project's normalisation)
+      [(length / time)^2 / W] and ``eta_lighthill``: ``C V^2 / P`` [-] with ``C`` the drag
+      of the rigid swimmer towed along ``e_z`` without turning.
     - ``synchronous`` (bool): the swimmer turns with the field (a stable relative
       equilibrium); ``regime_name()`` says ``"synchronous"`` or ``"asynchronous"``.
-    - ``orientation`` (3, 3): the body's orientation in the turning frame at the
+    - ``orientation``, shape (3, 3): the body's orientation (body to turning frame) at the
       equilibrium (synchronous), or at the end of the averaging window (asynchronous).
-    - ``eigenvalues`` (3,) complex: of the rotating-frame dynamics linearised at the
-      equilibrium Newton found (``None`` when not computed): ``stable`` when all have
-      negative real parts.
-    - ``residual``: Newton's last ``|W - omega e_z| / omega``.
+    - ``eigenvalues``, shape (3,), complex [1 / time]: of the rotating-frame dynamics
+      linearised at the equilibrium Newton found (``None`` when not computed); ``stable``
+      (bool): all have negative real parts.
+    - ``residual``: Newton's last ``|W - omega e_z| / omega`` [-].
     - ``V_error``: the asynchronous mean's error estimate (the change of the orbit's mean
-      with a 100x tighter integrator tolerance); 0 for a synchronous state (exact up to
-      Newton's tolerance).
+      with a 100x tighter integrator tolerance) [length / time]; 0 for a synchronous state
+      (exact up to Newton's tolerance).
+    - ``status``: a :class:`~jaxswim.RESULTS` code (int32).
     - ``slip_period``: the period of the slip orbit in the turning frame (asynchronous;
-      NaN when synchronous); ``multipliers`` (3,) complex: its Floquet multipliers (one is
-      1, the phase; the orbit is stable when the other two have ``|mu| < 1``).
-    - ``status``: a :class:`~jaxswim.RESULTS` code; ``method``: ``"relative-equilibrium"``
-      or ``"time-average"``.
+      NaN when synchronous) [time]; ``multipliers``, shape (3,), complex [-]: its Floquet
+      multipliers (one is 1, the phase; the orbit is stable when the other two have
+      ``|mu| < 1``; NaN when synchronous). Both default to ``None``.
+    - ``method`` (static): ``"relative-equilibrium"`` for every state the solver returns
+      (one value for a whole batch; ``synchronous`` says which designs stepped out and were
+      averaged over their slip orbit); default ``""``.
+
+    A batch (from batched inputs) adds its leading dimensions to every array.
     """
 
     V: jax.Array
@@ -546,14 +588,22 @@ FOLD_ITERATIONS = 30
 class StepOut(eqx.Module):
     """The step-out frequency of the branch a swimmer is on.
 
+    **Fields:**
+
     - ``omega``: the step-out frequency (the fold where the synchronous branch ends)
-      [rad/time]; differentiable in the design to every order (the implicit-function
+      [rad / time]; differentiable in the design to every order (the implicit-function
       theorem on the fold's equations).
-    - ``orientation`` (3, 3): the body's orientation in the turning frame at the fold.
-    - ``V``: the synchronous speed at the fold (the fastest the swimmer goes on its branch).
+    - ``orientation``, shape (3, 3): the body's orientation (body to turning frame) at the
+      fold.
+    - ``V``: the synchronous speed at the fold (the fastest the swimmer goes on its branch)
+      [length / time].
     - ``start_omega``: the frequency where the branch was entered (the field's own, or
-      ``0.3`` of the reduced model's step-out where the swimmer had stepped out there).
-    - ``status``: a :class:`~jaxswim.RESULTS` code; ``steps``: the march's steps.
+      ``0.3`` of the reduced model's step-out where the swimmer had stepped out there)
+      [rad / time].
+    - ``status``: a :class:`~jaxswim.RESULTS` code (int32); ``steps``: the number of march
+      steps along the branch (at most ``STEP_OUT_MAX_STEPS``).
+
+    A batch (from batched inputs) adds its leading dimensions to every array.
     """
 
     omega: jax.Array
@@ -637,6 +687,18 @@ def helix_step_out(helix: Helix, field: RotatingField, *, start="rest",
     is not a good parameter), followed the way ``omega`` increases in turns of
     ``STEP_OUT_TURN`` and refined by Newton on ``d omega / d theta = 0`` to ``tol`` [rad].
     The field's ``B0`` and ``cone`` are used; its ``omega`` only selects the branch.
+
+    **Arguments:**
+
+    - ``helix``: a :class:`Helix`; ``field``: a :class:`RotatingField`. Either may be
+      batched: the result has their broadcast batch shape.
+    - ``start``: the equilibrium the branch is entered from, as in
+      :func:`helix_steady_state`: ``"rest"`` (default), ``"aligned"``, or a rotation matrix
+      of shape (3, 3), body to turning frame.
+    - ``tol``: the fold's Newton tolerance on its step, ``|d rotation| + |d omega| / |omega|``
+      [rad]; default ``1e-10``.
+    - ``throw``: raise ``RuntimeError`` where a status is not ``successful`` (not under
+      ``jit``, ``grad`` or ``vmap``); default False.
 
     **Returns:** a :class:`StepOut`; derivatives of its ``omega`` in the design are exact.
     """
@@ -900,19 +962,35 @@ def helix_steady_state(helix: Helix, field: RotatingField, *, start="rest",
     axis reversed). An equilibrium whose
     rotating-frame eigenvalues are not all in the left half-plane is not the swimmer's
     motion. Where no stable equilibrium is found the swimmer has stepped out: with
-    ``asynchronous=True`` (default) the means are a smooth-window time average of the
-    motion from rest (``rtol`` and ``max_steps`` for diffrax) and ``synchronous`` is False
-    (status ``imprecise`` where the two windows' ``V`` differ by more than
-    ``precision_tol |V|``);
+    ``asynchronous=True`` (default) the means are those of the slip orbit, the periodic
+    orbit of the turning-frame dynamics, found by shooting from where a transient from rest
+    arrives (``docs/theory/helix.md``, "Stepped out"; ``rtol`` and ``max_steps`` for
+    diffrax), and ``synchronous`` is False (status ``imprecise`` where ``V_error``, the
+    change of ``V`` with a 100x tighter ``rtol``, exceeds ``precision_tol |V|``);
     with ``asynchronous=False`` the status says ``unstable`` or ``not_converged`` instead.
 
     Derivatives (``jax.grad``, ``jax.hessian``) of a synchronous state are exact to every
     order (implicit-function theorem); the asynchronous means are not differentiated.
     Called eagerly on a batch, only the designs that stepped out are time-integrated.
 
-    **Arguments:** ``helix``: a :class:`Helix`; ``field``: a :class:`RotatingField` (either
-    may be batched: the result has their broadcast batch shape); ``tol``,
-    ``max_iterations``: Newton's; ``throw``: raise on a failed status.
+    **Arguments:**
+
+    - ``helix``: a :class:`Helix`; ``field``: a :class:`RotatingField`. Either may be
+      batched: the result has their broadcast batch shape.
+    - ``start``: where Newton starts: ``"rest"`` (default), ``"aligned"``, or an
+      orientation, a rotation matrix of shape (3, 3), body to turning frame.
+    - ``asynchronous``: compute the slip orbit's means where the swimmer has stepped out;
+      default True.
+    - ``tol``: Newton's tolerance on ``|W - omega e_z| / omega`` [-]; default
+      ``NEWTON_TOL = 1e-13``.
+    - ``max_iterations``: Newton's iteration limit; default ``NEWTON_MAX_ITERATIONS = 40``.
+    - ``rtol``: diffrax's relative tolerance for the slip orbit (its absolute tolerance is
+      ``rtol * 1e-3``); default ``1e-9``.
+    - ``max_steps``: diffrax's step limit per solve of the slip orbit; default 200 000.
+    - ``precision_tol``: the relative bound on ``V_error / |V|`` beyond which the status is
+      ``imprecise``; default ``1e-3``.
+    - ``throw``: raise ``RuntimeError`` on a failed status (not under ``jit``, ``grad`` or
+      ``vmap``); default False.
 
     **Returns:** a :class:`HelixState`.
     """
@@ -987,8 +1065,19 @@ def helix_simulate(helix: Helix, field: RotatingField, t1, *, n_save: int = 201,
     sphere attracting, so that drift off SO(3) stays at the integrator's tolerance; the
     rotation matrix is taken of ``q / |q|``. diffrax ``Tsit5`` with a PID controller.
 
-    **Returns:** ``(t, x, Q, drift)``: times (n_save,), positions of the body origin
-    (n_save, 3), orientations (n_save, 3, 3) and ``max | |q| - 1 |`` at the saved times.
+    **Arguments:**
+
+    - ``helix``: one (unbatched) :class:`Helix`; ``field``: one :class:`RotatingField`
+      (``jax.vmap`` for a batch).
+    - ``t1``: the final time (> 0) [time]; the motion starts at ``t = 0``.
+    - ``n_save``: the number of saved times, evenly spaced on ``[0, t1]``; default 201.
+    - ``rtol``, ``atol``: diffrax's tolerances; defaults ``1e-11`` and ``1e-13``.
+    - ``max_steps``: diffrax's step limit (``RuntimeError`` when reached); default
+      1 000 000.
+
+    **Returns:** ``(t, x, Q, drift)``: times (n_save,) [time], positions of the body origin
+    (n_save, 3) [length], orientations (n_save, 3, 3) (body to lab frame) and
+    ``max | |q| - 1 |`` at the saved times (a scalar).
     """
     _config.ensure_x64()
     _check_pair(helix, field, "helix_simulate")

@@ -35,7 +35,30 @@ HELIX_OBJECTIVES = ("step_out_speed", "V")
 class HelixDesignResult(DesignResult):
     """The optimal helix (:class:`~jaxswim.DesignResult`'s fields, and ``helix``: the
     optimal :class:`~jaxswim.Helix`; ``omega``: the frequency of the optimum, the
-    step-out frequency for ``step_out_speed``)."""
+    step-out frequency for ``step_out_speed``).
+
+    **Fields:**
+
+    - ``objective``: ``"step_out_speed"`` or ``"V"``; ``model``: ``"rigid-helix"``;
+      ``epsilon``: ``None`` (no amplitude: the problem solved).
+    - ``design``: ``{radius, pitch, turns, cargo}`` of the optimum (free or held), a dict of
+      floats [length] (``turns`` [-]).
+    - ``value``: the speed maximised there [length / time].
+    - ``V``: the synchronous speed at the optimum's frequency [length / time]; ``X``: the
+      distance per turn of the field, ``2 pi V / omega`` [length]; ``P``: the field's mean
+      power [W] and ``eta``: ``V^2 / P`` [(length / time)^2 / W] of the synchronous state at
+      the field's ``omega`` (NaN for ``step_out_speed``).
+    - ``converged``: the returned start converged; ``status``, ``reason``: a
+      :class:`~jaxswim.RESULTS` name and message.
+    - ``iterations``, ``evaluations``: of the returned start; ``method``: ``"lbfgs"`` or
+      ``"newton"``.
+    - ``at_bound``: the free parameters that end on a bound (a list of names).
+    - ``starts``: per-start values, a dict of ``f``, ``grad_norm`` and ``status``;
+      ``history``: ``None``.
+    - ``helix``: the optimal :class:`~jaxswim.Helix` (the start with its design replaced).
+    - ``omega``: the frequency of the optimum, the step-out frequency for
+      ``step_out_speed``, the field's ``omega`` for ``"V"`` [rad / time].
+    """
 
     objective: str
     model: str

@@ -41,25 +41,34 @@ TABLE_RANGE = 0.5 * math.pi
 
 class Hydrodynamics(NamedTuple):
     """The drag model of a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (module
-    docstring). ``kind``: ``"rft"``, ``"beads"`` or ``"interacting"``; ``beads``: spheres
-    per link (an int ``>= 1``; unused by ``"rft"``). Hashable and static: it selects the
-    code path at trace time, so a batch shares one drag model.
+    docstring). Hashable and static: it selects the code path at trace time, so a batch
+    shares one drag model. A model's ``hydrodynamics`` field also takes a kind name
+    (``"interacting"``: ``Hydrodynamics("interacting")``); the values are checked there
+    (``ValueError`` naming a bad one).
 
-    ``table``: ``0`` (default) evaluates the bead model's mobility at every configuration;
-    ``n > 0`` (two-body swimmer only) tabulates the bodies' resistance once per design at
-    ``n`` Chebyshev nodes in the bend ``phi`` over ``|phi| <= TABLE_RANGE`` (pi/2) and
-    interpolates it (:func:`resistance_table`; ``docs/theory/hydrodynamics.md``, "Tabulated drag"). The
-    collocation steady state (``steady_state``, batches, sweeps, full-model optimisation)
-    uses the table; ``leading_order``, ``simulate`` and shooting evaluate directly. An
-    orbit that bends past the range gets status ``outside_table``.
+    **Fields:**
 
-    ``extrapolate``: ``True`` uses the Richardson extrapolation ``(4 R_2m - R_m) / 3`` of
-    the resistance (tabulated with a table) at ``m = beads`` and ``2 m`` spheres per link,
-    the limit of infinitely many spheres to the next order (the bead model converges at
-    second order in ``1 / m``; ``docs/theory/hydrodynamics.md``, "Tabulated drag"); ``beads=24`` gives
-    ``V`` within 2e-5 (median over 64 designs) of the extrapolation at 96 per link. The
-    direct evaluations (no table; and with one, the leading order and shooting) use the
-    same combination of the forces, for any number of links."""
+    - ``kind``: ``"rft"`` (default: resistive-force theory), ``"beads"`` or
+      ``"interacting"``.
+    - ``beads``: spheres per link (an int from 1 to 512; default 12, ``DEFAULT_BEADS``;
+      unused by ``"rft"``).
+    - ``table``: ``0`` (default) evaluates the bead model's mobility at every
+      configuration; ``n > 0`` (at most 256; two-body swimmer only) tabulates the bodies'
+      resistance once per design at ``n`` Chebyshev nodes in the bend ``phi`` over
+      ``|phi| <= TABLE_RANGE`` (pi/2) and interpolates it (:func:`resistance_table`;
+      ``docs/theory/hydrodynamics.md``, "Tabulated drag"). The collocation steady state
+      (``steady_state``, batches, sweeps, full-model optimisation) uses the table;
+      ``leading_order``, ``simulate`` and shooting evaluate directly. An orbit that bends
+      past the range gets status ``outside_table``. Bead models only.
+    - ``extrapolate``: ``True`` uses the Richardson extrapolation ``(4 R_2m - R_m) / 3`` of
+      the resistance (tabulated with a table) at ``m = beads`` and ``2 m`` spheres per link,
+      the limit of infinitely many spheres to the next order (the bead model converges at
+      second order in ``1 / m``; ``docs/theory/hydrodynamics.md``, "Tabulated drag");
+      ``beads=24`` gives ``V`` within 2e-5 (median over 64 designs) of the extrapolation at
+      96 per link. The direct evaluations (no table; and with one, the leading order and
+      shooting) use the same combination of the forces, for any number of links. Default
+      ``False``; bead models only, with ``2 * beads <= 512``.
+    """
 
     kind: str = "rft"
     beads: int = DEFAULT_BEADS

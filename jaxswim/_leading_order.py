@@ -41,24 +41,38 @@ from ._programs import stored
 class LeadingOrder(eqx.Module):
     """Leading-order results; ``V, X, P, eta`` are coefficients of ``epsilon**2``.
 
-    - ``V``: mean speed along x; ``X = 2 pi V / omega``: displacement per cycle.
-    - ``P``: mean power of the field; ``P_dissipation``: mean viscous dissipation (equal).
-    - ``eta = V^2 / P`` (the paper's normalisation); ``eta_lighthill = C V^2 / P``
-      with ``C = 6 pi mu r + 2 pi mu L / gamma`` the drag of the straight swimmer along x.
+    In the swimmer's own units; scalars for one design (a leading batch axis under
+    ``vmap``). The value at amplitude ``epsilon`` is ``epsilon**2`` times the coefficient.
+
+    **Fields:**
+
+    - ``V``: mean speed along x [length / time].
+    - ``X``: displacement per cycle, ``2 pi V / omega`` [length].
+    - ``P``: mean power of the field [energy / time]; ``P_dissipation``: mean viscous
+      dissipation [energy / time] (equal).
+    - ``eta``: ``V^2 / P`` (the paper's normalisation) [1 / (viscosity length)].
+    - ``eta_lighthill``: ``C V^2 / P`` (dimensionless) with
+      ``C = 6 pi mu r + 2 pi mu L / gamma`` the drag of the straight swimmer along x.
     - ``a_hat`` (N+1,): complex first-order amplitudes of ``(theta, phi_1..phi_N)`` per unit
-      epsilon, ``a_1(t) = Re(a_hat e^{i omega t})``; ``theta_hat = a_hat[0]`` and
-      ``phi_hat = a_hat[1]`` (the paper's ``theta_1 = C sin + D cos`` has ``C = -Im``,
-      ``D = Re``).
-    - ``J`` (N+1, N+1), ``g`` (N+1,): the linearised angle dynamics ``a' = J a + g psi``.
+      epsilon, ``a_1(t) = Re(a_hat e^{i omega t})``.
+    - ``theta_hat``, ``phi_hat``: ``a_hat[0]`` and ``a_hat[1]``, those of ``theta`` and
+      ``phi_1`` (the paper's ``theta_1 = C sin + D cos`` has ``C = -Im``, ``D = Re``).
+    - ``J`` (N+1, N+1) [1 / time], ``g`` (N+1,): the linearised angle dynamics
+      ``a' = J a + g psi`` at rest (``g`` per unit drive value: the field direction [rad],
+      or the coil field [``B0``]).
     - ``harmonics`` (K, N+1): the first-order response to the model's drive per unit
       epsilon, ``a_1(tau) = Re sum_k harmonics[k-1] e^{i k tau}`` (``a_hat[None]`` for the
       sinusoid).
-    - ``V_error``: the rounding error of ``V``, estimated as the difference between two
-      evaluations that are equal in exact arithmetic (the first-order amplitudes with their
-      phase turned by one radian: a shift of time, which leaves every mean unchanged);
-      ``status``: :data:`RESULTS.imprecise <jaxswim.RESULTS>` where ``|V| <= 10 V_error``
-      (the speed is round-off, e.g. ``V = 7.8e-18`` for the free uniform filament, whose exact
-      leading-order speed vanishes), else ``converged`` (0).
+    - ``V_error``: the rounding error of ``V`` [length / time], estimated as the difference
+      between two evaluations that are equal in exact arithmetic (the first-order
+      amplitudes with their phase turned by one radian: a shift of time, which leaves every
+      mean unchanged).
+    - ``status``: :data:`RESULTS.imprecise <jaxswim.RESULTS>` where ``|V| <= 10 V_error``
+      (the speed is round-off, e.g. ``V = 7.8e-18`` for the free uniform filament, whose
+      exact leading-order speed vanishes), else ``converged`` (0); int32.
+
+    ``V_error`` and ``status`` default to ``None``; :func:`~jaxswim.leading_order` always
+    sets them.
     """
 
     V: jax.Array

@@ -157,23 +157,33 @@ def raise_if_failed(ss: "SteadyState", throw: bool) -> "SteadyState":
 class SteadyState(eqx.Module):
     """Means over one period of the periodic steady state, in the swimmer's units.
 
-    - ``V``: mean speed of the joint along x (positive towards the tail at rest);
-      ``X = V T`` with ``T = 2 pi / omega``: displacement per cycle.
-    - ``P``: mean power of the field (work of the magnetic torque over ``T``);
-      ``P_dissipation``: mean viscous dissipation (equal to ``P`` in the steady state).
-    - ``eta = V^2 / P`` (the paper's normalisation); ``eta_lighthill = C V^2 / P``, with
-      ``C = 6 pi mu r + 2 pi mu L / gamma`` the drag of the rigid straight swimmer along x
-      (dimensionless).
-    - ``residual``: how far from periodic / from solving the collocation equations (max abs).
+    Scalars for one design (a leading batch axis under ``vmap``).
+
+    **Fields:**
+
+    - ``V``: mean speed of the joint along x [length / time] (positive towards the tail at
+      rest).
+    - ``X``: displacement per cycle, ``V T`` with ``T = 2 pi / omega`` [length].
+    - ``P``: mean power of the field (work of the magnetic torque over ``T``)
+      [energy / time]; ``P_dissipation``: mean viscous dissipation [energy / time] (equal to
+      ``P`` in the steady state).
+    - ``eta``: ``V^2 / P`` (the paper's normalisation) [1 / (viscosity length)]; 0 where
+      ``P <= 0``.
+    - ``eta_lighthill``: ``C V^2 / P``, with ``C = 6 pi mu r + 2 pi mu L / gamma`` the drag
+      of the rigid straight swimmer along x (dimensionless).
+    - ``residual``: how far from periodic / from solving the collocation equations
+      (relative: Newton's error estimate, or the shooting's periodicity residual).
     - ``status``: a :class:`RESULTS` code (int32; 0 is success): ``status_name()`` and
       ``reason()`` say which failure.
-    - ``method``: name of the engine (static).
-    - ``V_error``: an estimate of the absolute error of ``V`` (``docs/theory/stability.md``, "Precision
-      of the mean speed"); where it exceeds ``precision_tol`` of ``|V|`` the status is
-      ``RESULTS.imprecise``. ``None`` where not estimated.
+    - ``method``: name of the engine (static; default ``""``), e.g. ``"collocation(n=10)"``.
     - ``floquet``: the orbit's Floquet multipliers (complex, ``(N+1,)``: eigenvalues of the
-      one-period monodromy matrix of the angles), and ``stable``: ``max |mu| < 1``. Computed
-      by shooting always and by collocation with ``stability=True``; ``None`` otherwise.
+      one-period monodromy matrix of the angles), and ``stable``: ``max |mu| < 1`` (bool).
+      Computed by shooting always and by collocation with ``stability=True``; ``None``
+      (default) otherwise.
+    - ``V_error``: an estimate of the absolute error of ``V`` [length / time]
+      (``docs/theory/stability.md``, "Precision of the mean speed"); where it exceeds
+      ``precision_tol`` of ``|V|`` the status is ``RESULTS.imprecise``. ``None`` (default)
+      where not estimated.
     """
 
     V: jax.Array

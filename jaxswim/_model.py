@@ -235,7 +235,18 @@ class Scales(NamedTuple):
     """Units of one case: ``length`` [m], ``time`` = t_m [s], ``t_k`` [s], ``mu`` [Pa s].
 
     A normalised speed is ``V * time / length``; a normalised power ``P * time**2 /
-    (mu * length**3)``; a normalised ``eta = V**2 / P`` is ``eta * mu * length``.
+    (mu * length**3)``; a normalised ``eta = V**2 / P`` is ``eta * mu * length``. The units
+    are those of the swimmer (SI above); :meth:`Swimmer.scales` builds it. Properties
+    ``speed = length / time``, ``power = mu length**3 / time**2`` and
+    ``efficiency = speed**2 / power`` are the units of ``V``, ``P`` and ``eta``.
+
+    **Fields:**
+
+    - ``case``: ``'i'``, ``'ii'`` or ``'iii'``.
+    - ``length``: the length unit ``L`` [length]: ``r`` (cases i, ii) or ``l`` (case iii).
+    - ``time``: the magnetic time unit ``t_m`` [time] (Table I; module docstring).
+    - ``t_k``: the elastic time ``pi mu L^3 / (6 k)`` [time] (``inf`` when ``k = 0``).
+    - ``mu``: the viscosity [pressure * time].
     """
 
     case: str
@@ -258,7 +269,20 @@ class Scales(NamedTuple):
 
 
 class Nondimensional(NamedTuple):
-    """The paper's nondimensional design: ``case, omega, alpha, delta, gamma, epsilon``."""
+    """The paper's nondimensional design: ``case, omega, alpha, delta, gamma, epsilon``.
+
+    What :meth:`Swimmer.to_nondimensional` returns; :meth:`Swimmer.nondimensional` is its
+    inverse.
+
+    **Fields:**
+
+    - ``case``: ``'i'``, ``'ii'`` or ``'iii'``.
+    - ``omega``: drive frequency [1 / t_m] (``omega t_m``).
+    - ``alpha``: stiffness ratio ``t_m / t_k`` (dimensionless).
+    - ``delta``: size ratio ``l / r`` (dimensionless).
+    - ``gamma``: tail slenderness factor ``log(l/a)`` (dimensionless).
+    - ``epsilon``: field amplitude [rad].
+    """
 
     case: str
     omega: jax.Array

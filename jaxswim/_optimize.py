@@ -199,10 +199,24 @@ TABLE1_PAPER = {
 
 
 def eta_supremum(case="i", gamma=3.0, floors=(1e-6, 1e-7)):
-    """Estimate the supremum of the leading-order ``eta`` of ``case`` (approached as
-    ``omega, alpha -> 0`` at a fixed ratio): the bound-limited optimum with the lower bounds
-    of omega and alpha at each floor, extrapolated linearly in the floor (the deficit is
-    linear in it). Returns ``(estimate, [OptimizeResult per floor])``."""
+    """Estimate the supremum of the leading-order ``eta`` of ``case``.
+
+    The supremum is approached as ``omega, alpha -> 0`` at a fixed ratio: the bound-limited
+    optimum (:func:`optimize` with ``objective='eta'``, ``throw=False``) with the lower
+    bounds of omega and alpha at each floor (upper bounds 1e3 and 1e4) is extrapolated
+    linearly in the floor to zero, from the last two floors (the deficit is linear in it).
+
+    **Arguments:**
+
+    - ``case``: ``'i'`` (default), ``'ii'`` or ``'iii'``.
+    - ``gamma``: tail slenderness (default 3).
+    - ``floors``: the lower bounds of ``omega`` and ``alpha`` tried, in the natural units of
+      the case, at least two (default ``(1e-6, 1e-7)``).
+
+    **Returns:** ``(estimate, results)``: the extrapolated supremum (the ``epsilon**2``
+    coefficient of ``eta``, in the paper's normalised units of the case) and the
+    :class:`OptimizeResult` of each floor, a list.
+    """
     res = [optimize("eta", case, gamma=gamma, throw=False,
                     bounds={"omega": (fl, 1e3), "alpha": (fl, 1e4)}) for fl in floors]
     (s1, f1), (s2, f2) = [(fl, r.eta) for fl, r in zip(floors[-2:], res[-2:])]
@@ -215,8 +229,18 @@ def table1(gamma=3.0, progress=None):
     For each case: ``V`` with ``omega, alpha, delta`` free; ``X`` at ``alpha = alpha_v`` of
     that case with ``omega, delta`` free; ``eta`` with all free (which has only a supremum:
     its optimum is at the lower bound of ``omega``, and a supremum row extrapolates the
-    limit). Returns a list of row dicts: ``case, objective, quantity, model, paper,
-    rel_diff, note``.
+    limit, by :func:`eta_supremum`).
+
+    **Arguments:**
+
+    - ``gamma``: tail slenderness (default 3).
+    - ``progress``: a callable given a message (``"case (i): V"``, ...) before each
+      optimisation, or ``None`` (default: silent).
+
+    **Returns:** a list of row dicts: ``case, objective, quantity, model, paper, rel_diff,
+    note`` (``model`` the computed value; ``paper`` the printed one, ``"withheld"`` for
+    cases ii and iii, ``''`` where none is printed; ``rel_diff`` the relative difference of
+    ``|model|`` from it, or ``None``); :func:`write_table1` writes them to CSV.
     """
     rows = []
 

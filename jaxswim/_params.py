@@ -56,45 +56,70 @@ START_BOX = PaperCase.start_box
 
 @dataclasses.dataclass(frozen=True)
 class OptimizeResult(DesignResult):
-    """Result of :func:`optimize`.
+    """Result of :func:`optimize` (the parameter problem).
 
-    - ``omega, alpha, delta``: the optimal design (natural units of the case).
+    The design's parameters are also attributes by name (``res.omega``, ``res.alpha``,
+    ``res.delta`` of the paper's cases; ``res.sp``, ``res.mn``, ``res.delta`` of a filament).
+
+    **Fields:**
+
+    - ``case``: the paper's case, ``'i'``, ``'ii'`` or ``'iii'`` (``None`` for a filament).
+    - ``objective``: the objective's name (``'V'``, ``'X'``, ``'eta'``, or a callable's
+      ``__name__``); ``model``: ``'leading-order'`` or ``'full'``.
+    - ``design``: the optimal design, ``{name: value}`` over the family's design parameters
+      (``omega, alpha, delta`` of the paper's cases, in the natural units of the case;
+      ``sp, mn, delta`` of a filament), free or fixed.
     - ``value``: the objective there (as maximised, i.e. ``sign * V`` for ``'V'``).
-    - ``V, X, P, eta``: metrics at the optimum, in the paper's normalised units of the case,
-      with their sign (``V, X < 0`` in case iii): ``epsilon**2`` coefficients for the
-      leading-order model, values at ``epsilon`` for the full model.
+    - ``V``, ``X``, ``P``, ``eta``: metrics at the optimum, in the paper's normalised units of
+      the case (a filament's: ``L omega``, ``L``, ``zeta_n L^3 omega^2``), with their sign
+      (``V, X < 0`` in case iii): ``epsilon**2`` coefficients for the leading-order model,
+      values at ``epsilon`` for the full model.
     - ``grad_norm``: Euclidean norm of the projected gradient of ``log|f|`` in the
       log-parameters, ``d log|f| / d log p`` (fixed parameters and bound-held components
       excluded), at the optimum.
-    - ``iterations``: L-BFGS iterations of the returned start; ``evaluations``: objective
-      (value-and-gradient) evaluations of that start, line search included.
+    - ``iterations``: L-BFGS (or Newton) iterations of the returned start; ``evaluations``:
+      objective (value-and-gradient) evaluations of that start, line search included.
     - ``converged``: ``grad_norm < gtol`` (and, for the full model, the steady state
       converged).
-    - ``status``, ``reason``: the :class:`~jaxswim.RESULTS` name and message of the returned
-      start (``"converged"`` and ''; else e.g. ``"max_iterations"``, ``"line_search_failed"``,
-      or the steady state's own failure).
-    - ``method``: ``"lbfgs"`` or ``"newton"``.
     - ``at_bound``: names of free parameters that end within 1e-9 (in log) of a bound.
     - ``supremum``: True when a *default* bound (one the caller did not set) is active: the
       objective still increases at the edge of the wide default box, so it has no interior
       maximum there; ``value`` is the best within the box and the supremum lies beyond.
     - ``ascent_direction``: for an optimum at a bound, the direction in ``(log omega,
-      log alpha, log delta)`` (unit norm) along which the objective keeps increasing if the
-      active bounds are relaxed (free parameters follow their optimum); ``None`` otherwise.
+      log alpha, log delta)`` (unit norm; ``{name: component}`` over the design parameters)
+      along which the objective keeps increasing if the active bounds are relaxed (free
+      parameters follow their optimum); ``None`` otherwise.
     - ``bound_gain``: ``{name: d log|f| / d log p}`` outwards at each active bound (> 0).
     - ``note``: a sentence explaining a bound-limited optimum ('' otherwise).
+    - ``epsilon``: the amplitude [rad] of the full model (``None`` for the leading order);
+      ``gamma``: the tail slenderness.
+    - ``sign``: the swimming direction, ``+1`` or ``-1`` (the sign of the leading-order ``V``
+      at the family's reference design; -1 in case iii).
+    - ``bounds``: ``{name: (lo, hi)}`` of the free parameters (natural units); ``fixed``:
+      ``{name: value}`` of the fixed ones.
     - ``starts``: per-start arrays ``omega_start, alpha_start, delta_start, omega, alpha,
-      delta, value, grad_norm, iterations, evaluations, converged, status`` for inspection.
-    - ``case, model, objective, epsilon, gamma, sign, bounds, fixed``: the problem solved.
+      delta, value, grad_norm, iterations, evaluations, converged, status`` for inspection
+      (with a filament's names for a filament).
+    - ``family``: the model family solved, a :class:`~jaxswim.PaperCase` or
+      :class:`~jaxswim.Filament` (with its drag model); default ``None``.
+    - ``constants``: the family's constants other than ``gamma`` and ``epsilon``
+      (a filament's ``mh``, ``kappa0``; empty for the paper's cases); default ``{}``.
     - ``hessian``: the exact Hessian of ``log|f|`` in the free log-parameters at the optimum
-      (rows and columns in the order of the free parameters).
+      (rows and columns in the order of the free parameters); ``None`` (the default) unless
+      ``tolerance=True``.
     - ``tolerance``: ``{name: t}``, the relative change ``p -> p (1 + t)`` of one free
       parameter that alone costs 1% of the objective (from ``hessian`` and the gradient;
       downwards, ``t < 0``, for a parameter at its upper bound; ``None`` if the quadratic
-      model never loses 1%).
+      model never loses 1%); ``None`` (the default) unless ``tolerance=True``.
     - ``principal``: the principal directions of ``hessian`` (unit vectors in the free
       log-parameters, ``direction``), tightest first, with the step in log (``log_step``)
-      that costs 1%.
+      that costs 1% and the ``curvature``; ``None`` (the default) unless ``tolerance=True``.
+    - ``status``, ``reason``: the :class:`~jaxswim.RESULTS` name and message of the returned
+      start (``"converged"`` and '', the defaults; else e.g. ``"max_iterations"``,
+      ``"line_search_failed"``, or the steady state's own failure).
+    - ``method``: ``"lbfgs"`` (default) or ``"newton"``.
+    - ``history``: ``None`` (not recorded by the parameter problem; the field is shared with
+      the other results).
     """
 
     case: str | None

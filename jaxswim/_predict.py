@@ -42,10 +42,34 @@ def steady_state_si(sw: PhysicalSwimmer, alpha=None) -> SIResult:
 class Prediction:
     """Table II predictions of one swimmer (SI: m/s, m); ``None`` where unavailable.
 
-    ``alpha_opt``/``k_opt`` belong to ``V_alpha`` and ``alpha_opt_delta``/``k_opt_delta`` to
-    ``V_alpha_delta``; ``omega`` is the normalised frequency; ``flags`` lists optima at a
-    search bound or not converged; ``claims`` the paper's statements with their check
-    (True/False/None)."""
+    Returned by :func:`predict`: the optimum over the stiffness ``alpha`` at the swimmer's
+    own normalised frequency ``omega`` (and over the size ratio ``delta`` too, within
+    :data:`DELTA_BOUNDS`). Speeds are magnitudes in the swimming direction.
+
+    **Fields:**
+
+    - ``name``: the preset's key (or the swimmer's name); ``case``: ``'i'``, ``'ii'`` or
+      ``'iii'``; ``model``: ``'leading-order'`` or ``'full'``.
+    - ``swimmer``: the :class:`PhysicalSwimmer` (SI inputs).
+    - ``V_alpha`` [m/s], ``X_alpha`` [m]: speed and displacement per cycle (``V / f``) with
+      the stiffness ``alpha`` optimal, at the swimmer's own ``delta``.
+    - ``delta_opt``: the size ratio (nondimensional) that maximises ``V`` with ``alpha``
+      optimal too, at the same physical values and ``f``
+      (:meth:`PhysicalSwimmer.with_delta`).
+    - ``V_alpha_delta`` [m/s], ``X_alpha_delta`` [m]: with both ``alpha`` and ``delta``
+      optimal.
+    - ``measured_V`` [m/s], ``measured_X`` [m]: the measured values (``None`` if unknown).
+    - ``missing``: the absent Table II inputs (:attr:`PhysicalSwimmer.missing`).
+    - ``unavailable``: ``''`` (default), or ``"unavailable: needs ..."`` naming the absent
+      inputs that the predictions need (every prediction is then ``None``).
+    - ``omega``: the normalised frequency ``2 pi f t_m`` (default ``None``).
+    - ``alpha_opt`` (nondimensional), ``k_opt`` [N m/rad]: the optimal stiffness of
+      ``V_alpha``; ``alpha_opt_delta``, ``k_opt_delta`` [N m/rad]: that of
+      ``V_alpha_delta`` (at ``delta_opt``); default ``None``.
+    - ``flags``: messages for optima at a search bound or not converged (default ``()``).
+    - ``claims``: the paper's statements about the row with their check,
+      ``((text, True | False | None), ...)`` (``None``: not checkable; default ``()``).
+    """
 
     name: str
     case: str
@@ -147,7 +171,22 @@ def predict(p, model="leading-order", *, n_starts=6, hydrodynamics=None) -> Pred
 
 def table2(model="leading-order", names=None, *, n_starts=6, progress=None,
            hydrodynamics=None) -> list:
-    """:func:`predict` for every preset (or ``names``), in Table II's order."""
+    """:func:`predict` for every preset (or ``names``), in Table II's order.
+
+    **Arguments:**
+
+    - ``model``: ``'leading-order'`` (default, as the paper) or ``'full'`` (the nonlinear
+      steady state at each swimmer's own ``epsilon``).
+    - ``names``: the preset names to predict, in that order (default ``None``: every preset
+      of :data:`PRESETS`).
+    - ``n_starts``: optimiser starts for the optimal ``alpha`` and ``delta`` (default 6).
+    - ``progress``: a callable given a message (``"dreyfus (leading-order)"``) before each
+      swimmer, or ``None`` (default: silent).
+    - ``hydrodynamics``: the drag model, a :class:`~jaxswim.Hydrodynamics` or its kind name
+      (default ``None``: RFT, the paper's).
+
+    **Returns:** a list of :class:`Prediction`, one per swimmer.
+    """
     out = []
     for key in (names or list(PRESETS)):
         if progress:

@@ -42,9 +42,23 @@ KEYS = ("name", "case", "V_alpha", "X_alpha", "delta_opt", "V_alpha_delta", "X_a
 
 @dataclasses.dataclass(frozen=True)
 class Preset:
-    """One row of Table II: ``key`` (CLI name), ``title``, ``source``, ``swimmer`` (SI
-    inputs), ``measured_V`` [m/s], ``measured_X`` [m], ``notes`` and ``claims`` (the
-    paper's statements about the row, checked against the computed predictions)."""
+    """One row of Table II (or a user swimmer, :func:`load_swimmer_file`).
+
+    ``case`` and ``missing`` are the swimmer's (properties).
+
+    **Fields:**
+
+    - ``key``: the CLI name (``jaxswim swimmer KEY``, :func:`preset`).
+    - ``title``: a readable title; ``source``: where the values come from (a reference, or
+      the file's path).
+    - ``swimmer``: the :class:`~jaxswim.PhysicalSwimmer` (SI inputs).
+    - ``measured_V`` [m/s], ``measured_X`` [m]: the measured speed and displacement per
+      cycle (``None`` if unknown).
+    - ``notes``: remarks on the row, strings (default ``()``).
+    - ``claims``: the paper's statements about the row, ``(text, check)`` pairs with
+      ``check(prediction) -> True | False | None``, checked against the computed
+      predictions (default ``()``).
+    """
 
     key: str
     title: str
@@ -140,7 +154,15 @@ PRESETS = {p.key: p for p in (
 
 
 def preset(name) -> Preset:
-    """The preset ``name`` (case-insensitive key or leading part of its title)."""
+    """The preset ``name`` of Table II.
+
+    **Arguments:**
+
+    - ``name``: a key of :data:`PRESETS` (``'walker'``, ``'tottori'``, ``'dreyfus'``,
+      ``'gao'``, ``'khalil'``) or the leading part of a preset's title, case-insensitive.
+
+    **Returns:** the :class:`Preset`; ``ValueError`` for an unknown name.
+    """
     key = str(name).strip().lower()
     if key in PRESETS:
         return PRESETS[key]
@@ -156,10 +178,21 @@ _FILE_KEYS = {"name", "case", "B0", "epsilon", "r", "l", "delta", "a", "h", "m",
 
 
 def load_swimmer_file(path) -> Preset:
-    """A user swimmer from a TOML (``.toml``) or JSON file of SI values: keys ``case`` and
-    ``B0, epsilon, r, l|delta, a, h|m, k, mu, f, gamma`` (see :func:`physical_swimmer`),
-    optional ``name`` and ``measured_V`` [m/s], ``measured_X`` [m]. Values may sit at the top
-    level or in a ``[swimmer]`` table. Raises ``ValueError`` naming a bad key or value."""
+    """A user swimmer from a TOML (``.toml``) or JSON file of SI values.
+
+    The file's keys: ``case`` and ``B0, epsilon, r, l|delta, a, h|m, k, mu, f, gamma`` (see
+    :func:`physical_swimmer`), optional ``name`` (default: the file's name without its
+    extension) and ``measured_V`` [m/s], ``measured_X`` [m] (default ``measured_V / f``).
+    Values may sit at the top level or in a ``[swimmer]`` table.
+
+    **Arguments:**
+
+    - ``path``: the file's path (a string or path-like); a name ending in ``.json`` is read
+      as JSON, any other as TOML (which needs Python >= 3.11, or ``tomli``).
+
+    **Returns:** a :class:`Preset` with ``key`` and ``title`` the swimmer's name and
+    ``source`` the path. Raises ``ValueError`` naming a bad key or value.
+    """
     path = os.fspath(path)
     if not str(path).strip():
         raise ValueError(f"--file needs a file name; got an empty one (--file {path!r})")

@@ -239,30 +239,54 @@ def _build(family, groups, model, n, memory_size, method="lbfgs"):
 class ProfileResult(DesignResult):
     """Result of a profile optimisation (:func:`optimize` with ``free=`` profile names).
 
-    - ``k, h``: the optimal profiles, shape ``(N,)``, in filament units (``k_j`` in
+    The fields ``objective``, ``model``, ``epsilon``, ``value``, ``V``, ``X``, ``P``,
+    ``eta``, ``converged``, ``status``, ``reason``, ``iterations``, ``evaluations``,
+    ``method``, ``at_bound``, ``starts`` and ``history`` are those of every optimiser's result
+    (as in :class:`~jaxswim.OptimizeResult`); ``design`` is a property here, the filament's
+    ``sp, mn, delta`` at the optimum.
+
+    **Fields:**
+
+    - ``links``: ``N``, the number of links of the filament.
+    - ``objective``: ``'V'``, ``'X'`` or ``'eta'``; ``model``: ``'leading-order'`` or
+      ``'full'``.
+    - ``free``: the profiles optimised (in the order of :data:`PROFILES`), then the filament
+      parameters freed with them.
+    - ``constants``: the filament's ``sp, mn, delta`` (the optimum's, for those freed with
+      the profiles; ``start`` holds their starting values), ``mh, kappa0, gamma``.
+    - ``bounds_ratio``: ``(lo, hi)``, the range of every ratio to the uniform value.
+    - ``y``: the design vector (log-ratios, in the order of ``free``): ``N`` entries for
+      ``'magnetisation'``, ``N - 1`` for ``'stiffness'``, 1 for ``'attachment'``.
+    - ``k``, ``h``: the optimal profiles, shape ``(N,)``, in filament units (``k_j`` in
       ``A / l``, ``k[0]`` the attachment; ``h_j`` in ``m l``); the uniform filament has
       ``k = (kappa0, 1, .., 1)`` and ``h = (1, .., 1)``.
-    - ``y``: the design vector (log-ratios, in the order of ``free``).
-    - ``value, V, X, P, eta``: the objective and the metrics at the optimum (``epsilon**2``
-      coefficients for the leading order, values at ``epsilon`` for the full model), in the
-      filament's units (``L omega``, ``L``, ``zeta_n L^3 omega^2``).
-    - ``uniform``: the same metrics of the uniform filament (at the start's ``sp, mn,
-      delta``); ``gain``: ``value`` over the uniform filament's value of the same objective.
-    - ``constants``: the filament's ``sp, mn, delta`` (the optimum's, for those freed with
-      the profiles; ``start`` holds their starting values), ``mh, kappa0, gamma``;
-      ``family``: the :class:`~jaxswim.Filament` (with its drag model).
+    - ``value``, ``V``, ``X``, ``P``, ``eta``: the objective (as maximised, ``sign * V`` for
+      ``'V'``) and the metrics at the optimum (``epsilon**2`` coefficients for the leading
+      order, values at ``epsilon`` for the full model), in the filament's units
+      (``L omega``, ``L``, ``zeta_n L^3 omega^2``).
+    - ``uniform``: the same metrics ``V, X, P, eta`` of the uniform filament (at the start's
+      ``sp, mn, delta``); ``gain``: ``value`` over the uniform filament's value of the same
+      objective.
     - ``grad_norm``: norm of the projected gradient of ``log f`` in ``y`` (budget tangent
       space, components held at a bound removed); ``converged``: below ``gtol``.
     - ``iterations``, ``evaluations`` (value-and-gradient evaluations, line search included)
-      of the returned start; ``status``, ``reason``.
+      of the returned start; ``status``, ``reason``: a :class:`~jaxswim.RESULTS` name and
+      message.
     - ``at_bound``: names of profile entries at a ratio bound: ``"h_j"`` (link ``j = 1..N``),
       ``"k_j"`` (joint ``j = 0..N-1``; ``k_0`` the attachment, ``k[j]`` of the array), and
       of freed filament parameters at a bound.
-    - ``residuals``: relative residuals of the budgets at the optimum.
+    - ``residuals``: relative residuals of the budgets at the optimum (``"moment"``,
+      ``"compliance"``, for the budgets present).
     - ``starts``: per-start ``value``, ``grad_norm``, ``iterations``, ``evaluations``,
       ``converged``.
+    - ``epsilon``: the amplitude [rad] of the full model (``None`` for the leading order);
+      ``sign``: the swimming direction of the uniform filament, ``+1`` or ``-1``.
     - ``history``: with ``history=True``, ``{"evaluations", "value"}``, arrays of shape
-      ``(iterations, n_starts)`` after each iteration; else ``None``.
+      ``(iterations, n_starts)`` after each iteration; else ``None`` (the default).
+    - ``method``: ``"lbfgs"`` (default) or ``"newton"``.
+    - ``family``: the :class:`~jaxswim.Filament` (with its drag model); default ``None``.
+    - ``start``: the starting values of the filament parameters freed with the profiles
+      (default ``{}``).
     """
 
     links: int
@@ -391,30 +415,37 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
 
     **Arguments:**
 
-    - ``objective``: ``'V'``, ``'X'`` or ``'eta'`` (``V, X`` in the swimming direction of the
-      uniform filament).
-    - ``links``: ``N`` (2 or more for magnetisation, 3 or more for stiffness), or a
-      :class:`~jaxswim.Filament` (its drag model is the one optimised).
+    - ``objective``: ``'V'`` (default), ``'X'`` or ``'eta'`` (``V, X`` in the swimming
+      direction of the uniform filament).
+    - ``links``: ``N`` (default 16; 2 or more for magnetisation, 3 or more for stiffness), or
+      a :class:`~jaxswim.Filament` (its drag model is the one optimised).
     - ``free``: profile names among :data:`PROFILES`, and any of ``'sp'``, ``'mn'``,
-      ``'delta'`` to optimise with them (a tuple or a comma-separated string).
+      ``'delta'`` to optimise with them (a tuple or a comma-separated string; default
+      ``('stiffness', 'magnetisation')``).
     - ``fix``: the uniform filament, ``{"sp": .., "mn": .., "delta": ..}`` (defaults 3, 2,
       10; the start of a freed one); ``constants``: ``{"mh": .., "kappa0": ..}`` (defaults
       0, 2); ``bounds``: ``{name: (lo, hi)}`` of a freed parameter (default: the
       filament's, :attr:`Filament.bounds <jaxswim.Filament>`).
-    - ``model``: ``'leading-order'`` or ``'full'`` (needs ``epsilon``).
+    - ``gamma``: slenderness of the links (default 3).
+    - ``model``: ``'leading-order'`` (default; ``epsilon`` must be None) or ``'full'`` (needs
+      ``epsilon``); ``epsilon``: the field amplitude [rad] of the full model (default
+      ``None``).
     - ``bounds_ratio``: ``(lo, hi)``, the range of every ratio to the uniform value
       (``0 < lo <= 1 <= hi``; default ``(0.1, 10)``).
     - ``n_starts``: the uniform filament first, then ``n_starts - 1`` feasible random starts
-      (the projection of log-uniform draws in the box; ``seed``).
+      (the projection of log-uniform draws in the box; ``seed``, default 0); default 1.
     - ``method``: ``'lbfgs'`` (default) or ``'newton'`` (the exact Hessian, restricted to
       the budgets' tangent space).
-    - ``max_iterations``, ``gtol`` (on the projected gradient of ``log f``),
-      ``memory_size`` (L-BFGS pairs kept; default 60, about the number of variables at
-      N = 32), ``progress`` (True: a line on stderr; or a callable
-      ``(iteration, n_converged, n_starts, best)``), ``throw`` (raise ``RuntimeError`` with
-      ``err.result`` when the best start did not converge), ``history`` (record every
-      start's evaluations and accepted value after each iteration into ``result.history``;
-      one compiled call per iteration, so a little slower: for convergence plots).
+    - ``max_iterations`` (default 500), ``gtol`` (on the projected gradient of ``log f``;
+      default 1e-8), ``memory_size`` (L-BFGS pairs kept; default 60, about the number of
+      variables at N = 32).
+    - ``progress``: True for a line on stderr, or a callable
+      ``(iteration, n_converged, n_starts, best)`` (default ``None``: silent).
+    - ``throw``: raise ``RuntimeError`` with ``err.result`` when the best start did not
+      converge (default True).
+    - ``history``: record every start's evaluations and accepted value after each iteration
+      into ``result.history`` (default False; one compiled call per iteration, so a little
+      slower: for convergence plots).
 
     **Returns:** a :class:`ProfileResult`: the best converged start (the best finite one if
     none converged and ``throw=False``).

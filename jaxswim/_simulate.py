@@ -30,11 +30,17 @@ diffrax = _lazy.module("diffrax")  # imported on first use (start-up time)
 
 
 class Trajectory(eqx.Module):
-    """A simulated trajectory.
+    """A simulated trajectory (what :func:`simulate` returns).
 
-    - ``ts`` (n,): save times; ``q`` (n, N+3): ``(x, y, theta, phi_1..phi_N)`` there.
-    - ``work`` (n,): work done by the field since ``t0``; ``dissipated`` (n,): viscous energy.
-    - ``result``: diffrax's ``RESULTS`` member (success or the failure), ``stats``: its stats.
+    **Fields:**
+
+    - ``ts``: save times [time], shape (n,).
+    - ``q``: the state ``(x, y, theta, phi_1..phi_N)`` there ([length], then [rad]), shape
+      (n, N+3).
+    - ``work``: work done by the field since ``t0`` [energy], shape (n,).
+    - ``dissipated``: energy dissipated by viscosity since ``t0`` [energy], shape (n,).
+    - ``result``: diffrax's ``RESULTS`` member (success or the failure).
+    - ``stats``: diffrax's solver statistics (a dict, e.g. ``num_steps``).
     """
 
     ts: jax.Array

@@ -94,6 +94,23 @@ class PhysicalSwimmer:
     Any input may be ``None`` (unknown); :attr:`missing` names them, and whatever needs one
     raises ``ValueError`` naming it. ``l``, ``delta`` and ``r`` are completed from each
     other where two are known; ``h`` and ``m`` likewise in case ii.
+
+    **Fields:**
+
+    - ``case``: ``"i"``, ``"ii"`` or ``"iii"``, the paper's magnetisation case.
+    - ``B0``: field magnitude [T]; ``epsilon``: angular amplitude of the field oscillation
+      [rad].
+    - ``r``: cargo radius [m]; ``l``: tail length [m]; ``delta``: the size ratio ``l / r``.
+    - ``a``: tail cross-sectional radius [m].
+    - ``h``: magnetic moment [A m^2] (the tail's in case i, the head's in case iii; ``m l``
+      in case ii); ``m``: moment per tail length [A m] (case ii only, else ``None``).
+    - ``k``: joint stiffness [N m/rad]; ``None`` when unknown (it is then optimised).
+    - ``mu``: viscosity [Pa s]; ``f``: drive frequency [Hz] (``omega = 2 pi f``).
+    - ``gamma``: tail slenderness (``None`` for ``gamma='geometry'`` without ``a`` and
+      ``l``).
+    - ``gamma_rule``: ``"given"`` (default: ``gamma`` was a number) or ``"geometry"``
+      (``gamma = ln(l / a)``).
+    - ``name``: a label for tables (default ``""``).
     """
 
     case: str
@@ -273,21 +290,26 @@ def physical_swimmer(case, *, B0=None, epsilon=None, r=None, l=None, delta=None,
                      name="") -> PhysicalSwimmer:
     """Validate SI inputs (see the module docstring) and build a :class:`PhysicalSwimmer`.
 
-    **Arguments** (SI units):
+    Every input is in SI units and may be ``None`` (default, unknown) except ``case``;
+    any two of ``r``, ``l``, ``delta`` give the third.
+
+    **Arguments:**
 
     - ``case``: ``"i"``, ``"ii"`` or ``"iii"``, the paper's magnetisation case.
     - ``B0``: field magnitude [T]; ``epsilon``: angular amplitude of the field [rad], != 0.
-    - ``r``: cargo radius [m]; ``l``: tail length [m], or ``delta = l / r``.
+    - ``r``: cargo radius [m]; ``l``: tail length [m]; or ``delta``: the size ratio ``l / r``.
     - ``a``: tail radius [m] (with ``gamma="geometry"``: ``gamma = ln(l / a)``).
-    - ``h``: tail moment [A m^2] (cases i, iii) or ``m``: moment per length [A m] (case ii).
+    - ``h``: magnetic moment [A m^2] (the tail's in case i, the head's in case iii; in
+      case ii ``m l``) or ``m``: moment per length [A m] (case ii only).
     - ``k``: joint stiffness [N m / rad], >= 0; ``None`` (default): unknown (the
       predictions optimise it).
     - ``mu``: viscosity [Pa s], default ``1e-3`` (water); ``f``: field frequency [Hz].
     - ``gamma``: the slenderness factor, default 3 (the paper's), or ``"geometry"``.
-    - ``name``: a label for tables.
+    - ``name``: a label for tables (default ``""``).
 
-    **Returns:** a :class:`PhysicalSwimmer`. Raises ``ValueError`` naming the parameter for a non-number, non-finite, non-positive
-    (``k``: negative; ``epsilon``: zero) or inconsistent value.
+    **Returns:** a :class:`PhysicalSwimmer`. Raises ``ValueError`` naming the parameter for
+    a non-number, non-finite, non-positive (``k``: negative; ``epsilon``: zero) or
+    inconsistent value.
     """
     case = canonical_case(case)
     B0 = _number("B0", B0)

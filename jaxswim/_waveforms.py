@@ -116,22 +116,54 @@ def _build(family, model, n, K, sel_key, actuation, parity, groups=()):
 class WaveformResult(DesignResult):
     """Result of a waveform optimisation (:func:`optimize` with ``waveform=K``).
 
-    - ``a, b``: the optimal shape's sine and cosine coefficients (K,), per unit
+    The fields ``objective``, ``model``, ``epsilon``, ``design``, ``value``, ``V``, ``X``,
+    ``P``, ``eta``, ``converged``, ``status``, ``reason``, ``iterations``, ``evaluations``,
+    ``method``, ``at_bound``, ``starts`` and ``history`` are those of every optimiser's result
+    (as in :class:`~jaxswim.OptimizeResult`).
+
+    **Fields:**
+
+    - ``objective``: ``'V'``, ``'X'`` or ``'eta'``; ``model``: ``'leading-order'`` or
+      ``'full'``.
+    - ``family``: the model family, a :class:`~jaxswim.PaperCase` or
+      :class:`~jaxswim.Filament` (with its drag model).
+    - ``harmonics``: ``K``, the number of harmonics of the shape; ``constraint``: ``'peak'``
+      or ``'rms'``; ``actuation``: ``'direction'`` or ``'coils'``; ``parity``: ``'all'`` or
+      ``'odd'``.
+    - ``design``: the body parameters (free or fixed), natural units of the family;
+      ``fixed``: ``{name: value}`` of the fixed ones.
+    - ``a``, ``b``: the optimal shape's sine and cosine coefficients, shape ``(K,)``, per unit
       ``epsilon``: the applied drive is ``epsilon w(tau)`` (rad for ``"direction"``, ``B0``
       for ``"coils"``); ``peak``, ``rms``: ``max |w|`` and ``sqrt(<w^2>)`` of that shape.
-    - ``design``: the body parameters (free or fixed), natural units of the family.
-    - ``value, V, X, P, eta``: the objective and the metrics of the applied waveform
-      (``epsilon**2`` coefficients for the leading order, values at ``epsilon`` for the
-      full model).
+    - ``value``, ``V``, ``X``, ``P``, ``eta``: the objective (as maximised, ``sign * V`` for
+      ``'V'``) and the metrics of the applied waveform (``epsilon**2`` coefficients for the
+      leading order, values at ``epsilon`` for the full model), in the family's units.
     - ``sinusoid``: the best sinusoid under the same constraint and free parameters
-      (``value, V, X, P, eta`` and its ``design``); ``gain``: ``value / sinusoid value``.
+      (``value, V, X, P, eta``, ``converged``, its coefficients ``a, b`` and its ``design``;
+      with profiles, its ``profiles``); ``None`` with ``sinusoid=False``. ``gain``:
+      ``value / sinusoid value`` (``None`` without the sinusoid).
     - ``converged``: SLSQP reported success and the steady state converged;
-      ``message``: SLSQP's; ``status``, ``reason``: a :class:`~jaxswim.RESULTS` name and
-      message. ``iterations``, ``evaluations``: of the returned start.
-    - ``at_bound``: free body parameters that end within 1e-9 (in log) of a bound.
-    - ``starts``: per-start ``value`` (nan where it failed), ``converged``, ``kind``. A
-      ``KeyboardInterrupt`` during a start after the first returns the finished starts'
-      best (with a line on stderr) instead of losing them.
+      ``status``, ``reason``: a :class:`~jaxswim.RESULTS` name and message; ``message``:
+      SLSQP's.
+    - ``iterations``, ``evaluations``: SLSQP iterations and objective (value-and-gradient)
+      evaluations of the returned start.
+    - ``starts``: per-start ``value`` (nan where it failed), ``converged``, ``kind``
+      (``'sinusoid'``, ``'square'`` or ``'random'``). A ``KeyboardInterrupt`` during a start
+      after the first returns the finished starts' best (with a line on stderr) instead of
+      losing them.
+    - ``epsilon``: the amplitude of the full model (rad, or ``B0`` for coils; ``None`` for
+      the leading order); ``gamma``: the tail slenderness.
+    - ``sign``: the swimming direction, ``+1`` or ``-1`` (as in
+      :class:`~jaxswim.OptimizeResult`).
+    - ``at_bound``: free body parameters that end within 1e-9 (in log) of a bound (default
+      ``[]``).
+    - ``method``: ``"slsqp"`` (the default).
+    - ``profiles``: with profiles optimised together with the waveform (a filament),
+      ``{"k", "h", "y"}``: the optimal profiles ``k``, ``h`` (lists of length ``N``, in
+      filament units as in :class:`~jaxswim.ProfileResult`) and the design vector ``y``;
+      ``None`` (the default) otherwise.
+    - ``free``: the profile names optimised (default ``()``: none).
+    - ``history``: ``None`` (not recorded by the waveform optimisation).
     """
 
     objective: str
@@ -311,29 +343,43 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
 
     **Arguments:**
 
-    - ``objective``: ``'V'``, ``'X'`` or ``'eta'``; ``case``: ``'i'``, ``'ii'``, ``'iii'``,
-      or ``links=N`` for the ``N``-link filament.
-    - ``harmonics``: ``K >= 1``; ``constraint``: ``'peak'`` or ``'rms'``; ``actuation``:
-      ``'direction'`` or ``'coils'``; ``parity``: ``'all'`` harmonics (full-period
-      collocation) or ``'odd'`` only (half-wave symmetric, the half-period fast path).
-    - ``model``: ``'leading-order'`` or ``'full'`` (needs ``epsilon``).
+    - ``objective``: ``'V'``, ``'X'`` or ``'eta'`` (default ``'V'``; ``V, X`` in the swimming
+      direction, as in :func:`~jaxswim.optimize`).
+    - ``case``: ``'i'`` (default), ``'ii'``, ``'iii'``, or a :class:`~jaxswim.PaperCase` or
+      :class:`~jaxswim.Filament` (its drag model is the one optimised).
+    - ``links``: ``N`` for the ``N``-link filament (default ``None``: the paper's ``case``).
+    - ``harmonics``: ``K >= 1`` (default 7); ``constraint``: ``'peak'`` (default) or
+      ``'rms'``; ``actuation``: ``'direction'`` (default) or ``'coils'``; ``parity``:
+      ``'all'`` harmonics (default; full-period collocation) or ``'odd'`` only (half-wave
+      symmetric, the half-period fast path).
+    - ``model``: ``'leading-order'`` (default; ``epsilon`` must be None) or ``'full'``
+      (needs ``epsilon``); ``epsilon``: the amplitude of the full model [rad] (``B0`` for
+      coils): the applied drive is ``epsilon w(tau)`` (default ``None``).
+    - ``gamma``: tail slenderness (default 3).
     - ``fix``: body parameters held fixed (the others are free, within ``bounds``, as in
-      :func:`~jaxswim.optimize`); ``constants``, ``gamma`` as there.
+      :func:`~jaxswim.optimize`); ``bounds``: ``{name: (lo, hi)}`` of free body parameters
+      in natural units (default: the family's); ``constants``: the family's constants as
+      there (a filament's ``mh``, ``kappa0``).
     - ``start``: ``{name: value}`` start of the free body parameters (default: the best
-      sinusoid's design, from :func:`~jaxswim.optimize` with the same free parameters).
+      sinusoid's design, from :func:`~jaxswim.optimize` with the same free parameters; with
+      profiles, the uniform filament's).
     - ``n_starts`` (default 4): the sinusoid, the square wave (peak bound) and random
-      shapes (``seed``); ``max_iterations``, ``ftol``: SLSQP's.
-    - ``sinusoid``: also solve the ``K = 1`` problem for the reference ``gain`` (default).
+      shapes (``seed``, default 0); ``max_iterations`` (default 200), ``ftol`` (default
+      1e-12): SLSQP's iteration limit and tolerance on the scaled objective.
+    - ``sinusoid``: also solve the ``K = 1`` problem for the reference ``gain`` (default
+      True).
     - ``free``, ``bounds_ratio``: with a filament, per-link profiles (and any of ``sp, mn,
       delta``) optimised together with the waveform, as in
-      :func:`~jaxswim.optimize_profiles`: the body parameters free are then those that
+      :func:`~jaxswim.optimize_profiles` (default ``free=None``: no profiles;
+      ``bounds_ratio`` default ``(0.1, 10)``): the body parameters free are then those that
       ``free`` names (the others at ``fix`` or 3, 2, 10), the budgets are equality
       constraints of SLSQP, and the returned profiles are projected onto them exactly.
     - ``progress``: True for a line per start on stderr, or a callable
-      ``(start_index, n_starts, best_value)``; ``throw``: raise ``RuntimeError`` (result at
-      ``err.result``) when no start converged.
+      ``(start_index, n_starts, best_value)`` (default ``None``: silent); ``throw``: raise
+      ``RuntimeError`` (result at ``err.result``) when no start converged (default True).
 
-    **Returns:** a :class:`WaveformResult`.
+    **Returns:** a :class:`WaveformResult`: the best converged start (the best finite one if
+    none converged and ``throw=False``).
     """
     _config.ensure_x64()
     K = _check_harmonics(harmonics)
