@@ -465,9 +465,14 @@ def periodic_orbit(model, n: int, *, tol=1e-10, max_iterations=30,
                    solver: LinearSolver | None = None):
     """Node values of the periodic orbit, differentiable by the implicit-function theorem.
 
-    **Arguments:** ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one
-    design); ``n``: half-period nodes (even); Newton's ``tol`` and ``max_iterations``;
-    ``solver``: a :class:`LinearSolver` for Newton's systems (default :func:`auto_solver`).
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one design).
+    - ``n``: the number of nodes on the half period (even).
+    - ``tol``: Newton stops when its estimate of the orbit's error, relative to ``max |A|``,
+      is below it (:func:`_newton`; default 1e-10).
+    - ``max_iterations``: at most this many Newton steps (default 30).
+    - ``solver``: a :class:`LinearSolver` for Newton's systems (default :func:`auto_solver`).
 
     **Returns:** ``(tau, A, residual, iterations, tail)``: half-period nodes ``tau`` (n,),
     angles ``A`` (n, N+1) there (``a(tau + pi) = -a(tau)`` gives the rest), Newton's estimate of their relative

@@ -112,11 +112,14 @@ def enable_compilation_cache(path: str | None = None, programs: bool | None = No
     (:mod:`jaxswim._programs`; docs/benchmarks.md, "Start-up"). The CLI does this on every
     call; ``jaxswim --no-cache`` or ``JAXSWIM_CACHE_DIR=off`` turns both off.
 
-    **Arguments:** ``path``: the cache folder (created if missing); default
-    :func:`default_cache_dir`. ``programs``: store the traced programs (default: yes,
-    unless ``$JAXSWIM_PROGRAMS`` is one of :data:`OFF`). **Returns:** the folder used, or
-    ``None`` when disabled or the folder cannot be created (then nothing is cached and a
-    warning is printed).
+    **Arguments:**
+
+    - ``path``: the cache folder (created if missing); default :func:`default_cache_dir`.
+    - ``programs``: store the traced programs too (default ``None``: yes, unless
+      ``$JAXSWIM_PROGRAMS`` is one of :data:`OFF`).
+
+    **Returns:** the folder used, or ``None`` when disabled or the folder cannot be created
+    (then nothing is cached and a warning is printed).
     """
     import os
     import sys

@@ -159,8 +159,10 @@ def first_order_orbit(sw: Chain, tau):
 def leading_order(model) -> LeadingOrder:
     """Leading-order (``epsilon**2``) mean speed, displacement, power and efficiency.
 
-    **Arguments:** ``model``, a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one
-    design; its ``epsilon`` is ignored; vmap for many).
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one design; its
+      ``epsilon`` is ignored; vmap for many).
 
     **Returns:** a :class:`LeadingOrder`. Pure: jit, vmap and grad apply.
     """

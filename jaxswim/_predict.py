@@ -124,10 +124,15 @@ def predict(p, model="leading-order", *, n_starts=6, hydrodynamics=None) -> Pred
     and the drag model ``hydrodynamics`` (default RFT, the paper's; a
     :class:`~jaxswim.Hydrodynamics` or its kind name).
 
-    **Arguments:** ``p``; ``model``: ``"leading-order"`` (default, as the paper) or
-    ``"full"`` (the nonlinear steady state at the swimmer's own ``epsilon``);
-    ``n_starts``: optimiser starts for the optimal ``alpha`` and ``delta`` (default 6);
-    ``hydrodynamics``: the drag model (default ``None``: RFT).
+    **Arguments:**
+
+    - ``p``: a :class:`Preset`, a preset name (:data:`PRESETS`) or a
+      :class:`PhysicalSwimmer` (SI units).
+    - ``model``: ``"leading-order"`` (default, as the paper) or ``"full"`` (the nonlinear
+      steady state at the swimmer's own ``epsilon``).
+    - ``n_starts``: optimiser starts for the optimal ``alpha`` and ``delta`` (default 6).
+    - ``hydrodynamics``: the drag model, a :class:`~jaxswim.Hydrodynamics` or its kind name
+      (default ``None``: RFT, the paper's).
 
     **Returns:** a :class:`Prediction`: speeds in m/s, displacements in m, with the
     measured values beside them.

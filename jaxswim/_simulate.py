@@ -352,11 +352,15 @@ def attracting_steady_state(model, config=None, *, periods: int = 30,
     another orbit that one is returned (its ``method`` says so; :func:`resolve_attractor`).
     ``floquet`` and ``stable`` are always set. One design at a time (a diffrax solve).
 
-    **Arguments:** ``model`` (one design); ``config``: the :class:`~jaxswim.Collocation`
-    (default: chosen from ``epsilon``); ``periods``: transient periods integrated from rest
-    before shooting (default 30); ``throw``: raise on failure (default ``True``);
-    ``verify``: also shoot from rest when the collocation orbit is stable (default: above
-    ``|epsilon| = 1``).
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` (one design).
+    - ``config``: the :class:`~jaxswim.Collocation` (default ``None``: chosen from
+      ``epsilon``).
+    - ``periods``: transient periods integrated from rest before shooting (default 30).
+    - ``throw``: raise on failure (default ``True``) or return the status.
+    - ``verify``: also shoot from rest when the collocation orbit is stable (default
+      ``None``: above ``|epsilon| = 1``).
 
     **Returns:** a :class:`~jaxswim.SteadyState` with ``floquet`` and ``stable`` set.
     """

@@ -1,10 +1,11 @@
 """The public API's docstrings in one style (equinox's, which the API reference renders):
 every function and class in ``jaxswim.__all__`` names each of its arguments or fields as
-````name```` under a ``**Arguments:**`` (functions) or ``**Fields:**`` (classes) heading,
-and every function says what it returns under ``**Returns:**``. The signature is read
-from the object itself, so a new argument without its line fails here."""
+````name```` in a bulleted list under a ``**Arguments:**`` (functions) or ``**Fields:**``
+(classes) heading, and every function says what it returns under ``**Returns:**``. The
+signature is read from the object itself, so a new argument without its line fails here."""
 
 import inspect
+import re
 
 import pytest
 
@@ -36,6 +37,8 @@ def test_public_docstring_names_every_argument(name, obj):
     if params:
         assert heading in doc, f"{name}: no {heading} section"
         section = doc.split(heading, 1)[1]
+        # the heading (and an optional note such as "(static)") opens a bulleted list
+        assert re.match(r"( \([^)]*\))?\n\n- ", section), f"{name}: {heading} is not a list"
         missing = [p for p in params if f"``{p}``" not in section]
         assert not missing, f"{name}: {heading} does not name {missing}"
     if inspect.isfunction(obj):
