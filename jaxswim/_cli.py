@@ -109,7 +109,8 @@ def _build_parser():
     fil.add_argument("--grad", action="store_true", help="also d(V, X, P, eta)/d(sp, mn, delta)")
     fil.add_argument("--attractor", action="store_true",
                      help="--model full: where the orbit found is unstable, report the "
-                     "attractor reached from rest instead (shooting; minutes for many links)")
+                     "attractor reached from rest instead (a transient from rest, then the "
+                     "full-period collocation; about a minute for 8 links)")
     fil.add_argument("--throw", action="store_true", help="exit with code 1 and the reason when the result failed (default: report its "
                     "status and reason, exit 0)")
     fil.add_argument("--json", action="store_true", help="print JSON")
@@ -317,7 +318,7 @@ def _simulate(args):
     first = (js.steady_state(sw, throw=False, stability=True) if args.engine == "collocation"
              else js.shooting_steady_state(sw, throw=False, **budget))
     ss, why = _sim.resolve_attractor(sw, first, verify=None if args.engine == "collocation"
-                                     else False, **budget)
+                                     else False, engine=args.engine, **budget)
     earlier = {k: float(getattr(first, k)) for k in ("V", "X", "P", "eta")}
     earlier.update(stable=why == "multistable", floquet_radius=_radius(first))
     if why == "unstable":  # the orbit found is not the one the swimmer settles on
@@ -588,7 +589,8 @@ def _filament(args):
         elif out["stable"] is False:
             print(f"jaxswim: warning: the periodic orbit found is unstable (Floquet |mu| = "
                   f"{_radius(first):.4g}): it is not the one a swimmer settles on; "
-                  "--attractor finds that one (shooting from rest: minutes for many links)",
+                  "--attractor finds that one (a transient from rest, then the full-period "
+                  "collocation: about a minute for 8 links)",
                   file=sys.stderr)
     else:
         vals, status = metrics(q)

@@ -35,6 +35,7 @@ fails it is flagged ``RESULTS.tail_under_resolved``; one whose Newton residual s
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 
@@ -45,6 +46,7 @@ import jax.scipy.linalg  # noqa: F401
 import numpy as np
 
 from . import _config
+from ._drive import Waveform
 from ._chain import Chain, as_chain, outside_table, single_design, tabulate
 from ._dynamics import (_state, angle_rates_and_jacobian, dissipation, drive, magnetic_power,
                         rates, rates_given_angle_rates)
@@ -194,6 +196,16 @@ def half_wave(sw: Chain) -> bool:
     harmonics: :attr:`Waveform.half_wave`), so that the orbit is too and half the period
     determines it; otherwise the collocation solves the full period (static)."""
     return sw.waveform is None or sw.waveform.half_wave
+
+
+def full_period(sw: Chain) -> Chain:
+    """The same model with its drive solved on the full period: the orbit's half-wave
+    symmetry is not imposed (the sinusoid as a one-harmonic :class:`~jaxswim.Waveform`
+    with ``half_wave=False``: the same drive)."""
+    w = sw.waveform
+    w = (Waveform(jnp.ones(1), jnp.zeros(1), half_wave=False) if w is None
+         else dataclasses.replace(w, half_wave=False))
+    return sw.replace(waveform=w)
 
 
 def node_count(sw: Chain, n: int) -> int:
@@ -491,7 +503,9 @@ def periodic_orbit(model, n: int, *, tol=1e-10, max_iterations=30,
 
 
 @stored("periodic-orbit")
-def _periodic_orbit(sw: Chain, n: int, *, tol, max_iterations, solver):
+def _periodic_orbit(sw: Chain, n: int, *, tol, max_iterations, solver, start=None):
+    """:func:`periodic_orbit`, with Newton started from ``start`` (the node values, shape
+    ``(node_count(sw, n), N+1)``) instead of the leading-order orbit where it is given."""
     sw = tabulate(sw)  # the drag's table, once per design (Hydrodynamics(table=...))
     if not half_wave(sw) and isinstance(solver, FourierSolve):
         raise ValueError("FourierSolve supports half-wave symmetric drives only (odd "
@@ -499,7 +513,13 @@ def _periodic_orbit(sw: Chain, n: int, *, tol, max_iterations, solver):
     tau, D = _nodes(sw, node_count(sw, n))  # numpy: compile-time constants
     tau = jnp.asarray(tau)
     psis = drive(sw, tau)
-    A0 = first_order_orbit(sw, tau)
+    if start is None:
+        A0 = first_order_orbit(sw, tau)
+    else:
+        A0 = jnp.asarray(start, dtype=jnp.float64)
+        if A0.shape != (tau.shape[0], sw.links + 1):
+            raise ValueError(f"start must be the orbit's angles at the {tau.shape[0]} nodes, "
+                             f"shape ({tau.shape[0]}, {sw.links + 1}); got {A0.shape}")
     sw_c = jax.lax.stop_gradient(sw)
     A_c, res, it = _newton(sw_c, jax.lax.stop_gradient(A0), D, jax.lax.stop_gradient(psis),
                            tol, max_iterations, solver)
@@ -665,11 +685,11 @@ def collocation_steady_state(model, config: Collocation | None = None, *,
 
 @stored("steady-state")
 def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool,
-                     stability: bool = False) -> SteadyState:
+                     stability: bool = False, start=None) -> SteadyState:
     design, sw = sw, tabulate(sw)
     tau, A, res, _, tail = _periodic_orbit(sw, n, tol=config.tol,
                                            max_iterations=config.max_iterations,
-                                           solver=config.solver_for(sw.links))
+                                           solver=config.solver_for(sw.links), start=start)
     psis = drive(sw, tau)
     qd, solved = _orbit_rates(sw, tau, A, with_solved=True)
 

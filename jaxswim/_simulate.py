@@ -308,29 +308,35 @@ def same_orbit(a: SteadyState, b: SteadyState, rtol: float = 1e-6) -> bool:
 
 
 def resolve_attractor(model, first: SteadyState, *, periods: int = 30,
-                      verify: bool | None = None, **shooting):
+                      verify: bool | None = None, engine: str = "collocation", **shooting):
     """Check a steady state ``first`` (with its Floquet multipliers) against the orbit a
     swimmer started from rest settles on, and return ``(orbit, why)``:
 
-    - ``first`` unstable (status ``unstable`` or a multiplier ``|mu| >= 1``): the shooting
-      from rest (:func:`shooting_from_rest`), with ``why = "unstable"``;
+    - ``first`` unstable (status ``unstable`` or a multiplier ``|mu| >= 1``): the attractor
+      from rest (:func:`from_rest`), with ``why = "unstable"``;
     - ``first`` converged and ``verify`` (default ``|epsilon| > VERIFY_EPSILON``): the
-      shooting from rest runs too, and where it converges to another orbit
-      (:func:`same_orbit` fails) that orbit is returned with ``why = "multistable"``;
+      attractor from rest is found too, and where it is another orbit (:func:`same_orbit`
+      fails) that orbit is returned with ``why = "multistable"``;
     - otherwise ``(first, None)``.
 
-    ``shooting`` goes to :func:`shooting_steady_state` (e.g. ``max_steps``).
+    ``engine``: ``"collocation"`` (default: :func:`from_rest`, the transient and then the
+    full-period collocation, with shooting as its fallback) or ``"shooting"``
+    (:func:`shooting_from_rest` only). ``shooting`` goes to :func:`shooting_steady_state`
+    (e.g. ``max_steps``).
     """
     if verify is not None and not isinstance(verify, bool):
         raise ValueError(f"verify must be True, False or None; got verify={verify!r}")
+    if engine not in ("collocation", "shooting"):
+        raise ValueError(f"engine must be 'collocation' or 'shooting'; got engine={engine!r}")
+    find = from_rest if engine == "collocation" else shooting_from_rest
     mu = None if first.floquet is None else float(np.max(np.abs(np.asarray(first.floquet))))
     if int(first.status) == RESULTS.unstable or (mu is not None and mu >= 1):
-        return shooting_from_rest(model, periods, **shooting), "unstable"
+        return find(model, periods, **shooting), "unstable"
     if verify is None:
         verify = bool(np.max(np.abs(np.asarray(as_chain(model).epsilon))) > VERIFY_EPSILON)
     if int(first.status) != RESULTS.successful or not verify:
         return first, None
-    att = shooting_from_rest(model, periods, **shooting)
+    att = find(model, periods, **shooting)
     if int(att.status) != RESULTS.successful or same_orbit(first, att):
         return first, None
     return dataclasses.replace(att, method=f"{att.method}; the collocation orbit "
@@ -343,13 +349,14 @@ def attracting_steady_state(model, config=None, *, periods: int = 30,
     """The periodic steady state a swimmer started from rest settles on.
 
     Collocation's half-wave-symmetric orbit with its Floquet multipliers
-    (``steady_state(..., stability=True)``); where that orbit is unstable, or not found,
-    shooting from rest after ``periods`` periods of transient
-    (``shooting_steady_state(start='rest', transient_periods=periods)``), which finds the
-    attractor whatever its symmetry (``docs/theory/stability.md``, "Orbit stability"). A stable orbit
-    need not be the one reached from rest when several are stable: with ``verify`` (default:
-    ``|epsilon| > VERIFY_EPSILON = 1``) the shooting from rest runs too, and where it finds
-    another orbit that one is returned (its ``method`` says so; :func:`resolve_attractor`).
+    (``steady_state(..., stability=True)``); where that orbit is unstable, the orbit reached
+    from rest (:func:`from_rest`): ``periods`` periods of transient from rest, then Newton on
+    the full-period collocation from there, which finds the attractor whatever its symmetry
+    (shooting from rest where that fails; ``docs/theory/stability.md``, "The attractor from
+    rest"); where the orbit is not found at all, shooting from rest. A stable orbit need not
+    be the one reached from rest when several are stable: with ``verify`` (default:
+    ``|epsilon| > VERIFY_EPSILON = 1``) the orbit from rest is found too, and where it is
+    another one that one is returned (its ``method`` says so; :func:`resolve_attractor`).
     ``floquet`` and ``stable`` are always set. One design at a time (a diffrax solve).
 
     **Arguments:**
@@ -374,6 +381,50 @@ def attracting_steady_state(model, config=None, *, periods: int = 30,
     else:  # the orbit was not found (or is round-off): the time domain decides
         ss = shooting_from_rest(model, periods)
     return raise_if_failed(ss, throw)
+
+
+#: tolerances of the transient from rest that starts the full-period collocation: it only
+#: has to bring the swimmer near its attractor (the collocation's Newton converges on the
+#: orbit itself, to its own tolerance)
+TRANSIENT_RTOL, TRANSIENT_ATOL = 1e-7, 1e-9
+#: the transient's step budget per period (one design at a time: a bound on its time)
+TRANSIENT_STEPS_PER_PERIOD = 20_000
+
+
+def collocation_from_rest(model, periods: int = 30, config=None) -> SteadyState | None:
+    """The attractor from rest by the collocation: ``periods`` periods of transient from rest
+    (Kvaerno5 at ``TRANSIENT_RTOL``), then Newton on the full-period collocation equations
+    (no symmetry imposed) from the state over the next period, and the orbit's Floquet
+    multipliers (``docs/theory/stability.md``, "The attractor from rest"). Returns the
+    steady state (``throw=False``; ``method`` says how it was found), or ``None`` where the
+    transient spent its step budget."""
+    from ._collocation import Collocation, _collocation_jit, full_period, node_count
+
+    sw = single_design(model, "attracting_steady_state")
+    config = Collocation() if config is None else config
+    n = config.nodes_for(sw.epsilon, sw.waveform)
+    full = full_period(sw)
+    m = node_count(full, n)
+    T = 2 * math.pi / float(np.asarray(sw.omega))
+    ts = periods * T + T * np.arange(m) / m  # the nodes tau_j = 2 pi j / m of one period
+    tr = simulate(sw, float(ts[-1]), ts=jnp.asarray(ts),
+                  stepsize_controller=default_controller(TRANSIENT_RTOL, TRANSIENT_ATOL),
+                  max_steps=TRANSIENT_STEPS_PER_PERIOD * (periods + 1), throw=False)
+    if tr.result != diffrax.RESULTS.successful or not np.all(np.isfinite(np.asarray(tr.q))):
+        return None
+    ss = _collocation_jit(full, config, n, False, True, start=tr.q[:, 2:])
+    return dataclasses.replace(ss, method=f"{ss.method} from rest ({periods} periods)")
+
+
+def from_rest(model, periods: int = 30, **shooting) -> SteadyState:
+    """The orbit a swimmer started from rest settles on: :func:`collocation_from_rest`
+    where it converges on a stable orbit (seconds), else :func:`shooting_from_rest`
+    (``shooting`` goes to it), which makes no assumption on the orbit but integrates the
+    period map and its sensitivities at tight tolerances (minutes for many links)."""
+    ss = collocation_from_rest(model, periods)
+    if ss is not None and int(ss.status) == RESULTS.successful:
+        return ss
+    return shooting_from_rest(model, periods, **shooting)
 
 
 def shooting_from_rest(model, periods: int = 30, **shooting) -> SteadyState:

@@ -109,7 +109,7 @@ SLOW_TIER = {
     "tests/test_stability.py::test_collocation_multipliers_equal_shooting_monodromy",  # 98 s
     "tests/test_steady_state.py::test_collocation_matches_shooting[i-design0-0.4]",  # 86 s
     "tests/test_steady_state.py::test_collocation_matches_shooting[ii-design3-0.4]",  # 21 s
-    "tests/test_steady_state.py::test_collocation_matches_shooting[ii-design4-1.0]",  # 24 s
+    "tests/test_steady_state.py::test_collocation_matches_shooting[iii-design5-0.4]",  # 103 s
     "tests/test_steady_state.py::test_collocation_matches_shooting[iii-design6-1.5]",  # 15 s
     "tests/test_steady_state.py::test_general_magnetisation_swims_at_zero_stiffness",  # 17 s
     "tests/test_steady_state.py::test_long_integration_from_rest_reaches_the_orbit[i]",  # 18 s

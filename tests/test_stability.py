@@ -6,23 +6,33 @@ from __future__ import annotations
 import json
 import math
 
+import diffrax
 import numpy as np
 import pytest
 
 import jaxswim as js
+from jaxswim import _simulate as _sim
 from jaxswim._cli import main
 
 FIG2A = (0.5, 10.0, 2.0)
 
 
+#: the transient's tolerances: an attracting orbit forgets the errors made on the way to it
+#: (they decay with the transient itself, like |mu|^k), so only the last period, at the
+#: default rtol 1e-10, sets the accuracy of the mean speed
+TRANSIENT = diffrax.PIDController(rtol=1e-8, atol=1e-10)
+
+
 def rest_simulation_speed(sw, periods=60):
-    """Mean speed over period ``periods`` of a plain diffrax simulation from rest (at the
-    default design and epsilon 3, periods 35, 45, 55, 60 differ from the attractor by 2.0e-4,
-    5.7e-6, 1.6e-7, 2.8e-8 relative: transients decay like 0.70^k)."""
+    """Mean speed over period ``periods`` of a plain diffrax simulation from rest: the first
+    ``periods - 1`` at rtol 1e-8, the last at the default rtol 1e-10 (at the default design
+    and epsilon 3, periods 35, 45, 55, 60 differ from the attractor by 2.0e-4, 5.7e-6,
+    1.6e-7, 2.8e-8 relative: transients decay like 0.70^k)."""
     T = 2 * math.pi / float(sw.omega)
-    tr = js.simulate(sw, periods * T, ts=np.array([(periods - 1) * T, periods * T]),
-                     max_steps=2_000_000)
-    return float(tr.q[1, 0] - tr.q[0, 0]) / T
+    t1 = (periods - 1) * T
+    tr = js.simulate(sw, t1, stepsize_controller=TRANSIENT, max_steps=2_000_000)
+    last = js.simulate(sw, periods * T, t0=t1, q0=tr.q[-1], max_steps=2_000_000)
+    return float(last.q[-1, 0] - last.q[0, 0]) / T
 
 
 def test_collocation_multipliers_equal_shooting_monodromy():
@@ -46,7 +56,7 @@ def test_unstable_orbit_is_flagged_and_the_attractor_reported(capsys):
         js.steady_state(sw, stability=True)
     att = js.attracting_steady_state(sw)
     assert att.status_name() == "converged" and bool(att.stable)
-    assert att.method.startswith("shooting from rest")
+    assert att.method == "collocation(n=60, full period) from rest (30 periods)"
     assert float(sym.V) * float(att.V) < 0  # it even swims the other way
     rc = main(["simulate", "--epsilon", "3", "--json"])
     out, err = capsys.readouterr()
@@ -61,6 +71,39 @@ def test_unstable_orbit_is_flagged_and_the_attractor_reported(capsys):
     res = json.loads(out)
     assert res["grad"] is None and "unstable orbit" in res["grad_reason"]
     assert "--grad refused" in err
+
+
+def test_the_attractor_from_rest_by_the_full_period_collocation():
+    """The transient from rest and Newton on the full-period collocation (no symmetry
+    imposed): where the symmetric orbit is the attractor (epsilon 0.4) it finds that orbit;
+    where it is unstable (epsilon 3) it finds the stable orbit that breaks the symmetry."""
+    config = js.Collocation(n=60)  # one full-period program for both amplitudes
+    sw = js.Swimmer.nondimensional("i", *FIG2A, 3.0, 0.4)
+    sym = js.steady_state(sw, config, stability=True)
+    rest = _sim.collocation_from_rest(sw, 30, config)
+    assert rest.status_name() == "converged" and bool(rest.stable) and bool(sym.stable)
+    assert rest.method == "collocation(n=60, full period) from rest (30 periods)"
+    for k in ("V", "P"):
+        assert getattr(rest, k) == pytest.approx(float(getattr(sym, k)), rel=1e-10), k
+    sw = js.Swimmer.nondimensional("i", *FIG2A, 3.0, 3.0)
+    sym = js.steady_state(sw, config, stability=True, throw=False)
+    rest = _sim.collocation_from_rest(sw, 30, config)
+    assert sym.status_name() == "unstable" and rest.status_name() == "converged"
+    assert bool(rest.stable) and float(np.max(np.abs(np.asarray(rest.floquet)))) < 0.75
+    assert float(rest.V) * float(sym.V) < 0  # the symmetry is broken: it swims the other way
+
+
+@pytest.mark.slow
+def test_the_attractor_by_collocation_equals_shooting_from_rest():
+    """The two engines for the attractor from rest, the full-period collocation after a loose
+    transient and Newton shooting on the period map after the same transient at rtol 1e-12,
+    agree on the orbit that breaks the symmetry (measured: 4e-15)."""
+    sw = js.Swimmer.nondimensional("i", *FIG2A, 3.0, 3.0)
+    col = _sim.collocation_from_rest(sw, 30)
+    sh = _sim.shooting_from_rest(sw, 30)
+    assert col.status_name() == "converged" and sh.status_name() == "converged"
+    for k in ("V", "P"):
+        assert getattr(col, k) == pytest.approx(float(getattr(sh, k)), rel=1e-9), k
 
 
 @pytest.mark.slow
