@@ -18,7 +18,7 @@ collocation's compile time, an upper bound (its own program is larger).
 
 Results go to ``benchmarks/results/attractor.json`` (``attractor_quick.json`` with
 ``--quick``) and, as a markdown table, to stdout and to ``benchmarks/README.md`` (between
-the ``attractor`` markers).
+the ``attractor`` markers: the latest run, quick or not).
 
 Usage::
 
@@ -126,11 +126,13 @@ def main(argv=None):
         dv = "" if s is None else f"{r['V_rel_difference']:.1e}"
         lines.append(f"| {r['design']} | {c['first_call_s']:.1f} s, {c['compiled_s']:.1f} s "
                      f"| {sh} | {sp} | {c['V']:.6e} | {dv} |")
-    table = "\n".join(lines)
+    caption = (f"`python benchmarks/attractor.py{' --quick' if args.quick else ''}` "
+               f"(results/{name}); 2 CPUs, jax {js._config.jax.__version__}, 30 periods of "
+               "transient; first call with compilation, then a design 1% away:\n\n")
+    table = caption + "\n".join(lines)
     print(table)
-    if not args.quick:
-        replace_section(HERE / "README.md", "<!-- attractor:begin -->",
-                        "<!-- attractor:end -->", table)
+    replace_section(HERE / "README.md", "<!-- attractor:begin -->",
+                    "<!-- attractor:end -->", table)
     return 0
 
 

@@ -136,17 +136,19 @@ SLOW_TIER = {
     "tests/test_waveforms.py::test_coils_and_direction_agree_at_leading_order_only",  # 41 s
 }
 
-#: Measured seconds per test file in the default suite (2 workers), heaviest first: the
-#: files are handed to the workers in this order (pytest-xdist's ``--dist loadfile`` takes
-#: them in collection order), so that no heavy file starts last and leaves one worker idle.
-FILE_SECONDS = {"test_optimize.py": 300, "test_waveforms.py": 220, "test_chain.py": 200,
-                "test_steady_state.py": 150, "test_docs.py": 120, "test_gradient_methods.py": 110,
-                "test_hydro.py": 110, "test_gradients.py": 100, "test_profiles.py": 100,
-                "test_hang.py": 70, "test_stability.py": 60, "test_design.py": 60,
-                "test_results.py": 60, "test_sweep.py": 60, "test_inputs.py": 60,
-                "test_traced_validity.py": 40, "test_helix.py": 30, "test_programs.py": 20,
-                "test_design_problem.py": 130,
-                "test_chain3d.py": 10}
+#: Measured seconds per test file in the default suite (2 workers, a clean clone, from
+#: ``--durations=0``, 2026-12-18), heaviest first: the files are handed to the workers in this
+#: order (pytest-xdist's ``--dist loadfile`` takes them in collection order), so that no
+#: heavy file starts last and leaves one worker idle.
+FILE_SECONDS = {"test_steady_state.py": 113, "test_gradients.py": 101, "test_chain.py": 90,
+                "test_stability.py": 88, "test_profiles.py": 85, "test_design_problem.py": 82,
+                "test_gradient_methods.py": 75, "test_docs.py": 71, "test_hang.py": 67,
+                "test_optimize.py": 59, "test_hydro.py": 56, "test_waveforms.py": 52,
+                "test_results.py": 48, "test_design.py": 46, "test_helix.py": 38,
+                "test_cli.py": 38, "test_sweep.py": 35, "test_inputs.py": 31,
+                "test_traced_validity.py": 27, "test_dynamics.py": 26, "test_validation.py": 26,
+                "test_chain3d.py": 19, "test_programs.py": 18, "test_closed_form.py": 14,
+                "test_fuzz.py": 12, "test_figures.py": 10, "test_units.py": 5}
 
 
 @pytest.hookimpl(tryfirst=True)
