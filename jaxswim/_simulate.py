@@ -12,6 +12,7 @@ engine; its periodicity residual is reported, so a result says how far it is con
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import equinox as eqx
@@ -308,7 +309,8 @@ def same_orbit(a: SteadyState, b: SteadyState, rtol: float = 1e-6) -> bool:
 
 
 def resolve_attractor(model, first: SteadyState, *, periods: int = 30,
-                      verify: bool | None = None, engine: str = "collocation", **shooting):
+                      verify: bool | None = None, engine: str = "collocation", config=None,
+                      **shooting):
     """Check a steady state ``first`` (with its Floquet multipliers) against the orbit a
     swimmer started from rest settles on, and return ``(orbit, why)``:
 
@@ -321,14 +323,16 @@ def resolve_attractor(model, first: SteadyState, *, periods: int = 30,
 
     ``engine``: ``"collocation"`` (default: :func:`from_rest`, the transient and then the
     full-period collocation, with shooting as its fallback) or ``"shooting"``
-    (:func:`shooting_from_rest` only). ``shooting`` goes to :func:`shooting_steady_state`
-    (e.g. ``max_steps``).
+    (:func:`shooting_from_rest` only). ``config``: the :class:`~jaxswim.Collocation` of the
+    full-period orbit (default: chosen from ``epsilon``). ``shooting`` goes to
+    :func:`shooting_steady_state` (e.g. ``max_steps``).
     """
     if verify is not None and not isinstance(verify, bool):
         raise ValueError(f"verify must be True, False or None; got verify={verify!r}")
     if engine not in ("collocation", "shooting"):
         raise ValueError(f"engine must be 'collocation' or 'shooting'; got engine={engine!r}")
-    find = from_rest if engine == "collocation" else shooting_from_rest
+    find = (functools.partial(from_rest, config=config) if engine == "collocation"
+            else shooting_from_rest)
     mu = None if first.floquet is None else float(np.max(np.abs(np.asarray(first.floquet))))
     if int(first.status) == RESULTS.unstable or (mu is not None and mu >= 1):
         return find(model, periods, **shooting), "unstable"
@@ -377,7 +381,7 @@ def attracting_steady_state(model, config=None, *, periods: int = 30,
         raise ValueError(f"throw must be True or False; got throw={throw!r}")
     ss = collocation_steady_state(model, config, throw=False, stability=True)
     if int(ss.status) in (RESULTS.successful, RESULTS.unstable):
-        ss, _ = resolve_attractor(model, ss, periods=periods, verify=verify)
+        ss, _ = resolve_attractor(model, ss, periods=periods, verify=verify, config=config)
     else:  # the orbit was not found (or is round-off): the time domain decides
         ss = shooting_from_rest(model, periods)
     return raise_if_failed(ss, throw)
@@ -416,12 +420,13 @@ def collocation_from_rest(model, periods: int = 30, config=None) -> SteadyState 
     return dataclasses.replace(ss, method=f"{ss.method} from rest ({periods} periods)")
 
 
-def from_rest(model, periods: int = 30, **shooting) -> SteadyState:
+def from_rest(model, periods: int = 30, config=None, **shooting) -> SteadyState:
     """The orbit a swimmer started from rest settles on: :func:`collocation_from_rest`
-    where it converges on a stable orbit (seconds), else :func:`shooting_from_rest`
-    (``shooting`` goes to it), which makes no assumption on the orbit but integrates the
-    period map and its sensitivities at tight tolerances (minutes for many links)."""
-    ss = collocation_from_rest(model, periods)
+    (with the :class:`~jaxswim.Collocation` ``config``) where it converges on a stable
+    orbit (seconds), else :func:`shooting_from_rest` (``shooting`` goes to it), which makes
+    no assumption on the orbit but integrates the period map and its sensitivities at tight
+    tolerances (minutes for many links)."""
+    ss = collocation_from_rest(model, periods, config)
     if ss is not None and int(ss.status) == RESULTS.successful:
         return ss
     return shooting_from_rest(model, periods, **shooting)
