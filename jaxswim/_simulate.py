@@ -126,6 +126,12 @@ def _period_map(sw, a0, solver, controller, max_steps):
 START = ("leading-order", "rest")
 
 
+def _check_periods(name, value):
+    """The one rule for a number of transient periods: a non-negative integer."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name} must be a non-negative integer; got {name}={value!r}")
+
+
 def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
                           max_steps=200_000, newton_iterations=6, tol=1e-11,
                           start="leading-order", transient_periods: int = 0,
@@ -181,10 +187,7 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
                   else stepsize_controller)
     if not isinstance(throw, bool):
         raise ValueError(f"throw must be True or False; got throw={throw!r}")
-    if (isinstance(transient_periods, bool) or not isinstance(transient_periods, (int, np.integer))
-            or transient_periods < 0):
-        raise ValueError(f"transient_periods must be a non-negative integer; got "
-                         f"transient_periods={transient_periods!r}")
+    _check_periods("transient_periods", transient_periods)
     d = sw.links + 1
     if isinstance(start, str):
         if start not in START:
@@ -405,6 +408,7 @@ def collocation_from_rest(model, periods: int = 30, config=None) -> SteadyState 
     from ._collocation import Collocation, _collocation_jit, full_period, node_count
 
     sw = single_design(model, "attracting_steady_state")
+    _check_periods("periods", periods)
     config = Collocation() if config is None else config
     n = config.nodes_for(sw.epsilon, sw.waveform)
     full = full_period(sw)

@@ -26,8 +26,9 @@ TRANSIENT = diffrax.PIDController(rtol=1e-8, atol=1e-10)
 def rest_simulation_speed(sw, periods=60):
     """Mean speed over period ``periods`` of a plain diffrax simulation from rest: the first
     ``periods - 1`` at rtol 1e-8, the last at the default rtol 1e-10 (at the default design
-    and epsilon 3, periods 35, 45, 55, 60 differ from the attractor by 2.0e-4, 5.7e-6,
-    1.6e-7, 2.8e-8 relative: transients decay like 0.70^k)."""
+    and epsilon 3, an earlier all-1e-10 version of this simulation differed from the
+    attractor by 2.0e-4, 5.7e-6, 1.6e-7, 2.8e-8 relative after 35, 45, 55, 60 periods:
+    transients decay like 0.70^k)."""
     T = 2 * math.pi / float(sw.omega)
     t1 = (periods - 1) * T
     tr = js.simulate(sw, t1, stepsize_controller=TRANSIENT, max_steps=2_000_000)
