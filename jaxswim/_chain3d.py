@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 
@@ -113,6 +114,7 @@ def twists3d(ch: Chain, Qs, B, **kw):
     return jnp.linalg.solve(A, -balance3d(ch, Qs, zero, B, **kw))
 
 
+@eqx.filter_jit  # traced once per model structure, however often diffrax calls it
 def vector_field3d(t, y, args):
     """diffrax vector field of ``y = (x (3), quaternions (N + 1, 4) flattened)``; ``args``:
     ``(chain, twist, axial_drag)``. The quaternions carry the pull ``lam (1 - |q|^2) q`` back

@@ -59,6 +59,7 @@ METRICS = ("V", "X", "P", "eta")
 
 
 # --------------------------------------------------------------------------- time domain
+@jax.jit  # traced once per model structure, however often diffrax calls it
 def _phase_field(tau, y, sw):
     """``dy/dtau`` of the augmented state ``(x, y, theta, phi, W, E)``, ``tau = omega t``."""
     return vector_field(tau / sw.omega, y, sw) / sw.omega

@@ -733,6 +733,7 @@ def _step_out_batch(helix, field, start, tol):
 # ------------------------------------------------------------------- time integration
 
 
+@eqx.filter_jit  # traced once per model structure, however often diffrax calls it
 def _lab_vector_field(t, y, args):
     body, field, lam = args
     q = y[3:7]
@@ -754,6 +755,7 @@ def _slip_period(body: _Body, field: RotatingField):
     return 2 * math.pi / slip
 
 
+@eqx.filter_jit  # traced once per model structure, however often diffrax calls it
 def _orbit_field(t, y, args):
     """The autonomous rotating-frame dynamics of the quaternion, with the integrands of the
     means (axial velocity, spin, power) as three more states."""

@@ -100,7 +100,7 @@ def simulate(model, t1, *, t0=0.0, q0=None, ts=None, solver=None,
     dt0 = jnp.asarray(dt0, jnp.float64)
     y0 = jnp.concatenate([q0, jnp.zeros(2)])
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(vector_field), solver, t0, t1, dt0, y0, args=sw,
+        diffrax.ODETerm(_vector_field), solver, t0, t1, dt0, y0, args=sw,
         saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller, adjoint=adjoint,
         max_steps=max_steps, throw=throw,
     )
@@ -109,8 +109,15 @@ def simulate(model, t1, *, t0=0.0, q0=None, ts=None, solver=None,
                       result=sol.result, stats=sol.stats)
 
 
+@jax.jit
 def _angle_term(t, a, sw):
     return angle_rates(sw, a, psi(sw, t))
+
+
+#: The vector fields as diffrax calls them, jitted: a diffrax solve traces its vector field
+#: dozens of times (output shapes, the implicit stages' Jacobians and root finds), and a
+#: jitted function is traced once per model structure, then only called.
+_vector_field = jax.jit(vector_field)
 
 
 def _period_map(sw, a0, solver, controller, max_steps):
@@ -209,12 +216,17 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
 PRECISION_TOL = 1e-3
 
 
-def _loosened(controller):
-    """``controller`` with 1000x looser ``rtol`` and ``atol`` (for V's error estimate)."""
+def _both_tolerances(fn, controller):
+    """``fn(c)`` stacked over two controllers: ``controller`` and the same with 1000x looser
+    ``rtol`` and ``atol`` (for V's error estimate), traced once and run for each (a scan
+    over the two tolerances). A controller without tolerances (a fixed step) is called once and its
+    result given twice: the difference is then 0 (no estimate)."""
     if not (hasattr(controller, "rtol") and hasattr(controller, "atol")):
-        return controller  # a fixed step: the difference is then 0 (no estimate)
-    return eqx.tree_at(lambda c: (c.rtol, c.atol), controller,
-                       (1e3 * controller.rtol, 1e3 * controller.atol))
+        return jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), fn(controller))
+    tols = jnp.array([[controller.rtol, controller.atol],
+                      [1e3 * controller.rtol, 1e3 * controller.atol]], dtype=jnp.float64)
+    at = lambda t: eqx.tree_at(lambda c: (c.rtol, c.atol), controller, (t[0], t[1]))  # noqa: E731
+    return jax.lax.scan(lambda _, t: (None, fn(at(t))), None, tols)[1]
 
 
 @eqx.filter_jit
@@ -262,22 +274,22 @@ def _shoot(sw, a_start, transient_periods, solver, controller, max_steps, newton
     nq = a.shape[0] + 2
 
     def finish(a):
-        aT, result = _period_map(sw, a, solver, controller, max_steps)
-        res = jnp.max(jnp.abs(aT - a)) / scale(a)
+        # one diffrax solve, traced once and run for both tolerances (vmapped): the period at
+        # the controller's tolerances gives V, P and the periodicity residual; at 1000x looser
+        # tolerances, V's error (docs/theory/stability.md, "Precision of the mean speed"):
+        # the difference bounds the error of the tight solve
         y0 = jnp.concatenate([jnp.zeros(2), a, jnp.zeros(2)])
-        sol = diffrax.diffeqsolve(
-            diffrax.ODETerm(vector_field), solver, 0.0, T, T * 1e-3, y0, args=sw,
-            stepsize_controller=controller, max_steps=max_steps, throw=False,
-        )
-        ok = (result == diffrax.RESULTS.successful) & (sol.result == diffrax.RESULTS.successful)
-        # V's error: the same period at 1000x looser tolerances (docs/theory/stability.md, "Precision of
-        # the mean speed"); the difference bounds the error of the tight solve
-        loose = diffrax.diffeqsolve(
-            diffrax.ODETerm(vector_field), solver, 0.0, T, T * 1e-3, y0, args=sw,
-            stepsize_controller=_loosened(controller), max_steps=max_steps, throw=False)
-        V_err = jnp.abs(loose.ys[-1][0] - sol.ys[-1][0]) / T
-        V_err = jnp.where(loose.result == diffrax.RESULTS.successful, V_err, jnp.inf)
-        return res, sol.ys[-1], ok, V_err
+        def period(ctrl):
+            sol = diffrax.diffeqsolve(
+                diffrax.ODETerm(_vector_field), solver, 0.0, T, T * 1e-3, y0, args=sw,
+                stepsize_controller=ctrl, max_steps=max_steps, throw=False)
+            return sol.ys[-1], sol.result == diffrax.RESULTS.successful
+
+        ys, oks = _both_tolerances(period, controller)
+        y, ok = ys[0], oks[0]
+        res = jnp.max(jnp.abs(y[2:nq] - a)) / scale(a)
+        V_err = jnp.where(oks[1], jnp.abs(ys[1][0] - y[0]) / T, jnp.inf)
+        return res, y, ok, V_err
 
     def skipped(a):  # a failed Newton solve: no further integration
         nan = jnp.asarray(jnp.nan)

@@ -42,6 +42,26 @@ def _mappings():
         return 0
 
 
+_EVENTS = os.environ.get("JAXSWIM_TEST_EVENTS")  # diagnostics: a file for per-test JAX times
+if _EVENTS:
+    import collections
+    import json
+
+    _event_seconds = collections.Counter()
+    def _on_event(event, secs, fun_name=None, **kw):
+        key = event if fun_name is None else f"{event} {fun_name}"
+        _event_seconds[key] += secs
+
+    jax.monitoring.register_event_duration_secs_listener(_on_event)
+
+    @pytest.fixture(autouse=True)
+    def _record_events(request):
+        _event_seconds.clear()
+        yield
+        with open(_EVENTS, "a") as f:
+            f.write(json.dumps({"test": request.node.nodeid, **_event_seconds}) + "\n")
+
+
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_programs(request):
     yield
