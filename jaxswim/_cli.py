@@ -107,10 +107,15 @@ def _build_parser():
                      help="leading-order (epsilon^2 coefficients) or full (values at epsilon); "
                      "default full when --epsilon is given, else leading-order")
     fil.add_argument("--grad", action="store_true", help="also d(V, X, P, eta)/d(sp, mn, delta)")
-    fil.add_argument("--attractor", action="store_true",
-                     help="--model full: where the orbit found is unstable, report the "
-                     "attractor reached from rest instead (a transient from rest, then the "
-                     "full-period collocation; about a minute for 8 links)")
+    att = fil.add_mutually_exclusive_group()
+    att.add_argument("--attractor", action="store_true",
+                     help="--model full: also check a stable orbit against the attractor "
+                     "reached from rest (two stable orbits can coexist at large epsilon); an "
+                     "unstable orbit is always replaced by the attractor (a transient from "
+                     "rest, then the full-period collocation: under a minute for 8 links)")
+    att.add_argument("--no-attractor", action="store_true",
+                     help="--model full: report the orbit found even where it is unstable "
+                     "(status 'unstable'), without the search from rest")
     fil.add_argument("--throw", action="store_true", help="exit with code 1 and the reason when the result failed (default: report its "
                     "status and reason, exit 0)")
     fil.add_argument("--json", action="store_true", help="print JSON")
@@ -534,9 +539,11 @@ def _filament(args):
     if model == "leading-order" and args.epsilon is not None:
         raise ValueError("--epsilon applies only to --model full (the leading order is "
                          f"epsilon-free); got --epsilon={args.epsilon!r}")
-    if args.attractor and model != "full":
-        raise ValueError("--attractor applies only to --model full (the leading order has no "
-                         "orbit to check); got --attractor without --epsilon")
+    for flag in ("attractor", "no_attractor"):
+        if getattr(args, flag) and model != "full":
+            name = "--" + flag.replace("_", "-")
+            raise ValueError(f"{name} applies only to --model full (the leading order has no "
+                             f"orbit to check); got {name} without --epsilon")
     eps = 0.0 if args.epsilon is None else args.epsilon
     p = fam.check(dict(sp=args.sp, mn=args.mn, delta=args.delta, mh=args.mh,
                        kappa0=args.kappa0, gamma=args.gamma, epsilon=eps))
@@ -574,24 +581,31 @@ def _filament(args):
         ch = fam.chain(p)
         first = js.steady_state(ch, config, throw=False, stability=True)
         ss, why = first, None
-        if args.attractor:
-            ss, why = _sim.resolve_attractor(ch, first, verify=False)
+        if not args.no_attractor:
+            ss, why = _sim.resolve_attractor(ch, first, verify=args.attractor, config=None)
         vals = [ss.V, ss.X, ss.P, ss.eta]
         status = int(ss.status)
         out.update(stable=None if ss.stable is None or _radius(ss) is None
                    else bool(ss.stable), floquet_radius=_radius(ss), engine=ss.method)
-        if why is not None:
+        mu = _radius(first)
+        mu = "not finite" if mu is None else f"{mu:.4g}"
+        if why == "unstable":
             print(f"jaxswim: warning: the periodic orbit found first ({first.method}) is "
-                  f"unstable (Floquet |mu| = {_radius(first)}); reporting the attractor "
-                  "reached from rest", file=sys.stderr)
-            out["unstable_orbit"] = {k: float(getattr(first, k)) for k in ("V", "X", "P", "eta")}
-            out["unstable_orbit"].update(stable=False, floquet_radius=_radius(first))
+                  f"unstable (Floquet |mu| = {mu}); reporting the attractor reached from "
+                  "rest", file=sys.stderr)
+        elif why == "multistable":
+            print(f"jaxswim: warning: two stable orbits: the symmetric one ({first.method}, "
+                  f"V = {float(first.V):.6g}) is not reached from rest; reporting the "
+                  "attractor reached from rest", file=sys.stderr)
         elif out["stable"] is False:
             print(f"jaxswim: warning: the periodic orbit found is unstable (Floquet |mu| = "
-                  f"{_radius(first):.4g}): it is not the one a swimmer settles on; "
-                  "--attractor finds that one (a transient from rest, then the full-period "
-                  "collocation: about a minute for 8 links)",
+                  f"{mu}): it is not the one a swimmer settles on; without "
+                  "--no-attractor it is replaced by the attractor reached from rest",
                   file=sys.stderr)
+        if why is not None:
+            out["unstable_orbit" if why == "unstable" else "other_stable_orbit"] = {
+                **{k: float(getattr(first, k)) for k in ("V", "X", "P", "eta")},
+                "stable": why == "multistable", "floquet_radius": _radius(first)}
     else:
         vals, status = metrics(q)
     out.update({k: float(v) for k, v in zip(("V", "X", "P", "eta"), vals)})
@@ -600,9 +614,9 @@ def _filament(args):
     _report_status(out, args.throw)
     if args.grad and why is not None:
         out["grad"] = None
-        out["grad_reason"] = ("refused: the gradients would be those of the unstable orbit "
-                              f"found first (V = {out['unstable_orbit']['V']:.6g}), not of "
-                              "the attractor reported")
+        other = out.get("unstable_orbit") or out["other_stable_orbit"]
+        out["grad_reason"] = ("refused: the gradients would be those of the orbit found "
+                              f"first (V = {other['V']:.6g}), not of the attractor reported")
         print(f"jaxswim: warning: --grad {out['grad_reason']}", file=sys.stderr)
     elif args.grad:
         names = fam.design

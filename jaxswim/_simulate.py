@@ -125,7 +125,7 @@ def _period_map(sw, a0, solver, controller, max_steps):
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(_angle_term), solver, 0.0, T, T * 1e-3, a0, args=sw,
         stepsize_controller=controller, max_steps=max_steps,
-        adjoint=diffrax.DirectAdjoint(), throw=False,
+        adjoint=diffrax.ForwardMode(), throw=False,
     )
     return sol.ys[-1], sol.result
 

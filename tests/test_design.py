@@ -161,20 +161,42 @@ def test_dependencies_point_one_way():
 
 def test_filament_reports_an_unstable_orbit(capsys):
     """``filament`` checks the orbit's stability as ``simulate`` does (the second adversarial
-    pass: eps = 3 gave an unstable orbit reported ``converged``): status ``unstable``,
-    ``stable`` false, the multiplier, a warning naming ``--attractor``; a stable orbit says
-    so; ``--attractor`` needs the full model."""
+    pass: eps = 3 gave an unstable orbit reported ``converged``). With ``--no-attractor``:
+    status ``unstable``, ``stable`` false, the multiplier and a warning; a stable orbit says
+    so; ``--attractor`` and ``--no-attractor`` need the full model. (Without the flag the
+    attractor from rest replaces the unstable orbit: the slow test below.)"""
     rc = main(["filament", "--links", "8", "--sp", "3", "--mn", "2", "--delta", "10",
-               "--epsilon", "3", "--json"])
+               "--epsilon", "3", "--json", "--no-attractor"])
     cap = capsys.readouterr()
     out = json.loads(cap.out)
     assert rc == 0 and out["status"] == "unstable" and out["stable"] is False
-    assert out["floquet_radius"] > 1 and "--attractor" in cap.err
+    assert out["floquet_radius"] > 1 and "without --no-attractor" in cap.err
     rc = main(["filament", "--links", "8", "--sp", "3", "--mn", "2", "--delta", "10",
                "--epsilon", "0.3", "--json"])
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and out["status"] == "converged" and out["stable"] is True
-    assert out["floquet_radius"] < 1
-    rc = main(["filament", "--links", "8", "--sp", "3", "--mn", "2", "--delta", "10",
-               "--attractor"])
-    assert rc == 2 and "--attractor applies only to --model full" in capsys.readouterr().err
+    assert out["floquet_radius"] < 1 and "unstable_orbit" not in out
+    for flag in ("--attractor", "--no-attractor"):
+        rc = main(["filament", "--links", "8", "--sp", "3", "--mn", "2", "--delta", "10",
+                   flag])
+        assert rc == 2 and f"{flag} applies only to --model full" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_filament_reports_the_attractor_from_rest(capsys):
+    """Without ``--no-attractor`` the unstable orbit of eps = 3 is replaced by the attractor
+    from rest (the issue's 8-link example), as ``attracting_steady_state`` finds it; the
+    unstable orbit is kept under ``unstable_orbit`` and ``--grad`` is refused with the
+    reason (its gradients would be the unstable orbit's)."""
+    args = ["filament", "--links", "8", "--sp", "3", "--mn", "2", "--delta", "10",
+            "--epsilon", "3", "--json", "--grad"]
+    rc = main(args)
+    cap = capsys.readouterr()
+    out = json.loads(cap.out)
+    assert rc == 0 and out["status"] == "converged" and out["stable"] is True
+    assert out["floquet_radius"] < 1 < out["unstable_orbit"]["floquet_radius"]
+    assert "reporting the attractor reached from rest" in cap.err
+    assert out["grad"] is None and "refused" in out["grad_reason"]
+    att = js.attracting_steady_state(js.Chain.filament(8, 3.0, 2.0, 10.0, epsilon=3.0))
+    assert out["V"] == pytest.approx(float(att.V), rel=1e-9)
+    assert out["V"] * out["unstable_orbit"]["V"] < 0  # the symmetry is broken

@@ -80,9 +80,11 @@ def test_the_attractor_from_rest_by_the_full_period_collocation():
     where it is unstable (epsilon 3) it finds the stable orbit that breaks the symmetry."""
     config = js.Collocation(n=60)  # one full-period program for both amplitudes
     sw = js.Swimmer.nondimensional("i", *FIG2A, 3.0, 0.4)
-    sym = js.steady_state(sw, config, stability=True)
+    # throw=False at both amplitudes: throw is static, so both calls share one program
+    sym = js.steady_state(sw, config, stability=True, throw=False)
     rest = _sim.collocation_from_rest(sw, 30, config)
-    assert rest.status_name() == "converged" and bool(rest.stable) and bool(sym.stable)
+    assert sym.status_name() == "converged" and bool(sym.stable)
+    assert rest.status_name() == "converged" and bool(rest.stable)
     assert rest.method == "collocation(n=60, full period) from rest (30 periods)"
     for k in ("V", "P"):
         assert getattr(rest, k) == pytest.approx(float(getattr(sym, k)), rel=1e-10), k
