@@ -189,12 +189,9 @@ def _leading_order_jit(sw: Chain) -> LeadingOrder:
         d1 = lambda s: jax.jvp(fun, (z0 + s * u,), (u,))[1]  # noqa: E731
         return jax.jvp(d1, (0.0,), (1.0,))[1]
 
+    pair = lambda z: second(jnp.real(z)) + second(jnp.imag(z))  # noqa: E731
     both = jnp.stack([z_hat, z_hat * jnp.exp(1j)])  # the phase turned: the same means
-    # every direction (2 phases x K harmonics x the real and imaginary parts) in one vmap
-    # of one trace of ``second``
-    dirs = jnp.stack([jnp.real(both), jnp.imag(both)], axis=2)  # (2, K, 2, 2N + 3)
-    terms = jax.vmap(second)(dirs.reshape(-1, dirs.shape[-1])).reshape(dirs.shape[:3] + (3,))
-    terms = jnp.sum(terms, axis=(1, 2))  # (2, 3)
+    terms = jnp.sum(jax.vmap(jax.vmap(pair))(both), axis=1)  # (2, 3)
     V, P, P_diss = 0.25 * terms[0]
     V_error = 0.25 * jnp.abs(terms[1, 0] - terms[0, 0])
     status = jnp.where(jnp.abs(V) <= 10 * V_error, RESULTS.imprecise,
