@@ -324,17 +324,7 @@ def _simulate(args):
              else js.shooting_steady_state(sw, throw=False, **budget))
     ss, why = _sim.resolve_attractor(sw, first, verify=None if args.engine == "collocation"
                                      else False, engine=args.engine, **budget)
-    earlier = {k: float(getattr(first, k)) for k in ("V", "X", "P", "eta")}
-    earlier.update(stable=why == "multistable", floquet_radius=_radius(first))
-    if why == "unstable":  # the orbit found is not the one the swimmer settles on
-        mu = earlier["floquet_radius"]
-        print(f"jaxswim: warning: the periodic orbit found first ({first.method}) is unstable "
-              f"(Floquet |mu| = {'not finite' if mu is None else f'{mu:.4g}'}); reporting the "
-              "attractor reached from rest", file=sys.stderr)
-    elif why == "multistable":
-        print(f"jaxswim: warning: two stable orbits: the symmetric one ({first.method}, "
-              f"V = {earlier['V']:.6g}) is not reached from rest; reporting the attractor "
-              "reached from rest", file=sys.stderr)
+    earlier = _report_attractor(first, why)
     out = {"case": case, "omega": args.omega, "alpha": args.alpha, "delta": args.delta,
            "gamma": args.gamma, "epsilon": args.epsilon,
            "hydrodynamics": hydro_json(sw.hydrodynamics), "V": float(ss.V), "X": float(ss.X),
@@ -587,25 +577,14 @@ def _filament(args):
         status = int(ss.status)
         out.update(stable=None if ss.stable is None or _radius(ss) is None
                    else bool(ss.stable), floquet_radius=_radius(ss), engine=ss.method)
-        mu = _radius(first)
-        mu = "not finite" if mu is None else f"{mu:.4g}"
-        if why == "unstable":
-            print(f"jaxswim: warning: the periodic orbit found first ({first.method}) is "
-                  f"unstable (Floquet |mu| = {mu}); reporting the attractor reached from "
-                  "rest", file=sys.stderr)
-        elif why == "multistable":
-            print(f"jaxswim: warning: two stable orbits: the symmetric one ({first.method}, "
-                  f"V = {float(first.V):.6g}) is not reached from rest; reporting the "
-                  "attractor reached from rest", file=sys.stderr)
-        elif out["stable"] is False:
+        other = _report_attractor(first, why)
+        if other is not None:
+            out["unstable_orbit" if why == "unstable" else "other_stable_orbit"] = other
+        elif out["stable"] is False:  # (stable is None where the multiplier is not finite)
             print(f"jaxswim: warning: the periodic orbit found is unstable (Floquet |mu| = "
-                  f"{mu}): it is not the one a swimmer settles on; without "
+                  f"{_radius(first):.4g}): it is not the one a swimmer settles on; without "
                   "--no-attractor it is replaced by the attractor reached from rest",
                   file=sys.stderr)
-        if why is not None:
-            out["unstable_orbit" if why == "unstable" else "other_stable_orbit"] = {
-                **{k: float(getattr(first, k)) for k in ("V", "X", "P", "eta")},
-                "stable": why == "multistable", "floquet_radius": _radius(first)}
     else:
         vals, status = metrics(q)
     out.update({k: float(v) for k, v in zip(("V", "X", "P", "eta"), vals)})
@@ -614,7 +593,6 @@ def _filament(args):
     _report_status(out, args.throw)
     if args.grad and why is not None:
         out["grad"] = None
-        other = out.get("unstable_orbit") or out["other_stable_orbit"]
         out["grad_reason"] = ("refused: the gradients would be those of the orbit found "
                               f"first (V = {other['V']:.6g}), not of the attractor reported")
         print(f"jaxswim: warning: --grad {out['grad_reason']}", file=sys.stderr)
@@ -1123,6 +1101,25 @@ def _radius(ss):
         return None
     r = float(np.max(np.abs(np.asarray(ss.floquet))))
     return r if math.isfinite(r) else None
+
+
+def _report_attractor(first, why):
+    """Where :func:`~jaxswim._simulate.resolve_attractor` replaced the orbit found ``first``
+    (``why`` ``"unstable"`` or ``"multistable"``), warn on stderr and return that orbit's
+    metrics, its stability and multiplier for the JSON; ``None`` where it was kept."""
+    if why is None:
+        return None
+    mu = _radius(first)
+    if why == "unstable":  # the orbit found is not the one the swimmer settles on
+        print(f"jaxswim: warning: the periodic orbit found first ({first.method}) is unstable "
+              f"(Floquet |mu| = {'not finite' if mu is None else f'{mu:.4g}'}); reporting the "
+              "attractor reached from rest", file=sys.stderr)
+    else:
+        print(f"jaxswim: warning: two stable orbits: the symmetric one ({first.method}, "
+              f"V = {float(first.V):.6g}) is not reached from rest; reporting the attractor "
+              "reached from rest", file=sys.stderr)
+    return {**{k: float(getattr(first, k)) for k in ("V", "X", "P", "eta")},
+            "stable": why == "multistable", "floquet_radius": mu}
 
 
 def _dumps(out):
