@@ -274,7 +274,7 @@ def _shoot(sw, a_start, transient_periods, solver, controller, max_steps, newton
     nq = a.shape[0] + 2
 
     def finish(a):
-        # one diffrax solve, traced once and run for both tolerances (vmapped): the period at
+        # one diffrax solve, traced once and run for both tolerances (a scan): the period at
         # the controller's tolerances gives V, P and the periodicity residual; at 1000x looser
         # tolerances, V's error (docs/theory/stability.md, "Precision of the mean speed"):
         # the difference bounds the error of the tight solve
