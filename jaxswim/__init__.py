@@ -94,6 +94,9 @@ from ._helix import helix_reduced as helix_reduced
 from ._helix import ReducedHelix as ReducedHelix
 from ._chain3d import planar_orbit_stability_3d as stability_in_space
 from ._chain3d import simulate3d as simulate_in_space
+from ._chain3d import TWIST_RATIO as TWIST_RATIO
+from ._chain_space import ChainSpaceState as ChainSpaceState
+from ._chain_space import steady_state_in_space as steady_state_in_space
 from ._helix_design import HelixDesignResult as HelixDesignResult
 from ._helix_design import optimize_helix as optimize_helix
 from ._wall import wall_self_mobility as wall_self_mobility
@@ -194,6 +197,9 @@ __all__ = [
     "ReducedHelix",
     "stability_in_space",
     "simulate_in_space",
+    "steady_state_in_space",
+    "ChainSpaceState",
+    "TWIST_RATIO",
     "HelixDesignResult",
     "optimize_helix",
     "wall_self_mobility",

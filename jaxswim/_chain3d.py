@@ -56,6 +56,25 @@ def _log_rotation(R):
     return factor * v
 
 
+def _spring_torque(rel, stiff):
+    """The torque (front body's frame) of a spring of energy ``rel . (stiff * rel) / 2`` on
+    the rotation vector ``rel`` of the back body relative to the front one: ``J_l^-T(rel)
+    (stiff * rel)``, ``J_l`` the left Jacobian of SO(3), so that the springs do no net work
+    over a closed motion (``docs/theory/helix.md``, "The chain in space"). With ``stiff *
+    rel`` parallel to ``rel`` (an isotropic spring, or every rotation about one axis: the
+    planar chain) it is ``stiff * rel``."""
+    K = stiff * rel
+    t2 = rel @ rel
+    small = t2 < 1e-3
+    s2 = jnp.where(small, 1.0, t2)
+    t = jnp.sqrt(s2)
+    # (1 / t^2 - (1 + cos t) / (2 t sin t)), with its series near 0
+    c = jnp.where(small, 1 / 12 + t2 / 720 + t2**2 / 30240,
+                  1 / s2 - (1 + jnp.cos(t)) / (2 * t * jnp.sin(t)))
+    a = jnp.cross(rel, K)
+    return K + 0.5 * a + c * jnp.cross(rel, a)
+
+
 def field_in_space(ch: Chain, t):
     """The drive in the lab frame at time ``t``: ``B0 (cos psi, sin psi, 0)`` for a field
     direction ``psi``, ``B0 (b_x, b_y, 0)`` for a coil field."""
@@ -65,21 +84,36 @@ def field_in_space(ch: Chain, t):
     return ch.B0 * jnp.stack([p[0], p[1], jnp.zeros_like(p[0])])
 
 
-def balance3d(ch: Chain, Qs, twist_rates, B, *, twist=1.0, axial_drag=1.0):
-    """Residual (3N + 6,) of the balance at orientations ``Qs`` (N + 1, 3, 3) (cargo first)
-    and unknowns ``twist_rates = (U_0, W_c, W_1..W_N)`` (3N + 6,) in the field ``B`` (3,):
-    linear in the unknowns (the rows of :func:`jaxswim._dynamics.balance`, as 3-vectors,
-    same scaling)."""
+#: The joints' default twist stiffness relative to their bending stiffness: an isotropic
+#: circular rod has ``GJ / EI = 1 / (1 + nu)``; with Poisson's ratio ``nu = 0.5``, ``2 / 3``.
+TWIST_RATIO = 1.0 / (1.0 + 0.5)
+
+
+def _before(x):
+    """``sum_{i < j} x_i`` for every ``j`` (an exclusive prefix sum along axis 0), as a
+    product with a strictly lower-triangular matrix: XLA's CPU ``cumsum`` is far slower on
+    these short arrays."""
+    n = x.shape[0]
+    return jnp.tril(jnp.ones((n, n), x.dtype), -1) @ x
+
+
+def _motion3d(ch: Chain, Qs, twist_rates, B, axial_drag):
+    """Every body's velocity, drag and magnetic torque at orientations ``Qs`` (N + 1, 3, 3)
+    for the unknowns ``(U_0, W_c, W_1..W_N)``: a dict of the links' axes ``t`` (N, 3),
+    joint positions ``start`` and centres ``centre`` from joint 0, centre velocities ``v``,
+    drag forces ``f`` and drag torques ``M`` about their centres, magnetic torques ``T``;
+    the cargo's centre ``r_c`` (from joint 0), ``v_c``, ``f_c``, ``M_c``, ``T_c``; and the
+    angular velocities ``W`` (N + 1, 3), cargo first."""
     N = ch.l.shape[0]
     U0 = twist_rates[:3]
     W = twist_rates[3:].reshape(N + 1, 3)
     Qc, QL = Qs[0], Qs[1:]
     t_hat = QL[:, :, 0]  # link axes (N, 3)
     seg = ch.l[:, None] * t_hat
-    start = jnp.cumsum(seg, axis=0) - seg  # joint j's position from joint 0 (N, 3)
+    start = _before(seg)  # joint j's position from joint 0 (N, 3)
     centre = start + 0.5 * seg
     dseg = ch.l[:, None] * jnp.cross(W[1:], t_hat)
-    v = U0 + (jnp.cumsum(dseg, axis=0) - dseg) + 0.5 * dseg
+    v = U0 + _before(dseg) + 0.5 * dseg
     c_t = 2 * math.pi * ch.mu / ch.gamma
     c_n = 2 * c_t
     vt = jnp.sum(v * t_hat, axis=-1, keepdims=True)
@@ -87,25 +121,47 @@ def balance3d(ch: Chain, Qs, twist_rates, B, *, twist=1.0, axial_drag=1.0):
     Wt = jnp.sum(W[1:] * t_hat, axis=-1, keepdims=True)
     spin_drag = axial_drag * c_n * ch.l**3 / 12  # a stand-in: RFT has no axial torque
     M = -(c_n * ch.l**3 / 12)[:, None] * (W[1:] - Wt * t_hat) - spin_drag[:, None] * Wt * t_hat
-    M = M + ch.h[:, None] * jnp.cross(t_hat, B)
     r_c = -ch.r * Qc[:, 0]
     v_c = U0 + jnp.cross(W[0], r_c)
-    f_c = -6 * math.pi * ch.mu * ch.r * v_c
-    M_c = -8 * math.pi * ch.mu * ch.r**3 * W[0] + ch.h_head * jnp.cross(Qc[:, 0], B)
-    link_torque = M + jnp.cross(centre, f)
-    cargo_torque = M_c + jnp.cross(r_c, f_c)
+    return dict(t=t_hat, start=start, centre=centre, v=v, f=f, M=M,
+                T=ch.h[:, None] * jnp.cross(t_hat, B), r_c=r_c, v_c=v_c,
+                f_c=-6 * math.pi * ch.mu * ch.r * v_c,
+                M_c=-8 * math.pi * ch.mu * ch.r**3 * W[0],
+                T_c=ch.h_head * jnp.cross(Qc[:, 0], B), W=W)
+
+
+def power3d(ch: Chain, Qs, twist_rates, B, *, axial_drag=1.0):
+    """``(P, P_dissipation)``: the power of the field on the moments, ``sum T . W``, and the
+    power the fluid dissipates, ``-sum (f . v + M . W)`` over the links and the cargo
+    (exact for RFT on a rigid link: its force density is linear along it)."""
+    m = _motion3d(ch, Qs, twist_rates, B, axial_drag)
+    W = m["W"]
+    P = jnp.sum(m["T"] * W[1:]) + m["T_c"] @ W[0]
+    P_diss = -(jnp.sum(m["f"] * m["v"]) + jnp.sum(m["M"] * W[1:]) + m["f_c"] @ m["v_c"]
+               + m["M_c"] @ W[0])
+    return P, P_diss
+
+
+def balance3d(ch: Chain, Qs, twist_rates, B, *, twist=TWIST_RATIO, axial_drag=1.0):
+    """Residual (3N + 6,) of the balance at orientations ``Qs`` (N + 1, 3, 3) (cargo first)
+    and unknowns ``twist_rates = (U_0, W_c, W_1..W_N)`` (3N + 6,) in the field ``B`` (3,):
+    linear in the unknowns (the rows of :func:`jaxswim._dynamics.balance`, as 3-vectors,
+    same scaling)."""
+    m = _motion3d(ch, Qs, twist_rates, B, axial_drag)
+    W, f, f_c, r_c, start = m["W"], m["f"], m["f_c"], m["r_c"], m["start"]
+    link_torque = m["M"] + m["T"] + jnp.cross(m["centre"], f)
+    cargo_torque = m["M_c"] + m["T_c"] + jnp.cross(r_c, f_c)
     force = f_c + jnp.sum(f, axis=0)
     total = cargo_torque + jnp.sum(link_torque, axis=0)
-    front_f = f_c + (jnp.cumsum(f, axis=0) - f)
-    front = cargo_torque + (jnp.cumsum(link_torque, axis=0) - link_torque) \
-        - jnp.cross(start, front_f)
+    front_f = f_c + _before(f)
+    front = cargo_torque + _before(link_torque) - jnp.cross(start, front_f)
     # the spring at joint j on the front body (j: the cargo for j = 0, else link j): its
     # stiffness in the front body's frame (twist about its x axis), on the rotation vector of
     # the back link relative to it
-    Qf = Qs[:-1]
+    Qf, QL = Qs[:-1], Qs[1:]
     rel = jax.vmap(lambda a, b: _log_rotation(a.T @ b))(Qf, QL)  # front-body frame (N, 3)
     stiff = jnp.stack([twist * ch.k, ch.k, ch.k], axis=-1)
-    spring = jnp.einsum("nij,nj->ni", Qf, stiff * rel)
+    spring = jnp.einsum("nij,nj->ni", Qf, jax.vmap(_spring_torque)(rel, stiff))
     joints = front + spring
     # no cargo: joint 0's spring holds link 1 to the cargo's orientation at once (as in the
     # planar engine: the cargo is a drag-free point, its rotation rate that of link 1)
@@ -115,27 +171,56 @@ def balance3d(ch: Chain, Qs, twist_rates, B, *, twist=1.0, axial_drag=1.0):
     return scale * jnp.concatenate([-force, -total, joints.ravel()])
 
 
-def twists3d(ch: Chain, Qs, B, **kw):
+def twists3d(ch: Chain, Qs, B, *, twist=TWIST_RATIO, axial_drag=1.0):
     """The unknowns ``(U_0, W_c, W_1..W_N)`` (3N + 6,) at orientations ``Qs`` (N+1, 3, 3) in
-    the field ``B`` (3,): the balance is linear in them (its Jacobian by autodiff)."""
+    the field ``B`` (3,): the balance is linear in them (its matrix by autodiff).
+
+    Differentiated by the implicit-function theorem (``jax.custom_jvp``): a tangent costs
+    one pass of the balance and a solve, not a derivative of its matrix; the rule is itself
+    differentiable, so every order is exact."""
+    return _twists(ch, Qs, B, twist, axial_drag)
+
+
+def _balance_matrix(ch, Qs, B, twist, axial_drag):
     n = 3 * ch.l.shape[0] + 6
-    zero = jnp.zeros(n)
-    A = jax.jacfwd(lambda u: balance3d(ch, Qs, u, B, **kw))(zero)
-    return jnp.linalg.solve(A, -balance3d(ch, Qs, zero, B, **kw))
+    zero = jnp.zeros(n, dtype=jnp.result_type(Qs.dtype, B.dtype, float))
+
+    def bal(u):
+        return balance3d(ch, Qs, u, B, twist=twist, axial_drag=axial_drag)
+
+    return jax.jacfwd(bal)(zero), bal(zero)
+
+
+@jax.custom_jvp
+def _twists(ch, Qs, B, twist, axial_drag):
+    A, b0 = _balance_matrix(ch, Qs, B, twist, axial_drag)
+    return jnp.linalg.solve(A, -b0)
+
+
+@_twists.defjvp
+def _twists_jvp(primals, tangents):
+    ch, Qs, B, twist, axial_drag = primals
+    u = _twists(ch, Qs, B, twist, axial_drag)
+    A, _ = _balance_matrix(ch, Qs, B, twist, axial_drag)
+    _, r_dot = jax.jvp(lambda c, Q, b, tw, ad: balance3d(c, Q, u, b, twist=tw,
+                                                          axial_drag=ad), primals, tangents)
+    return u, -jnp.linalg.solve(A, r_dot)
 
 
 @eqx.filter_jit  # traced once per model structure, however often diffrax calls it
 def vector_field3d(t, y, args):
     """diffrax vector field of ``y = (x (3), quaternions (N + 1, 4) flattened)``; ``args``:
-    ``(chain, twist, axial_drag)``. The quaternions carry the pull ``lam (1 - |q|^2) q`` back
-    onto the unit sphere (``lam = omega``)."""
-    ch, twist, axial_drag = args
+    ``(chain, field, twist, axial_drag)`` (``field``: ``None`` for the chain's own planar
+    drive, or a :class:`~jaxswim.RotatingField`). The quaternions carry the pull
+    ``lam (1 - |q|^2) q`` back onto the unit sphere (``lam``: the drive's ``omega``)."""
+    ch, field, twist, axial_drag = args
     N = ch.l.shape[0]
     q = y[3:].reshape(N + 1, 4)
     Qs = jax.vmap(quat_to_matrix)(q)
-    u = twists3d(ch, Qs, field_in_space(ch, t), twist=twist, axial_drag=axial_drag)
+    B = field_in_space(ch, t) if field is None else field.at(t)
+    u = twists3d(ch, Qs, B, twist=twist, axial_drag=axial_drag)
     W = u[3:].reshape(N + 1, 3)
-    lam = ch.omega
+    lam = ch.omega if field is None else field.omega
     dq = jax.vmap(quat_rate)(q, W) + lam * (1 - jnp.sum(q * q, axis=1, keepdims=True)) * q
     return jnp.concatenate([u[:3], dq.ravel()])
 
@@ -149,25 +234,29 @@ def planar_state(ch: Chain, q):
     return jnp.concatenate([q[:2], jnp.zeros(1), quats.ravel()])
 
 
-def simulate3d(model, t1, *, y0=None, ts=None, twist=1.0, axial_drag=1.0, rtol=1e-11,
-               atol=1e-13, max_steps=1_000_000):
+def simulate3d(model, t1, *, field=None, y0=None, ts=None, twist=TWIST_RATIO,
+               axial_drag=1.0, rtol=1e-11, atol=1e-13, max_steps=1_000_000):
     """Integrate the chain in space from ``y0`` (default: rest, every body along ``+x``) to
     ``t1`` (diffrax Tsit5).
 
     The state is joint 0's position ``x`` (3,) and the unit quaternions (body to lab) of the
-    cargo and of every link, ``(N + 1, 4)`` flattened; the chain's drive is the field in the
-    x-y plane (:func:`jaxswim._chain3d.field_in_space`). RFT drag only.
+    cargo and of every link, ``(N + 1, 4)`` flattened; the drive is the chain's own, in the
+    x-y plane (:func:`jaxswim._chain3d.field_in_space`), or ``field``. RFT drag only.
+    The quaternions are renormalised in every evaluation and pulled back onto the unit
+    sphere by ``omega (1 - |q|^2) q``.
 
     **Arguments:**
 
     - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` with RFT drag (its
       drive included).
     - ``t1``: the final time [time]; the integration starts at ``t = 0``.
+    - ``field``: ``None`` (default: the chain's own drive, ``B0``, ``omega``, ``epsilon``,
+      its waveform) or a :class:`~jaxswim.RotatingField`, which replaces it.
     - ``y0``: the initial state, shape (3 + 4 (N + 1),); default: rest, joint 0 at the
       origin and every body along ``+x`` (the planar state ``q = 0``).
     - ``ts``: save times, shape (n,) [time]; default ``[0, t1]``.
     - ``twist``: the joints' twist stiffness relative to their bending stiffness ``k_j``
-      [-]; default 1.
+      [-]; default ``TWIST_RATIO = 2/3`` (an isotropic circular rod, Poisson's ratio 0.5).
     - ``axial_drag``: a link's rotational drag for spin about its own axis, in units of its
       bending drag ``c_n l^3 / 12`` (a stand-in: RFT gives none) [-]; default 1.
     - ``rtol``, ``atol``: diffrax's PID tolerances; defaults ``1e-11`` and ``1e-13``.
@@ -191,7 +280,7 @@ def simulate3d(model, t1, *, y0=None, ts=None, twist=1.0, axial_drag=1.0, rtol=1
     ts = jnp.stack([jnp.zeros(()), t1]) if ts is None else jnp.asarray(ts, jnp.float64)
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field3d), diffrax.Tsit5(), 0.0, t1, dt0=None,
-        y0=jnp.asarray(y0, jnp.float64), args=(ch, twist, axial_drag),
+        y0=jnp.asarray(y0, jnp.float64), args=(ch, field, twist, axial_drag),
         stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
         saveat=diffrax.SaveAt(ts=ts), max_steps=max_steps)
     return sol.ts, sol.ys
@@ -211,7 +300,7 @@ def _perturbed_start(y0, delta, N):
     return jnp.concatenate([y0[:3], q.ravel()])
 
 
-def planar_orbit_stability_3d(model, *, twist=1.0, axial_drag=1.0, rtol=1e-11):
+def planar_orbit_stability_3d(model, *, twist=TWIST_RATIO, axial_drag=1.0, rtol=1e-11):
     """Floquet multipliers of the planar periodic orbit in space: the chain's collocation
     orbit (``steady_state``'s), started as a spatial state at ``t = 0`` and integrated over
     one period by the chain in space, with the monodromy of the bodies' rotation vectors by
@@ -236,7 +325,7 @@ def planar_orbit_stability_3d(model, *, twist=1.0, axial_drag=1.0, rtol=1e-11):
       cargo (``r > 0``); its drive (``omega``, ``epsilon``) sets the orbit and its period
       ``2 pi / omega``.
     - ``twist``: the joints' twist stiffness relative to their bending stiffness ``k_j``
-      [-]; default 1.
+      [-]; default ``TWIST_RATIO = 2/3`` (an isotropic circular rod, Poisson's ratio 0.5).
     - ``axial_drag``: a link's rotational drag for spin about its own axis, in units of its
       bending drag ``c_n l^3 / 12`` (a stand-in: RFT gives none) [-]; default 1.
     - ``rtol``: diffrax's relative tolerance over the period (its absolute tolerance is
@@ -275,7 +364,7 @@ def _stability(ch, y0, T, twist, axial_drag, rtol, N):
     def ret(delta):
         sol = diffrax.diffeqsolve(
             diffrax.ODETerm(vector_field3d), diffrax.Tsit5(), 0.0, T, dt0=None,
-            y0=_perturbed_start(y0, delta, N), args=(ch, twist, axial_drag),
+            y0=_perturbed_start(y0, delta, N), args=(ch, None, twist, axial_drag),
             stepsize_controller=diffrax.PIDController(rtol=rtol, atol=rtol * 1e-2),
             adjoint=diffrax.ForwardMode(), max_steps=1_000_000)
         QT = jax.vmap(quat_to_matrix)(sol.ys[-1, 3:].reshape(N + 1, 4))

@@ -119,6 +119,10 @@ def _build_parser():
     att.add_argument("--no-attractor", action="store_true",
                      help="--model full: report the orbit found even where it is unstable "
                      "(status 'unstable'), without the search from rest")
+    fil.add_argument("--stability-3d", action="store_true",
+                     help="--model full: also the Floquet multipliers of the orbit in space "
+                     "(out-of-plane tilts and twists; RFT and a cargo only): JSON keys "
+                     "stable_3d, out_of_plane_radius, neutral_modes")
     fil.add_argument("--throw", action="store_true", help="exit with code 1 and the reason when the result failed (default: report its "
                     "status and reason, exit 0)")
     fil.add_argument("--json", action="store_true", help="print JSON")
@@ -267,6 +271,34 @@ def _build_parser():
                     help="gradients of V (and of the step-out frequency) in the design "
                     "(synchronous states only)")
     hx.add_argument("--json", action="store_true", help="print JSON")
+    cn = sub.add_parser("conical", help="a flexible magnetic tail of N links in space under "
+                        "a rotating or conical field (its synchronous relative equilibrium)")
+    cn.add_argument("--links", type=int, required=True, help="number of links N >= 1")
+    cn.add_argument("--sp", type=float, required=True,
+                    help="sperm number L (zeta_n omega_0/A)^1/4 at the unit frequency")
+    cn.add_argument("--mn", type=float, required=True, help="magnetoelastic number m B0 L^2/A "
+                    "(the tail's moment per length, along it)")
+    cn.add_argument("--delta", type=float, required=True, help="L / r (inf: no cargo)")
+    cn.add_argument("--mh", type=float, default=0.0,
+                    help="head moment h_head B0 L/A, along the cargo's axis (default 0)")
+    cn.add_argument("--kappa0", type=float, default=2.0,
+                    help="base spring k_0 = kappa0 A/l (default 2)")
+    cn.add_argument("--gamma", type=float, default=3.0, help="slenderness (default 3)")
+    cn.add_argument("--cone", type=float, required=True,
+                    help="cone angle [rad] in [0, pi] (pi/2: the field rotates in the x-y "
+                    "plane; 0: a constant field)")
+    cn.add_argument("--omega", type=float, default=1.0,
+                    help="field frequency in units of the unit frequency of --sp (default 1)")
+    cn.add_argument("--twist", type=float, default=None,
+                    help="twist over bending stiffness (default 2/3: an isotropic circular "
+                    "rod, Poisson's ratio 0.5)")
+    cn.add_argument("--grad", action="store_true",
+                    help="also dV/d(sp, mn, mh, cone, omega) (exact, implicit function)")
+    cn.add_argument("--shape", action="store_true",
+                    help="also the joints' positions in the turning frame (JSON key joints)")
+    cn.add_argument("--throw", action="store_true", help="exit with code 1 and the reason "
+                    "when the result failed (default: report its status and reason, exit 0)")
+    cn.add_argument("--json", action="store_true", help="print JSON")
     ft = sub.add_parser("fit", help="fit a model's unknown parameters to measured speeds "
                         "(SI units), with standard errors and profile-likelihood intervals")
     ft.add_argument("data", metavar="DATA.csv",
@@ -580,7 +612,7 @@ def _filament(args):
     if model == "leading-order" and args.epsilon is not None:
         raise ValueError("--epsilon applies only to --model full (the leading order is "
                          f"epsilon-free); got --epsilon={args.epsilon!r}")
-    for flag in ("attractor", "no_attractor"):
+    for flag in ("attractor", "no_attractor", "stability_3d"):
         if getattr(args, flag) and model != "full":
             name = "--" + flag.replace("_", "-")
             raise ValueError(f"{name} applies only to --model full (the leading order has no "
@@ -628,6 +660,11 @@ def _filament(args):
         status = int(ss.status)
         out.update(stable=None if ss.stable is None or _radius(ss) is None
                    else bool(ss.stable), floquet_radius=_radius(ss), engine=ss.method)
+        if args.stability_3d:
+            if math.isinf(p["delta"]):
+                raise ValueError("--stability-3d needs a cargo (the spatial monodromy of a "
+                                 "tail without one is not built); got --delta=inf")
+            out.update(_stability_3d(ch, why))
         other = _report_attractor(first, why)
         if other is not None:
             out["unstable_orbit" if why == "unstable" else "other_stable_orbit"] = other
@@ -673,6 +710,12 @@ def _filament(args):
     if out.get("stable") is not None:
         print(f"  orbit {'stable' if out['stable'] else 'UNSTABLE'} (largest Floquet "
               f"multiplier |mu| = {out['floquet_radius']:.4g}; engine {out['engine']})")
+    if "stable_3d" in out and out["stable_3d"] is None:
+        print(f"  stability in space {out['stable_3d_reason']}")
+    elif "stable_3d" in out:
+        print(f"  in space: {'stable' if out['stable_3d'] else 'UNSTABLE'} out of the plane "
+              f"(largest out-of-plane |mu| = {out['out_of_plane_radius']:.4g}; "
+              f"{out['neutral_modes']} neutral mode(s), |mu| = 1)")
     if out.get("grad"):
         print("  gradients d/d(sp, mn, delta):")
         for k, g in out["grad"].items():
@@ -1127,6 +1170,109 @@ def _report_status(out, throw, detail=""):
           f"{extra}); the values are not trustworthy", file=sys.stderr)
 
 
+_CONICAL_GRAD = ("sp", "mn", "mh", "cone", "omega")
+
+
+def _conical_metrics(q, links, twist, grad):
+    """The conical command's numbers from the design ``q`` (a dict of arrays): one stored
+    program per signature (``jaxswim._programs``)."""
+    import jax
+    import jax.numpy as jnp
+
+    from ._chain import Chain
+    from ._chain_space import steady_state_in_space
+    from ._helix import RotatingField
+
+    def state(x):
+        p = {**q, **dict(zip(_CONICAL_GRAD, x))}
+        ch = Chain.filament(links, p["sp"], p["mn"], p["delta"], mh=p["mh"],
+                            kappa0=p["kappa0"], gamma=p["gamma"])
+        return steady_state_in_space(ch, RotatingField(1.0, p["omega"], p["cone"]),
+                                     twist=twist)
+
+    x = jnp.stack([q[k] for k in _CONICAL_GRAD])
+    ss = state(x)
+    out = dict(V=ss.V, P=ss.P, P_dissipation=ss.P_dissipation, eta=ss.eta, spin=ss.spin,
+               radius=ss.radius, status=ss.status, steps=ss.steps, residual=ss.residual,
+               stable=ss.stable, max_real=jnp.max(jnp.real(ss.eigenvalues)),
+               joints=ss.joints)
+    if grad:
+        out["grad"] = jax.jacfwd(lambda y: state(y).V)(x)
+    return out
+
+
+def _conical(args):
+    import jax.numpy as jnp
+
+    from ._chain import filament_reasons
+    from ._chain3d import TWIST_RATIO
+    from ._metrics import RESULTS
+    from ._programs import Stored
+
+    twist = TWIST_RATIO if args.twist is None else args.twist
+    if not (math.isfinite(twist) and twist > 0):
+        raise ValueError(f"--twist must be positive and finite; got --twist={args.twist!r}")
+    for name in ("cone", "omega"):
+        v = getattr(args, name)
+        if not math.isfinite(v) or v < 0 or (name == "omega" and v == 0) or (
+                name == "cone" and v > math.pi):
+            rule = "within [0, pi] rad" if name == "cone" else "positive and finite"
+            raise ValueError(f"--{name} must be {rule}; got --{name}={v!r}")
+    from ._chain import check_links
+
+    links = check_links(args.links)
+    p = dict(sp=args.sp, mn=args.mn, delta=args.delta, mh=args.mh, kappa0=args.kappa0,
+             gamma=args.gamma, epsilon=0.0)
+    bad = [r for r in filament_reasons({k: np.asarray(v, float) for k, v in p.items()})
+           if r]
+    if bad:
+        raise ValueError(bad[0].replace("=", "=", 1))
+    q = {k: jnp.asarray(float(v)) for k, v in p.items() if k != "epsilon"}
+    q.update(cone=jnp.asarray(args.cone), omega=jnp.asarray(args.omega))
+    fn = Stored(_conical_metrics, "conical", f"links={links} twist={twist!r} "
+                f"grad={bool(args.grad)}")
+    r = fn(q, links, float(twist), bool(args.grad))
+    status = int(r["status"])
+    V = float(r["V"])
+    out = {"links": links, **{k: p[k] for k in ("sp", "mn", "delta", "mh", "kappa0",
+                                                  "gamma")},
+           "cone": args.cone, "omega": args.omega, "twist": twist, "V": V,
+           "X": V * 2 * math.pi / args.omega, "velocity": [0.0, 0.0, V],
+           "P": float(r["P"]), "P_dissipation": float(r["P_dissipation"]),
+           "eta": float(r["eta"]), "spin": float(r["spin"]), "radius": float(r["radius"]),
+           "regime": "synchronous" if status == 0 else None,
+           "stable": bool(r["stable"]), "max_real_eigenvalue": float(r["max_real"]),
+           "steps": int(r["steps"]), "residual": float(r["residual"]),
+           "status": RESULTS.name(status), "reason": RESULTS.message(status)}
+    if math.isinf(out["delta"]):
+        out["delta"] = "inf"
+    if args.shape:
+        out["joints"] = np.asarray(r["joints"]).tolist()
+    if args.grad:
+        g = np.asarray(r["grad"])
+        out["grad"] = ({"V": {k: float(v) for k, v in zip(_CONICAL_GRAD, g)}}
+                       if status == 0 else None)
+    _report_status(out, args.throw, f"residual {out['residual']:.1e} after "
+                   f"{out['steps']} steps")
+    if args.json:
+        print(_dumps(out))
+        return 0
+    print(f"{links}-link tail in space: Sp={p['sp']:g} Mn={p['mn']:g} delta={p['delta']:g} "
+          f"Mh={p['mh']:g} kappa0={p['kappa0']:g} gamma={p['gamma']:g} twist={twist:.4g}")
+    print(f"conical field: cone={args.cone:g} rad, omega={args.omega:g}; status "
+          f"{out['status']} ({out['steps']} steps)")
+    print("  (units: V in L omega_0, P in zeta_n L^3 omega_0^2)")
+    for k in ("V", "X", "P", "eta", "spin", "radius"):
+        print(f"  {k:<7}{_fmt(out[k])}")
+    print(f"  largest real part of the eigenvalues {_fmt(out['max_real_eigenvalue'])} "
+          f"({'stable' if out['stable'] else 'UNSTABLE'})")
+    if out.get("grad"):
+        print("  dV/d: " + ", ".join(f"{k} {_fmt(v)}" for k, v in out["grad"]["V"].items()))
+    if out["reason"]:
+        print(f"  {out['reason']}")
+    return 0
+
+
 def _helix(args):
     import jax
 
@@ -1276,7 +1422,8 @@ def _main(argv) -> int:
         run = {"leading-order": _leading, "simulate": _simulate, "sweep": _sweep,
                "filament": _filament,
                "optimize": _optimize, "reproduce": _reproduce,
-               "swimmer": _swimmer, "helix": _helix, "fit": _fit}[args.command]
+               "swimmer": _swimmer, "helix": _helix, "fit": _fit,
+               "conical": _conical}[args.command]
         if args.command == "sweep":  # its chunks run under their own watchdogs
             return run(args)
         from ._watchdog import watchdog

@@ -92,3 +92,20 @@ def test_cli_stability_3d(capsys):
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and out["stable_3d"] is True and out["neutral_modes"] == 1
     assert 0 < out["out_of_plane_radius"] < 1
+
+
+@pytest.mark.slow
+def test_cli_filament_stability_3d(capsys):
+    import json
+
+    from jaxswim._cli import main
+
+    args = ["--no-cache", "filament", "--links", "4", "--sp", "3", "--mn", "2", "--delta", "10",
+            "--epsilon", "0.6", "--stability-3d", "--json"]
+    assert main(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    ch = js.Chain.filament(4, 3.0, 2.0, 10.0, epsilon=0.6)
+    r = js.stability_in_space(ch)
+    assert out["stable_3d"] is bool(r["stable_3d"]) and out["neutral_modes"] == r["neutral"]
+    assert main(args[:-4] + ["--stability-3d"]) == 2  # needs --epsilon (the full model)
+    assert "--stability-3d applies only to --model full" in capsys.readouterr().err

@@ -10,7 +10,8 @@ PNG and CSV files there. Plotting needs matplotlib (``pip install 'jaxswim[plot]
 - ``profiles``, ``waveforms``, ``hydrodynamics``: the tail profiles, the field waveforms and
   the bead model's results (long runs: minutes to an hour on 2 cores);
 - ``fit``: fitting a filament to measured speeds, and the calibration of the error bars;
-- ``wall``: V(h) / V(infinity) near a no-slip wall.
+- ``wall``: V(h) / V(infinity) near a no-slip wall;
+- ``conical``: Gao's flexible swimmer in space under a conical field.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import sys
 
 #: what ``jaxswim reproduce`` can draw besides ``table1``
 NAMES = ("fig2a", "fig2b", "table2", "stroke", "filament", "profiles", "waveforms",
-         "hydrodynamics", "fit", "wall")
+         "hydrodynamics", "fit", "wall", "conical")
 
 
 def load(name: str):
