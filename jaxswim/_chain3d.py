@@ -354,11 +354,15 @@ def planar_orbit_stability_3d(model, *, twist=TWIST_RATIO, axial_drag=1.0, rtol=
     return _stability(ch, y0, T, twist, axial_drag, rtol, N)
 
 
-def _stability(ch, y0, T, twist, axial_drag, rtol, N):
+@eqx.filter_jit  # one program per chain structure, whatever the design's values
+def _monodromy(ch, y0, T, twist, axial_drag, rtol):
+    """The monodromy (3 (N + 1), 3 (N + 1)) of the bodies' rotation vectors over one period
+    from ``y0``, by forward mode through diffrax, and the return error of ``y0``."""
     import diffrax
 
     from ._so3 import vee_asym
 
+    N = ch.l.shape[0]
     Q0 = jax.vmap(quat_to_matrix)(y0[3:].reshape(N + 1, 4))
 
     def ret(delta):
@@ -371,8 +375,13 @@ def _stability(ch, y0, T, twist, axial_drag, rtol, N):
         return jax.vmap(lambda a, b: vee_asym(a @ b.T))(QT, Q0).ravel()
 
     zero = jnp.zeros(3 * (N + 1))
-    M = jax.jit(jax.jacfwd(ret))(zero)
-    err = float(jnp.max(jnp.abs(jax.jit(ret)(zero))))
+    return jax.jacfwd(ret)(zero), jnp.max(jnp.abs(ret(zero)))
+
+
+def _stability(ch, y0, T, twist, axial_drag, rtol, N):
+    M, err = _monodromy(ch, y0, jnp.asarray(T, jnp.float64), float(twist),
+                        float(axial_drag), float(rtol))
+    err = float(err)
     iz = jnp.arange(N + 1) * 3 + 2
     ixy = jnp.sort(jnp.concatenate([jnp.arange(N + 1) * 3, jnp.arange(N + 1) * 3 + 1]))
     mz = jnp.linalg.eigvals(M[jnp.ix_(iz, iz)])

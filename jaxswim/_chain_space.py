@@ -75,7 +75,9 @@ class ChainSpaceState(eqx.Module):
       equilibrium, ``unstable``, ``not_converged`` (no equilibrium within ``max_steps``:
       perhaps the swimmer has stepped out), ``nonfinite`` or ``invalid``.
 
-    A batch adds its leading dimensions to every array.
+    Where the status is not ``converged``, ``V``, ``velocity``, ``P``, ``P_dissipation`` and
+    ``eta`` are NaN, and the shape fields hold the solve's last iterate (to see where it
+    stopped). A batch adds its leading dimensions to every array.
     """
 
     V: jax.Array

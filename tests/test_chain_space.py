@@ -2,6 +2,9 @@
 docs/theory/helix.md, "The chain under a conical field").
 
 What it holds, against which oracle:
+- a straight link is a helix of zero radius: the link's 6x6 resistance equals
+  ``helix_resistance`` at radius 0 to round-off (but for the spin about the axis, where RFT
+  gives none and the link has its stand-in);
 - the spatial balance is covariant: rotating the state and the field rotates the twists
   (round-off), so the whole problem may be turned about the field's axis;
 - a constant field (cone 0) does not swim: the chain stands along the field, V = 0;
@@ -188,3 +191,30 @@ def test_speed_converges_in_the_number_of_links():
     err = np.abs(V[:-1] - V[-1])
     order = -np.polyfit(np.log(ns[:-1]), np.log(err), 1)[0]
     assert 1.5 <= order <= 2.6, (V, order)
+
+
+def test_a_straight_link_is_a_helix_of_zero_radius():
+    import equinox as eqx
+
+    from jaxswim._helix import helix_resistance
+
+    pitch, turns, gamma = 1.5, 2.0, 3.0
+    hx = eqx.tree_at(lambda h: h.radius, js.Helix(1.0, pitch, turns, gamma,
+                                                   moment=(1.0, 0.0, 0.0)), jnp.asarray(0.0))
+    R = np.asarray(helix_resistance(hx))
+    # one link of length P n along the helix's axis (body x turned onto e_z), no cargo
+    ch = js.Chain(r=0.0, l=[pitch * turns], k=[1.0], h=[1.0], h_head=0.0, gamma=gamma,
+                  mu=1.0, B0=1.0, omega=1.0, epsilon=0.0)
+    Q = jnp.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+    Qs = jnp.stack([Q, Q])
+
+    def wrench(uw):
+        m = C._motion3d(ch, Qs, jnp.concatenate([uw[:3], uw[3:], uw[3:]]), jnp.zeros(3), 1.0)
+        f = m["f"][0]
+        return jnp.concatenate([f, m["M"][0] + jnp.cross(m["centre"][0], f)])
+
+    L = -np.asarray(jax.jacfwd(wrench)(jnp.zeros(6)))
+    keep = np.ones((6, 6), bool)
+    keep[5, :] = keep[:, 5] = False  # spin about the axis: RFT gives none, the link a stand-in
+    np.testing.assert_allclose(L[keep], R[keep], rtol=0, atol=1e-13 * np.abs(R).max())
+    assert abs(R[5, 5]) <= 1e-13 * np.abs(R).max()
