@@ -42,7 +42,7 @@ from ._so3 import expso3, implicit_root
 TOL = 1e-12
 STALL_TOL = 1e-9
 MAX_STEPS = 80
-FIRST_STEP = 0.1
+FIRST_STEP = 0.3
 GROWTH = 2.0
 
 
