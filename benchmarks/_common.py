@@ -41,3 +41,31 @@ def replace_section(path: Path, begin: str, end: str, body: str,
         text += f"\n{begin}\n{body}\n{end}\n"
     path.write_text(text)
     print(f"updated {path}")
+
+
+def timed(fn, repeats: int):
+    """``(median, times)``: the seconds of ``repeats`` calls of ``fn`` (blocked on its
+    result) after one untimed call that compiles."""
+    import statistics
+    import time
+
+    import jax
+
+    jax.block_until_ready(fn())
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        jax.block_until_ready(fn())
+        times.append(time.perf_counter() - t)
+    return statistics.median(times), times
+
+
+def machine() -> dict:
+    """The machine a benchmark ran on: platform, processor, CPUs, jax and its device."""
+    import os
+    import platform
+
+    import jax
+
+    return dict(platform=platform.platform(), processor=platform.processor(),
+                cpus=os.cpu_count(), jax=jax.__version__, device=str(jax.devices()[0]))

@@ -27,9 +27,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
-import statistics
-import time
 from pathlib import Path
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -53,18 +50,6 @@ def designs(B, seed=0):
 
     ch = jax.vmap(lambda s, m: js.Chain.filament(LINKS, s, 0.0, 5.0, mh=m))(sp, mh)
     return _flatten(ch, js.RotatingField(1.0, jnp.full(B, OMEGA), cone), (B,))
-
-
-def timed(fn, repeats=REPEATS):
-    import jax
-
-    jax.block_until_ready(fn())
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        jax.block_until_ready(fn())
-        times.append(time.perf_counter() - t)
-    return statistics.median(times), times
 
 
 def integration_peer(solver, rtol, periods):
@@ -101,12 +86,12 @@ def main(argv=None):
     import numpy as np
 
     import jaxswim as js
-    from _common import replace_section, source_info
+    from _common import machine, replace_section, source_info, timed
 
     B = 32 if args.quick else 128
     B_peer = 1  # a diffrax solve of one design takes minutes
     ch, f = designs(B)
-    t_eq, all_eq = timed(lambda: js.steady_state_in_space(ch, f).V)
+    t_eq, all_eq = timed(lambda: js.steady_state_in_space(ch, f).V, REPEATS)
     ss = js.steady_state_in_space(ch, f)
     ok = np.asarray(ss.status) == 0
     # the peer's design: the converged one that settles fastest (the largest decay rate
@@ -132,9 +117,7 @@ def main(argv=None):
         print(rows[-1], flush=True)
     rate = B / t_eq
     out = dict(
-        machine=dict(platform=platform.platform(), processor=platform.processor(),
-                     cpus=os.cpu_count(), jax=jax.__version__,
-                     device=str(jax.devices()[0])),
+        machine=machine(),
         source=source_info(os.path.join(HERE, "..", "jaxswim")),
         links=LINKS,
         equilibrium=dict(designs=B, median_s=t_eq, times_s=all_eq, designs_per_s=rate,

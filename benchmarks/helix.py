@@ -21,9 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
-import statistics
-import time
 from pathlib import Path
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -54,18 +51,6 @@ def designs(B, seed=0):
     unit = js.RotatingField(1.0, 1.0)
     est = jax.vmap(lambda hh: H._estimated_step_out(H._body(hh), unit))(h)
     return H._flatten(h, js.RotatingField(1.0, 0.5 * est), (B,))
-
-
-def timed(fn):
-    import jax
-
-    jax.block_until_ready(fn())
-    times = []
-    for _ in range(REPEATS):
-        t = time.perf_counter()
-        jax.block_until_ready(fn())
-        times.append(time.perf_counter() - t)
-    return statistics.median(times), times
 
 
 def integration_peer(settle):
@@ -108,19 +93,19 @@ def main(argv=None):
     import numpy as np
 
     import jaxswim as js
-    from _common import replace_section, source_info
+    from _common import machine, replace_section, source_info, timed
 
     B = 256 if args.quick else 2048
     B_peer = 32 if args.quick else 128
     h, f = designs(B)
-    t_sync, all_sync = timed(lambda: js.helix_steady_state(h, f, asynchronous=False).V)
+    t_sync, all_sync = timed(lambda: js.helix_steady_state(h, f, asynchronous=False).V, REPEATS)
     ss = js.helix_steady_state(h, f, asynchronous=False)
     ok = np.asarray(ss.synchronous)
     hp, fp = jax.tree_util.tree_map(lambda x: x[:B_peer], (h, f))
     rows = []
     for settle in (200.0, 800.0, 3200.0):
         peer = integration_peer(settle)
-        t_peer, all_peer = timed(lambda: peer(hp, fp)[0])
+        t_peer, all_peer = timed(lambda: peer(hp, fp)[0], REPEATS)
         V_peer, steps = peer(hp, fp)
         err = np.abs(np.asarray(V_peer) / np.asarray(ss.V[:B_peer]) - 1)[ok[:B_peer]]
         rows.append(dict(settle_magnetic_times=settle, designs=B_peer, median_s=t_peer,
@@ -130,9 +115,7 @@ def main(argv=None):
                          median_steps=float(np.median(np.asarray(steps)))))
     rate_sync = B / t_sync
     out = dict(
-        machine=dict(platform=platform.platform(), processor=platform.processor(),
-                     cpus=os.cpu_count(), jax=jax.__version__,
-                     device=str(jax.devices()[0])),
+        machine=machine(),
         source=source_info(os.path.join(HERE, "..", "jaxswim")),
         synchronous=dict(designs=B, median_s=t_sync, times_s=all_sync,
                          designs_per_s=rate_sync, synchronous_fraction=float(np.mean(ok)),

@@ -32,7 +32,7 @@ from . import _config
 from ._chain import Chain, as_chain
 from ._chain3d import TWIST_RATIO, _no_wall, balance3d, power3d
 from ._helix import RotatingField
-from ._metrics import RESULTS
+from ._metrics import RESULTS, StatusNames
 from ._so3 import expso3, implicit_root
 
 #: Defaults of the solve: the tolerance on ``max |W_i - omega e_z| / omega``, the step
@@ -46,7 +46,7 @@ FIRST_STEP = 0.3
 GROWTH = 2.0
 
 
-class ChainSpaceState(eqx.Module):
+class ChainSpaceState(StatusNames, eqx.Module):
     """The chain's synchronous motion under a rotating or conical field.
 
     **Fields:**
@@ -102,13 +102,6 @@ class ChainSpaceState(eqx.Module):
         names = np.where(s, "synchronous", "not synchronous")
         return str(names) if s.ndim == 0 else [str(n) for n in names.ravel()]
 
-    def status_name(self):
-        s = np.asarray(self.status)
-        return RESULTS.name(s) if s.ndim == 0 else [RESULTS.name(v) for v in s.ravel()]
-
-    def reason(self):
-        s = np.asarray(self.status)
-        return RESULTS.message(s) if s.ndim == 0 else [RESULTS.message(v) for v in s.ravel()]
 
 
 def _orientations(ch: Chain, z, Q_ref):

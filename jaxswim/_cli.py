@@ -1226,7 +1226,7 @@ def _conical(args):
     bad = [r for r in filament_reasons({k: np.asarray(v, float) for k, v in p.items()})
            if r]
     if bad:
-        raise ValueError(bad[0].replace("=", "=", 1))
+        raise ValueError(bad[0])
     q = {k: jnp.asarray(float(v)) for k, v in p.items() if k != "epsilon"}
     q.update(cone=jnp.asarray(args.cone), omega=jnp.asarray(args.omega))
     fn = Stored(_conical_metrics, "conical", f"links={links} twist={twist!r} "

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import _config
 from ._checks import _is_concrete, _real, _real_array, _show
-from ._metrics import RESULTS
+from ._metrics import RESULTS, StatusNames
 from ._so3 import (expm, expso3, hat, implicit_root, quat_mul, quat_of_vector, quat_rate,
                    quat_to_matrix, rot_z, vee_asym)
 
@@ -393,7 +393,7 @@ def _newton_sync(body: _Body, field: RotatingField, Q0, tol, max_iterations):
     return jax.lax.while_loop(cond, body_fn, (Q0, r, jnp.asarray(0)))
 
 
-class HelixState(eqx.Module):
+class HelixState(StatusNames, eqx.Module):
     """The swimmer's mean motion under a rotating or conical field.
 
     **Fields:**
@@ -453,13 +453,6 @@ class HelixState(eqx.Module):
         names = np.where(s, "synchronous", "asynchronous")
         return str(names) if s.ndim == 0 else [str(n) for n in names.ravel()]
 
-    def status_name(self):
-        s = np.asarray(self.status)
-        return RESULTS.name(s) if s.ndim == 0 else [RESULTS.name(v) for v in s.ravel()]
-
-    def reason(self):
-        s = np.asarray(self.status)
-        return RESULTS.message(s) if s.ndim == 0 else [RESULTS.message(v) for v in s.ravel()]
 
 
 def _means(body: _Body, V, velocity, spin, P, P_diss, drag):
@@ -585,7 +578,7 @@ STEP_OUT_MAX_STEPS = 200
 FOLD_ITERATIONS = 30
 
 
-class StepOut(eqx.Module):
+class StepOut(StatusNames, eqx.Module):
     """The step-out frequency of the branch a swimmer is on.
 
     **Fields:**
@@ -612,10 +605,6 @@ class StepOut(eqx.Module):
     start_omega: jax.Array
     status: jax.Array
     steps: jax.Array
-
-    def status_name(self):
-        s = np.asarray(self.status)
-        return RESULTS.name(s) if s.ndim == 0 else [RESULTS.name(v) for v in s.ravel()]
 
 
 def _step_out(helix, field, start, tol):

@@ -154,7 +154,31 @@ def raise_if_failed(ss: "SteadyState", throw: bool) -> "SteadyState":
     return eqx.tree_at(lambda s: s.V, ss, V)
 
 
-class SteadyState(eqx.Module):
+class StatusNames:
+    """``status_name()`` and ``reason()`` of a result with a ``status`` field of
+    :class:`RESULTS` codes (one design or a batch): the one statement of them for every
+    result type."""
+
+    def status_name(self):
+        """The status as a string (for one design), or a list of strings (for a batch)."""
+        import numpy as np
+
+        s = np.asarray(self.status)
+        if s.ndim == 0:
+            return RESULTS.name(s)
+        return [RESULTS.name(v) for v in s.ravel()]
+
+    def reason(self):
+        """The :class:`RESULTS` message ('' when converged), or a list of them for a batch."""
+        import numpy as np
+
+        s = np.asarray(self.status)
+        if s.ndim == 0:
+            return RESULTS.message(s)
+        return [RESULTS.message(v) for v in s.ravel()]
+
+
+class SteadyState(StatusNames, eqx.Module):
     """Means over one period of the periodic steady state, in the swimmer's units.
 
     Scalars for one design (a leading batch axis under ``vmap``).
@@ -202,24 +226,6 @@ class SteadyState(eqx.Module):
     @property
     def converged(self):
         return self.status == CONVERGED
-
-    def status_name(self):
-        """The status as a string (for one design), or a list of strings (for a batch)."""
-        import numpy as np
-
-        s = np.asarray(self.status)
-        if s.ndim == 0:
-            return RESULTS.name(s)
-        return [RESULTS.name(v) for v in s.ravel()]
-
-    def reason(self):
-        """The :class:`RESULTS` message ('' when converged), or a list of them for a batch."""
-        import numpy as np
-
-        s = np.asarray(self.status)
-        if s.ndim == 0:
-            return RESULTS.message(s)
-        return [RESULTS.message(v) for v in s.ravel()]
 
 
 def straight_drag(ch):
