@@ -69,6 +69,8 @@ class ChainSpaceState(StatusNames, eqx.Module):
       out; without a cargo, three are ``-omega``: the cargo point turns with link 1);
       ``stable``: all have negative real parts.
     - ``synchronous``: a stable equilibrium was found (the swimmer keeps up with the field).
+    - ``followed``: the equilibrium reached from the start was unstable, and this one was
+      reached by leaving it along its unstable mode (``follow_unstable``).
     - ``residual``: the last ``max |W_i - omega e_z| / omega`` [-]; ``steps``: the steps
       taken.
     - ``status``: a :class:`~jaxswim.RESULTS` code: ``successful`` for a stable
@@ -92,6 +94,7 @@ class ChainSpaceState(StatusNames, eqx.Module):
     eigenvalues: jax.Array
     stable: jax.Array
     synchronous: jax.Array
+    followed: jax.Array
     residual: jax.Array
     steps: jax.Array
     status: jax.Array
@@ -209,10 +212,11 @@ def _solve(ch, field, Q0, twist, axial_drag, tol, max_steps):
     return Q, a, err, k, (err <= tol) | stalled
 
 
-def _linearised(J, n, m):
-    """The eigenvalues (n - 1,) of the turning-frame dynamics linearised at the
-    equilibrium, on the shapes the gauge leaves (``docs/theory/helix.md``): the twists
-    eliminated by the balance, the spin rate ``lam`` by the gauge ``g . z = 0``."""
+def _reduced(J, n, m):
+    """The turning-frame dynamics linearised at the equilibrium, on the shapes the gauge
+    leaves (``docs/theory/helix.md``): ``(basis, L)`` with ``basis`` (n, n - 1) orthonormal
+    on ``g . z = 0`` and ``L`` (n - 1, n - 1); the twists eliminated by the balance, the
+    spin rate ``lam`` by the gauge."""
     Bz, A = J[:m, :n], J[:m, n + 1:]
     g = J[m, :n]
     Fz, tau, Fu = J[m + 1:, :n], J[m + 1:, n], J[m + 1:, n + 1:]
@@ -220,21 +224,60 @@ def _linearised(J, n, m):
     P = jnp.eye(n) - jnp.outer(tau, g) / (g @ tau)
     _, _, Vt = jnp.linalg.svd(g[None, :])
     basis = Vt[1:].T  # orthonormal, g . basis = 0
-    return jnp.linalg.eigvals(basis.T @ P @ L @ basis)
+    return basis, basis.T @ P @ L @ basis
 
 
-def _state(ch: Chain, field: RotatingField, start, twist, axial_drag, tol, max_steps):
-    """One design's :class:`ChainSpaceState` (traceable; exact derivatives in the design)."""
+#: The turn [rad] of the largest body update along the unstable mode from which the solve
+#: starts again when the equilibrium reached from ``start`` is unstable.
+KICK = 1e-2
+
+
+def _along_unstable_mode(ch, basis, L, Q):
+    """``Q`` turned by ``KICK`` along the eigenvector of ``L``'s eigenvalue of largest real
+    part (its phase fixed so that its largest entry is real and positive: one sign, the
+    same on every call)."""
+    w, V = jnp.linalg.eig(L)
+    v = V[:, jnp.argmax(jnp.real(w))]
+    j = jnp.argmax(jnp.abs(v))
+    v = jnp.real(v * jnp.conj(v[j]) / jnp.abs(v[j]))
+    z = basis @ v
+    return _orientations(ch, KICK * z / jnp.max(jnp.abs(z)), Q)
+
+
+def _equilibrium(ch, field, Q0, twist, axial_drag, tol, max_steps):
+    """The solve from ``Q0`` and its linearisation: ``(Q, a, residual, steps, converged,
+    J, basis, L, eigenvalues)``, all without derivatives."""
     N = ch.l.shape[0]
     n, m = 3 * (N + 1), 3 * N + 6
+    Q, a, err, steps, converged = _solve(ch, field, Q0, twist, axial_drag, tol, max_steps)
+    J = jax.jacfwd(_residual)(jnp.concatenate([jnp.zeros(n), a]),
+                              (ch, field, Q, twist, axial_drag))
+    basis, L = _reduced(J, n, m)
+    return Q, a, err, steps, converged, basis, L, jnp.linalg.eigvals(L)
+
+
+def _state(ch: Chain, field: RotatingField, start, twist, axial_drag, tol, max_steps,
+           follow):
+    """One design's :class:`ChainSpaceState` (traceable; exact derivatives in the design).
+    With ``follow``, an unstable equilibrium reached from ``start`` is left along its
+    unstable mode and the solve goes on from there, once."""
+    N = ch.l.shape[0]
+    n = 3 * (N + 1)
     ch_c, field_c = jax.lax.stop_gradient((ch, field))
     Q0 = _rest(N) if start is None else jnp.asarray(start)
-    Qc, ac, err, steps, converged = _solve(ch_c, field_c, Q0, twist, axial_drag, tol,
-                                           max_steps)
-    Qc, ac = jax.lax.stop_gradient((Qc, ac))
+    first = _equilibrium(ch_c, field_c, Q0, twist, axial_drag, tol, max_steps)
+    unstable = first[4] & ~jnp.all(jnp.real(first[7]) < 0)
+    followed = jnp.asarray(False)
+    if follow:
+        def again(c):
+            Q1 = _along_unstable_mode(ch_c, c[5], c[6], c[0])
+            out = _equilibrium(ch_c, field_c, Q1, twist, axial_drag, tol, max_steps)
+            return out[:3] + (out[3] + c[3],) + out[4:]
+
+        first = jax.lax.cond(unstable, again, lambda c: c, first)
+        followed = unstable
+    Qc, ac, err, steps, converged, _, _, eig = jax.lax.stop_gradient(first)
     xc = jnp.concatenate([jnp.zeros(n), ac])
-    J = jax.jacfwd(_residual)(xc, (ch_c, field_c, Qc, twist, axial_drag))
-    eig = _linearised(J, n, m)
     stable = jnp.all(jnp.real(eig) < 0)
     # the equilibrium as a function of the design: exact derivatives of every order
     x = implicit_root(_residual, xc, (ch, field, Qc, twist, axial_drag))
@@ -263,8 +306,9 @@ def _state(ch: Chain, field: RotatingField, start, twist, axial_drag, tol, max_s
     eta = jnp.where(P > 0, V**2 / jnp.where(P > 0, P, 1.0), 0.0) * nan
     return ChainSpaceState(V=V, velocity=jnp.stack([0.0 * V, 0.0 * V, V]), P=P,
                            P_dissipation=P_diss, eta=eta, orientations=Qs, joints=joints,
-                           radius=radius, spin=spin, eigenvalues=eig, stable=stable, synchronous=sync,
-                           residual=err, steps=steps, status=status)
+                           radius=radius, spin=spin, eigenvalues=eig, stable=stable,
+                           synchronous=sync, followed=followed, residual=err, steps=steps,
+                           status=status)
 
 
 def _check_model(model, field, fn):
@@ -325,19 +369,20 @@ def _flatten(ch, field, shape):
 
 
 @eqx.filter_jit
-def _single(ch, field, start, twist, axial_drag, tol, max_steps):
-    return _state(ch, field, start, twist, axial_drag, tol, max_steps)
+def _single(ch, field, start, twist, axial_drag, tol, max_steps, follow):
+    return _state(ch, field, start, twist, axial_drag, tol, max_steps, follow)
 
 
 @eqx.filter_jit
-def _batch(ch, field, start, twist, axial_drag, tol, max_steps):
-    return jax.vmap(lambda c, f: _state(c, f, start, twist, axial_drag, tol, max_steps))(
-        ch, field)
+def _batch(ch, field, start, twist, axial_drag, tol, max_steps, follow):
+    return jax.vmap(lambda c, f: _state(c, f, start, twist, axial_drag, tol, max_steps,
+                                        follow))(ch, field)
 
 
 def steady_state_in_space(model, field: RotatingField, *, start="rest",
                           twist: float = TWIST_RATIO, axial_drag: float = 1.0,
                           tol: float = TOL, max_steps: int = MAX_STEPS,
+                          follow_unstable: bool = True,
                           throw: bool = False) -> ChainSpaceState:
     """The synchronous motion of a chain (cargo, links, joints) under a rotating or conical
     field: the relative equilibrium in the frame turning with the field.
@@ -374,6 +419,13 @@ def steady_state_in_space(model, field: RotatingField, *, start="rest",
       (a residual below ``STALL_TOL = 1e-9`` that Newton's steps no longer halve is
       round-off, and converged too).
     - ``max_steps``: the step limit; default 80.
+    - ``follow_unstable``: where the equilibrium reached from ``start`` is unstable, leave
+      it along its unstable mode (a turn of ``KICK = 0.01`` rad) and solve again, once: the
+      state a swimmer reaches when a small disturbance breaks the unstable one (default
+      True; ``followed`` says where). Where the problem is mirror-symmetric (a field
+      rotating in the plane, ``cone = pi/2``), the mirror image of the state found, with
+      ``-V``, is as good: the sign of the kick is a convention. Called eagerly on a batch,
+      only the designs that need it are solved again.
     - ``throw``: raise ``RuntimeError`` where a design's status is not ``converged`` (not
       under ``jit``/``vmap``); default False.
 
@@ -390,13 +442,21 @@ def steady_state_in_space(model, field: RotatingField, *, start="rest",
         raise ValueError(f"max_steps must be a positive integer; got max_steps={max_steps!r}")
     shape = _batch_shape(ch, field)
     args = (start, float(twist), float(axial_drag), float(tol), int(max_steps))
-    if shape == ():
-        out = _single(ch, field, *args)
-    else:
-        out = _batch(*_flatten(ch, field, shape), *args)
-        out = jax.tree_util.tree_map(lambda x: x.reshape(shape + x.shape[1:]), out)
     traced = any(isinstance(x, jax.core.Tracer)
                  for x in jax.tree_util.tree_leaves((ch, field)))
+    if shape == ():
+        out = _single(ch, field, *args, bool(follow_unstable))
+    else:
+        ch, field = _flatten(ch, field, shape)
+        out = _batch(ch, field, *args, bool(follow_unstable) and traced)
+        redo = (np.flatnonzero(np.asarray(out.status) == RESULTS.unstable)
+                if follow_unstable and not traced else np.zeros(0, int))
+        if redo.size:  # only the designs whose equilibrium is unstable, solved again
+            idx = jnp.asarray(redo)
+            part = _batch(*jax.tree_util.tree_map(lambda x: x[idx], (ch, field)), *args,
+                          True)
+            out = jax.tree_util.tree_map(lambda a, b: a.at[idx].set(b), out, part)
+        out = jax.tree_util.tree_map(lambda x: x.reshape(shape + x.shape[1:]), out)
     if throw and not traced:
         codes = np.asarray(out.status).ravel()
         if np.any(codes != RESULTS.successful):

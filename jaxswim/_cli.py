@@ -1195,7 +1195,7 @@ def _conical_metrics(q, links, twist, grad):
     out = dict(V=ss.V, P=ss.P, P_dissipation=ss.P_dissipation, eta=ss.eta, spin=ss.spin,
                radius=ss.radius, status=ss.status, steps=ss.steps, residual=ss.residual,
                stable=ss.stable, max_real=jnp.max(jnp.real(ss.eigenvalues)),
-               joints=ss.joints)
+               joints=ss.joints, followed=ss.followed)
     if grad:
         out["grad"] = jax.jacfwd(lambda y: state(y).V)(x)
     return out
@@ -1242,6 +1242,7 @@ def _conical(args):
            "eta": float(r["eta"]), "spin": float(r["spin"]), "radius": float(r["radius"]),
            "regime": "synchronous" if status == 0 else None,
            "stable": bool(r["stable"]), "max_real_eigenvalue": float(r["max_real"]),
+           "followed": bool(r["followed"]),
            "steps": int(r["steps"]), "residual": float(r["residual"]),
            "status": RESULTS.name(status), "reason": RESULTS.message(status)}
     if math.isinf(out["delta"]):
@@ -1266,6 +1267,9 @@ def _conical(args):
         print(f"  {k:<7}{_fmt(out[k])}")
     print(f"  largest real part of the eigenvalues {_fmt(out['max_real_eigenvalue'])} "
           f"({'stable' if out['stable'] else 'UNSTABLE'})")
+    if out["followed"]:
+        print("  (the equilibrium reached from rest was unstable: this one was reached by "
+              "leaving it along its unstable mode)")
     if out.get("grad"):
         print("  dV/d: " + ", ".join(f"{k} {_fmt(v)}" for k, v in out["grad"]["V"].items()))
     if out["reason"]:

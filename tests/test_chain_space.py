@@ -50,7 +50,8 @@ def chain(sp=SP, mn=MN, delta=DELTA, mh=MH, links=N):
 def _states(P):
     """The states of the designs ``P`` (B, 4) of (sp, mh, omega, cone): one batched call."""
     ch = jax.vmap(lambda row: chain(sp=row[0], mh=row[1]))(P)
-    return js.steady_state_in_space(ch, js.RotatingField(1.0, P[:, 2], P[:, 3]))
+    return js.steady_state_in_space(ch, js.RotatingField(1.0, P[:, 2], P[:, 3]),
+                                    follow_unstable=False)
 
 
 @jax.jit
@@ -180,6 +181,39 @@ def test_cli_conical(capsys, batch):
         assert main(args + bad) == 2
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and what in err, err
+
+
+#: Gao's swimmer with 4 links under a field rotating in the plane (cone pi/2): the planar
+#: state reached from rest is unstable; the tail leaves the plane and swims
+GAO_PLANAR = ["--links", "4", "--sp", "3", "--mn", "0", "--delta", "9.28", "--mh",
+              str(1.7526 * 81), "--cone", str(math.pi / 2), "--omega", "1"]
+
+
+def test_an_unstable_equilibrium_is_left_along_its_unstable_mode(capsys):
+    assert main(["--no-cache", "conical", *GAO_PLANAR, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "converged" and out["followed"] and out["stable"]
+    # the planar state has V = 0 by symmetry: a speed says the tail left the plane
+    assert abs(out["V"]) > 1e-3
+    assert out["P"] == pytest.approx(out["P_dissipation"], rel=1e-10)
+
+
+@pytest.mark.slow
+def test_the_followed_state_is_the_attractor_from_a_tilted_rest():
+    # from rest tilted by 1e-3 rad out of the plane, the lab-frame motion settles on the
+    # followed state or its mirror image (-V): |V| agrees
+    ch = js.Chain.filament(4, 3.0, 0.0, 9.28, mh=1.7526 * 81)
+    field = js.RotatingField(1.0, 1.0, math.pi / 2)
+    ss = js.steady_state_in_space(ch, field)
+    assert bool(ss.followed) and ss.status_name() == "converged"
+    y0 = C._perturbed_start(C.planar_state(ch, jnp.zeros(7)),
+                            jnp.tile(jnp.array([1e-3, 0.0, 0.0]), 5), 4)
+    T = 2 * math.pi
+    ts = jnp.array([59 * T, 60 * T])
+    _, ys = js.simulate_in_space(ch, 60 * T, field=field, y0=y0, ts=ts, rtol=1e-10,
+                                 atol=1e-12)
+    V = float((ys[1, 2] - ys[0, 2]) / T)
+    assert abs(V) == pytest.approx(abs(float(ss.V)), rel=1e-8)
 
 
 @pytest.mark.slow

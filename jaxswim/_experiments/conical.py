@@ -7,7 +7,9 @@ swimmer is Table II's row 4 (Gao et al.; ``docs/theory/helix.md``): head radius
 moment ``h = 9e-14 A m^2``, ``B0 = 1 mT``, water, ``f = 10 Hz``; measured ``V = 11 um/s``.
 Two inputs are missing from the table: the tail's bending stiffness and the field's cone
 angle. As the paper did for its planar model (``V_alpha``), the stiffness (``Sp`` at
-10 Hz) is chosen to maximise ``V`` at 10 Hz, for each of three cone angles; then
+10 Hz) is chosen to maximise the speed at 10 Hz, for each of four cone angles (the last,
+``pi/2``, a field rotating in the plane: there a stiff enough tail leaves the plane, and
+its direction along the axis is a mirror choice, so speeds are ``|V|``); then
 
 - ``V`` against the frequency at that stiffness (where the tail can no longer keep up,
   no synchronous state is found and the curve ends);
@@ -25,7 +27,7 @@ EXTRA = [("--links", dict(type=int, default=16, help="links of the tail (default
 #: Table II, row 4 (SI)
 GAO = dict(r=0.625e-6, delta=9.28, h=9e-14, B0=1e-3, mu=1e-3, gamma=3.0, f=10.0,
            V_measured=11e-6)
-CONES = (0.6, 0.9, 1.2)
+CONES = (0.6, 0.9, 1.2, math.pi / 2)
 SP = np.geomspace(1.2, 6.0, 25)
 FREQ = np.geomspace(1.0, 400.0, 36)
 
@@ -99,14 +101,14 @@ def run(args):
                          f"{p[2] * L * 1e6:.6g}\n")
     fig, ax = plt.subplots(1, 3, figsize=(12, 3.8))
     for i, c in enumerate(CONES):
-        ax[0].plot(SP, -d["V10"][i] * 1e6, label=f"cone {c} rad")
-        ax[1].plot(FREQ, -d["Vf"][i] * 1e6,
-                   label=f"cone {c}, Sp {d['best'][c]['sp']:.2f} at 10 Hz")
+        ax[0].plot(SP, np.abs(d["V10"][i]) * 1e6, label=f"cone {c:.3g} rad")
+        ax[1].plot(FREQ, np.abs(d["Vf"][i]) * 1e6,
+                   label=f"cone {c:.3g}, Sp {d['best'][c]['sp']:.2f} at 10 Hz")
         J = d["joints"][i] * L * 1e6
-        ax[2].plot(J[:, 0], J[:, 2], "o-", ms=2, label=f"cone {c}")
+        ax[2].plot(J[:, 0], J[:, 2], "o-", ms=2, label=f"cone {c:.3g}")
     for a in ax[:2]:
         a.axhline(GAO["V_measured"] * 1e6, color="k", lw=0.6, ls="--")
-        a.set_ylabel("speed, head first [µm/s]")
+        a.set_ylabel("speed |V| [µm/s]")
         a.legend(fontsize=7)
     ax[0].set_xlabel("Sp at 10 Hz (tail stiffness)")
     ax[0].set_xscale("log")
@@ -128,8 +130,8 @@ def run(args):
         b = d["best"][c]
         fmax = FREQ[np.nanargmax(np.abs(d["Vf"][i]))]
         last = FREQ[np.flatnonzero(np.isfinite(d["Vf"][i]))[-1]]
-        print(f"  cone {c}: best Sp {b['sp']:.3g}, V(10 Hz) = {-b['V10'] * 1e6:.4g} um/s "
-              f"head first; fastest at {fmax:.3g} Hz ({np.nanmax(np.abs(d['Vf'][i])) * 1e6:.4g}"
+        print(f"  cone {c:.4g}: best Sp {b['sp']:.3g}, |V(10 Hz)| = {abs(b['V10']) * 1e6:.4g} "
+              f"um/s; fastest at {fmax:.3g} Hz ({np.nanmax(np.abs(d['Vf'][i])) * 1e6:.4g}"
               f" um/s); synchronous up to {last:.3g} Hz; tail radius "
               f"{d['radius'][i] * L * 1e6:.3g} um")
     return 0
