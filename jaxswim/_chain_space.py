@@ -32,7 +32,7 @@ from . import _config
 from ._chain import Chain, as_chain
 from ._chain3d import TWIST_RATIO, _no_wall, balance3d, power3d
 from ._helix import RotatingField
-from ._metrics import RESULTS, StatusNames
+from ._metrics import RESULTS, StatusNames, raise_failures, redo_subset
 from ._so3 import expso3, implicit_root
 
 #: Defaults of the solve: the tolerance on ``max |W_i - omega e_z| / omega``, the step
@@ -452,16 +452,8 @@ def steady_state_in_space(model, field: RotatingField, *, start="rest",
         redo = (np.flatnonzero(np.asarray(out.status) == RESULTS.unstable)
                 if follow_unstable and not traced else np.zeros(0, int))
         if redo.size:  # only the designs whose equilibrium is unstable, solved again
-            idx = jnp.asarray(redo)
-            part = _batch(*jax.tree_util.tree_map(lambda x: x[idx], (ch, field)), *args,
-                          True)
-            out = jax.tree_util.tree_map(lambda a, b: a.at[idx].set(b), out, part)
+            out = redo_subset(out, redo, lambda c, f: _batch(c, f, *args, True), ch, field)
         out = jax.tree_util.tree_map(lambda x: x.reshape(shape + x.shape[1:]), out)
     if throw and not traced:
-        codes = np.asarray(out.status).ravel()
-        if np.any(codes != RESULTS.successful):
-            code = int(codes[np.argmax(codes != RESULTS.successful)])
-            raise RuntimeError(f"steady_state_in_space failed for {int(np.sum(codes != 0))} "
-                               f"of {codes.size} designs: {RESULTS.message(code)}; pass "
-                               "throw=False to get the status instead")
+        raise_failures(out.status, "steady_state_in_space")
     return out

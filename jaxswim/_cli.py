@@ -1191,13 +1191,16 @@ def _conical_metrics(q, links, twist, grad):
                                      twist=twist)
 
     x = jnp.stack([q[k] for k in _CONICAL_GRAD])
-    ss = state(x)
+    if grad:  # the state once, as the primal of its own derivative
+        dV, ss = jax.jacfwd(lambda y: (lambda s: (s.V, s))(state(y)), has_aux=True)(x)
+    else:
+        ss = state(x)
     out = dict(V=ss.V, P=ss.P, P_dissipation=ss.P_dissipation, eta=ss.eta, spin=ss.spin,
                radius=ss.radius, status=ss.status, steps=ss.steps, residual=ss.residual,
                stable=ss.stable, max_real=jnp.max(jnp.real(ss.eigenvalues)),
                joints=ss.joints, followed=ss.followed)
     if grad:
-        out["grad"] = jax.jacfwd(lambda y: state(y).V)(x)
+        out["grad"] = dV
     return out
 
 

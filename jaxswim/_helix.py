@@ -19,7 +19,7 @@ import numpy as np
 
 from . import _config
 from ._checks import _is_concrete, _real, _real_array, _show
-from ._metrics import RESULTS, StatusNames
+from ._metrics import RESULTS, StatusNames, raise_failures, redo_subset
 from ._so3 import (expm, expso3, hat, implicit_root, quat_mul, quat_of_vector, quat_rate,
                    quat_to_matrix, rot_z, vee_asym)
 
@@ -1011,18 +1011,12 @@ def helix_steady_state(helix: Helix, field: RotatingField, *, start="rest",
         todo = np.flatnonzero(~np.asarray(out.synchronous)
                               & (np.asarray(out.status) != RESULTS.invalid_input))
         if asynchronous and todo.size:
-            idx = jnp.asarray(todo)
-            part = _async_batch(*jax.tree_util.tree_map(lambda x: x[idx],
-                                                        (out, helix, field)), **akw)
-            out = jax.tree_util.tree_map(lambda a, b: a.at[idx].set(b), out, part)
+            out = redo_subset(out, todo, lambda o, h, f: _async_batch(o, h, f, **akw), out,
+                              helix, field)
     if shape != ():
         out = jax.tree_util.tree_map(lambda x: x.reshape(shape + x.shape[1:]), out)
     if throw and not traced:
-        codes = np.asarray(out.status).ravel()
-        if np.any(codes != RESULTS.successful):
-            code = int(codes[np.argmax(codes != RESULTS.successful)])
-            raise RuntimeError(f"helix steady state failed: {RESULTS.message(code)}; pass "
-                               "throw=False to get the status instead")
+        raise_failures(out.status, "helix steady state")
     return out
 
 

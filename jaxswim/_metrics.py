@@ -178,6 +178,33 @@ class StatusNames:
         return [RESULTS.message(v) for v in s.ravel()]
 
 
+def raise_failures(status, what: str) -> None:
+    """``RuntimeError`` naming how many of the designs' ``status`` codes are not
+    ``successful`` and the first one's reason (eager results only: the batch APIs'
+    ``throw=True``)."""
+    import numpy as np
+
+    codes = np.asarray(status).ravel()
+    bad = codes != RESULTS.successful
+    if np.any(bad):
+        code = int(codes[np.argmax(bad)])
+        raise RuntimeError(f"{what} failed for {int(bad.sum())} of {codes.size} designs: "
+                           f"{RESULTS.message(code)}; pass throw=False to get the status "
+                           "instead")
+
+
+def redo_subset(out, idx, fn, *inputs):
+    """``out`` (a batched result) with the designs at the indices ``idx`` replaced by
+    ``fn`` of the same designs of ``inputs`` (batched pytrees): a second, costlier solve
+    for the few designs that need it."""
+    import jax
+    import jax.numpy as jnp
+
+    idx = jnp.asarray(idx)
+    part = fn(*jax.tree_util.tree_map(lambda x: x[idx], inputs))
+    return jax.tree_util.tree_map(lambda a, b: a.at[idx].set(b), out, part)
+
+
 class SteadyState(StatusNames, eqx.Module):
     """Means over one period of the periodic steady state, in the swimmer's units.
 
