@@ -99,6 +99,8 @@ from ._chain_space import ChainSpaceState as ChainSpaceState
 from ._chain_space import steady_state_in_space as steady_state_in_space
 from ._helix_design import HelixDesignResult as HelixDesignResult
 from ._helix_design import optimize_helix as optimize_helix
+from ._space_design import SpaceDesignResult as SpaceDesignResult
+from ._space_design import optimize_in_space as optimize_in_space
 from ._wall import wall_self_mobility as wall_self_mobility
 from ._fit import FitData as FitData
 from ._fit import FitResult as FitResult
@@ -202,6 +204,8 @@ __all__ = [
     "TWIST_RATIO",
     "HelixDesignResult",
     "optimize_helix",
+    "SpaceDesignResult",
+    "optimize_in_space",
     "wall_self_mobility",
     "FitData",
     "FitResult",

@@ -167,6 +167,17 @@ def _build_parser():
                     "cargo (default pitch,turns), the others held at --fix NAME=VALUE or "
                     "their defaults (radius 1, pitch 2 pi, turns 2, cargo 1); maximises the "
                     "speed at the step-out frequency, or at --omega")
+    op.add_argument("--conical", action="store_true",
+                    help="optimise a flexible tail of --links N (default 16) in space under "
+                    "a rotating or conical field instead: --free among sp, mn, mh, delta, "
+                    "kappa0, cone (default sp), starting from --sp, --mn, --delta, --mh, "
+                    "--kappa0, --cone (defaults 3, 2, 10, 0, 2, pi/2) at --omega (default 1); "
+                    "maximises |V| (or eta) of the synchronous state")
+    op.add_argument("--hold-moments", action="store_true",
+                    help="--conical only: a free sp is the tail's stiffness, its moments and "
+                    "the field held (mn and mh follow sp^4)")
+    op.add_argument("--twist", type=float, default=None,
+                    help="--conical only: twist over bending stiffness (default 2/3)")
     op.add_argument("--moment", default=None, metavar="MX,MY,MZ",
                     help="--helix only: the moment in the body frame (default 1,0,0)")
     op.add_argument("--B0", type=float, default=None, help="--helix only: field (default 1)")
@@ -945,9 +956,78 @@ def _moment_arg(text):
     return moment
 
 
+def _optimize_conical(args):
+    import jaxswim as js
+    from ._chain3d import TWIST_RATIO
+    from ._space_design import SPACE_DESIGN
+
+    if args.helix:
+        raise ValueError("--conical and --helix are two different swimmers; give one")
+    for flag in ("case", "waveform", "epsilon", "bounds_ratio", "constraint", "actuation",
+                 "parity", "starts", "beads", "table", "moment", "B0"):
+        if getattr(args, flag, None) is not None:
+            raise ValueError(f"--{flag.replace('_', '-')} does not apply with --conical; got "
+                             f"--{flag.replace('_', '-')}={getattr(args, flag)!r}")
+    if args.objective not in ("V", "eta") or args.model != "leading-order" or args.tolerance:
+        raise ValueError("--conical maximises |V| or eta of the synchronous state (--objective "
+                         "V or eta, no --model, no --tolerance)")
+    if args.hydrodynamics != "rft":
+        raise ValueError(f"--conical uses RFT only; got --hydrodynamics={args.hydrodynamics}")
+    if args.fix:
+        raise ValueError("--conical holds what is not --free at --sp, --mn, --delta, --mh, "
+                         "--kappa0, --cone; got --fix")
+    links = 16 if args.links is None else args.links
+    free = tuple((args.free or "sp").split(","))
+    bounds = _parse_assignments("bounds", args.bounds, True, SPACE_DESIGN)
+    start = {k: v for k, v in (("sp", 3.0 if args.sp is None else args.sp),
+                               ("mn", 2.0 if args.mn is None else args.mn),
+                               ("delta", 10.0 if args.delta is None else args.delta),
+                               ("mh", args.mh), ("kappa0", args.kappa0),
+                               ("gamma", args.gamma)) if v is not None}
+    cone = math.pi / 2 if args.cone is None else args.cone
+    omega = 1.0 if args.omega is None else args.omega
+    for name, v in (("cone", cone), ("omega", omega)):
+        if not math.isfinite(v) or v < 0 or (name == "omega" and v == 0) or (
+                name == "cone" and v > math.pi):
+            rule = "within [0, pi] rad" if name == "cone" else "positive and finite"
+            raise ValueError(f"--{name} must be {rule}; got --{name}={v!r}")
+    twist = TWIST_RATIO if args.twist is None else args.twist
+    res = js.optimize_in_space(js.Filament(links), js.RotatingField(1.0, omega, cone), start,
+                               free=free, bounds=bounds, objective=args.objective,
+                               hold_moments=args.hold_moments, twist=twist,
+                               method=args.method, throw=False)
+    out = res.to_dict()
+    out.update(gamma=args.gamma, free=list(free))
+    if args.throw and not res.converged:
+        raise RuntimeError(f"optimize did not converge: {res.status}: {res.reason}")
+    if args.json:
+        print(_dumps(out))
+        return 0
+    print(f"{links}-link tail in space, maximise {'|V|' if res.objective == 'V' else 'eta'} "
+          f"over {', '.join(free)}{' (moments held)' if res.hold_moments else ''} at omega "
+          f"{omega:g}: {res.status} ({res.iterations} iterations, {res.evaluations} "
+          "evaluations)")
+    for k, v in res.design.items():
+        print(f"  {k:<7}{v: .6g}{'   (free)' if k in free else ''}")
+    print("  (units: V in L omega_0, P in zeta_n L^3 omega_0^2)")
+    for k in ("V", "P", "eta"):
+        print(f"  {k:<7}{_fmt(out[k])}")
+    if out["gain"] is not None:
+        print(f"  gain over the start: {out['gain']:.6g}")
+    if res.at_bound:
+        print(f"  at a bound: {', '.join(res.at_bound)}")
+    if res.reason:
+        print(f"  {res.reason}")
+    return 0
+
+
 def _optimize(args):
     import jaxswim as js
 
+    if args.conical:
+        return _optimize_conical(args)
+    if args.hold_moments or args.twist is not None:
+        raise ValueError("--hold-moments and --twist apply only with --conical")
     if args.helix:
         return _optimize_helix(args)
     for flag in ("moment", "B0", "omega", "cone"):
