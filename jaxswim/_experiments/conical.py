@@ -55,6 +55,26 @@ def solve(links, sp, cone, omega):
     return js.steady_state_in_space(ch, field)
 
 
+def optimum(links, sp, cone, V, sp_range=None, free="sp"):
+    """The stiffness (and with ``free="sp,cone"`` the cone angle) of the fastest tail at
+    10 Hz, its moments and the field held (:func:`jaxswim.optimize_in_space` with
+    ``hold_moments``), from the grid's best ``sp`` (speed ``V`` there, in m/s) and within
+    ``sp_range``; the grid's point where it does not converge. ``V10`` in m/s."""
+    import jaxswim as js
+
+    _, speed, M = scales()
+    bounds = {"sp": sp_range} if sp_range is not None else None
+    res = js.optimize_in_space(js.Filament(links),
+                               js.RotatingField(1.0, 1.0, cone),
+                               dict(sp=sp, mn=0.0, mh=M * sp**4, delta=GAO["delta"],
+                                    gamma=GAO["gamma"]),
+                               free=free, bounds=bounds, hold_moments=True, throw=False)
+    if not res.converged:
+        return dict(sp=sp, cone=cone, V10=V, optimised=False)
+    return dict(sp=res.design["sp"], cone=res.design["cone"], V10=res.V * speed,
+                optimised=True)
+
+
 def curves(links=16):
     _, speed, _ = scales()
     s_grid, c_grid = np.meshgrid(SP, CONES)
@@ -64,14 +84,17 @@ def curves(links=16):
     best = {}
     for i, c in enumerate(CONES):
         j = int(np.nanargmax(np.abs(V10[i])))
-        best[c] = dict(sp=float(SP[j]), V10=float(V10[i, j]))
+        best[c] = optimum(links, float(SP[j]), c, float(V10[i, j]),
+                          (float(SP[max(j - 1, 0)]), float(SP[min(j + 1, len(SP) - 1)])))
+    b = best[CONES[2]]  # cone 1.2: the cone free as well
+    free = optimum(links, b["sp"], b["cone"], b["V10"], free="sp,cone")
     sp_b = np.array([best[c]["sp"] for c in CONES])
     f_grid, c2 = np.meshgrid(FREQ, CONES)
     sweep = solve(links, np.broadcast_to(sp_b[:, None], f_grid.shape), c2, f_grid / GAO["f"])
     Vf = np.where(np.asarray(sweep.status) == 0, np.asarray(sweep.V), np.nan).reshape(
         f_grid.shape) * speed
     shapes = solve(links, sp_b, np.asarray(CONES), 1.0)
-    return dict(V10=V10, best=best, Vf=Vf, status=np.asarray(sweep.status).reshape(
+    return dict(V10=V10, best=best, free=free, Vf=Vf, status=np.asarray(sweep.status).reshape(
         f_grid.shape), joints=np.asarray(shapes.joints), radius=np.asarray(shapes.radius))
 
 
@@ -101,7 +124,9 @@ def run(args):
                          f"{p[2] * L * 1e6:.6g}\n")
     fig, ax = plt.subplots(1, 3, figsize=(12, 3.8))
     for i, c in enumerate(CONES):
-        ax[0].plot(SP, np.abs(d["V10"][i]) * 1e6, label=f"cone {c:.3g} rad")
+        line, = ax[0].plot(SP, np.abs(d["V10"][i]) * 1e6, label=f"cone {c:.3g} rad")
+        b = d["best"][c]
+        ax[0].plot(b["sp"], abs(b["V10"]) * 1e6, "o", color=line.get_color(), ms=4)
         ax[1].plot(FREQ, np.abs(d["Vf"][i]) * 1e6,
                    label=f"cone {c:.3g}, Sp {d['best'][c]['sp']:.2f} at 10 Hz")
         J = d["joints"][i] * L * 1e6
@@ -112,7 +137,7 @@ def run(args):
         a.legend(fontsize=7)
     ax[0].set_xlabel("Sp at 10 Hz (tail stiffness)")
     ax[0].set_xscale("log")
-    ax[0].set_title("at 10 Hz (dashed: measured)", fontsize=9)
+    ax[0].set_title("at 10 Hz (dots: optima; dashed: measured)", fontsize=9)
     ax[1].set_xlabel("field frequency f [Hz]")
     ax[1].set_xscale("log")
     ax[1].set_title("against the frequency", fontsize=9)
@@ -130,8 +155,11 @@ def run(args):
         b = d["best"][c]
         fmax = FREQ[np.nanargmax(np.abs(d["Vf"][i]))]
         last = FREQ[np.flatnonzero(np.isfinite(d["Vf"][i]))[-1]]
-        print(f"  cone {c:.4g}: best Sp {b['sp']:.3g}, |V(10 Hz)| = {abs(b['V10']) * 1e6:.4g} "
+        print(f"  cone {c:.4g}: best Sp {b['sp']:.4g}, |V(10 Hz)| = {abs(b['V10']) * 1e6:.4g} "
               f"um/s; fastest at {fmax:.3g} Hz ({np.nanmax(np.abs(d['Vf'][i])) * 1e6:.4g}"
               f" um/s); synchronous up to {last:.3g} Hz; tail radius "
               f"{d['radius'][i] * L * 1e6:.3g} um")
+    f = d["free"]
+    print(f"  cone free: best Sp {f['sp']:.4g}, cone {f['cone']:.4g} rad, |V(10 Hz)| = "
+          f"{abs(f['V10']) * 1e6:.4g} um/s" + ("" if f["optimised"] else " (not converged)"))
     return 0
