@@ -80,6 +80,7 @@ from ._predict import predict as predict
 from ._presets import preset as preset
 from ._predict import table2 as table2
 from ._design import Family as Family
+from ._design import ConicalFilament as ConicalFilament
 from ._design import Filament as Filament
 from ._design import PaperCase as PaperCase
 from ._helix import Helix as Helix
@@ -186,6 +187,7 @@ __all__ = [
     "table2",
     "Family",
     "Filament",
+    "ConicalFilament",
     "PaperCase",
     "Helix",
     "HelixState",

@@ -17,7 +17,7 @@ from ._collocation import Collocation, collocation_steady_state, default_nodes
 from ._leading_order import leading_order
 from ._metrics import CONVERGED, INVALID, NOT_CONVERGED, RESULTS, STATUS_NAMES
 from ._programs import stored
-from ._design import Family, PaperCase
+from ._design import ConicalFilament, Family, PaperCase
 from ._model import Swimmer
 
 METRICS = ("V", "X", "P", "eta")
@@ -61,7 +61,17 @@ def nondimensional_metrics(case, omega, alpha, delta, gamma=3.0, epsilon=0.4, co
 def design_metrics(family: Family, p: dict, config: Collocation, stability: bool = False):
     """``(V, X, P, eta, status)`` of the steady state of design ``p`` (a dict of the family's
     parameters, traced allowed) of ``family``: pure and differentiable. With ``stability``,
-    an orbit with a Floquet multiplier ``|mu| >= 1`` has status ``RESULTS.unstable``."""
+    an orbit with a Floquet multiplier ``|mu| >= 1`` has status ``RESULTS.unstable``.
+
+    A :class:`ConicalFilament`'s design is its synchronous state in space (an unstable one
+    is never converged; ``config`` and ``stability`` do not apply), with ``X = 2 pi V /
+    omega`` the distance per turn of the field."""
+    if isinstance(family, ConicalFilament):
+        from ._chain_space import steady_state_in_space
+        from ._helix import RotatingField
+
+        ss = steady_state_in_space(family.chain(p), RotatingField(1.0, p["omega"], p["cone"]))
+        return ss.V, 2 * jnp.pi * ss.V / p["omega"], ss.P, ss.eta, ss.status
     ss = collocation_steady_state(family.chain(p), config, throw=False, stability=stability)
     return ss.V, ss.X, ss.P, ss.eta, ss.status
 
@@ -76,6 +86,16 @@ def design_leading_order(family: Family, p: dict):
 def as_family(case) -> Family:
     """A :class:`Family`, or a paper case name as its :class:`PaperCase`."""
     return case if isinstance(case, Family) else PaperCase(case)
+
+
+def planar_family(case) -> Family:
+    """:func:`as_family` for the planar design problems (``optimize``, waveforms): a
+    :class:`ConicalFilament` is refused, naming :func:`jaxswim.optimize_in_space`."""
+    family = as_family(case)
+    if isinstance(family, ConicalFilament):
+        raise ValueError(f"{family.describe()} is designed by optimize_in_space, not by the "
+                         f"planar design problems; got case={family!r}")
+    return family
 
 
 @stored("batch")

@@ -132,7 +132,14 @@ def _build_parser():
     sw.add_argument("--links", type=int, default=None,
                     help="sweep the N-link filament (parameters --sp --mn --delta [--mh "
                     "--kappa0 --gamma] --epsilon) instead of a paper case")
-    sw.add_argument("--epsilon", required=True, metavar="E or LO:HI:N[:log]")
+    sw.add_argument("--conical", action="store_true",
+                    help="sweep the --links N filament in space under a rotating or conical "
+                    "field instead (parameters --sp --mn --delta [--mh --kappa0 --gamma] "
+                    "--cone --omega; no --epsilon): its synchronous state")
+    sw.add_argument("--cone", default=None, metavar="C or LO:HI:N[:log]",
+                    help="the field's cone angle [rad] (with --conical)")
+    sw.add_argument("--epsilon", default=None, metavar="E or LO:HI:N[:log]",
+                    help="the field's amplitude (required, except with --conical)")
     sw.add_argument("--gamma", default="3", metavar="G or LO:HI:N[:log]")
     for name in ("omega", "alpha", "delta", "sp", "mn"):
         sw.add_argument(f"--{name}", default=None, metavar="LO:HI:N[:log]")
@@ -531,6 +538,12 @@ def _family(args):
 
 def _sweep_family(args):
     """The family of a sweep; parameters of the other family are refused."""
+    if args.conical:
+        return _conical_sweep_family(args)
+    if args.cone is not None:
+        raise ValueError(f"--cone applies only to --conical; got --cone={args.cone}")
+    if args.epsilon is None:
+        raise ValueError("sweep needs --epsilon (a number or LO:HI:N[:log]); got none")
     fam = _family(args)
     if args.links is not None:
         wrong = [n for n in ("omega", "alpha") if getattr(args, n) is not None]
@@ -544,6 +557,29 @@ def _sweep_family(args):
     if missing:
         raise ValueError(f"{fam.describe()} needs --{missing[0]} (a number or LO:HI:N[:log]); "
                          "got none")
+    return fam
+
+
+def _conical_sweep_family(args):
+    """The :class:`ConicalFilament` of ``sweep --conical``."""
+    from ._design import ConicalFilament
+
+    if args.links is None:
+        raise ValueError("--conical needs --links N (the filament in space); got none")
+    for flag, bad in (("--case", args.case is not None), ("--epsilon", args.epsilon is not None),
+                      ("--alpha", args.alpha is not None), ("--stability",
+                                                            args.stability)):
+        if bad:
+            raise ValueError(f"{flag} does not apply to --conical (the synchronous state in "
+                             "space is always checked for stability)")
+    if _hydrodynamics(args).kind != "rft":
+        raise ValueError("--conical has RFT drag only; got --hydrodynamics="
+                         f"{args.hydrodynamics}")
+    fam = ConicalFilament(args.links)
+    missing = [n for n in fam.params if n not in fam.defaults and getattr(args, n) is None]
+    if missing:
+        raise ValueError(f"{fam.describe()} needs --{missing[0]} (a number or "
+                         "LO:HI:N[:log]); got none")
     return fam
 
 

@@ -45,9 +45,13 @@ def _guard_lapack_threads() -> bool:
 
 _guard_lapack_threads()
 # XLA's C++ log prints a warning for every executable loaded from the persistent compilation
-# cache ("Assume version compatibility. PjRt-IFRT does not track XLA executable versions"):
-# noise to a user. Errors still show; read once, when jaxlib loads; a user's setting wins.
-os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
+# cache ("Assume version compatibility. PjRt-IFRT does not track XLA executable versions")
+# and, on x86-64 hosts with AVX-512, pages of errors ("Target machine feature
+# +prefer-no-gather is not supported on the host machine": XLA takes its tuning flags for
+# ISA features, jax-ml/jax#38445): noise to a user. Level 3 keeps only fatal messages; a
+# real mismatch of machines cannot come from jaxswim's cache, whose compiled code is kept
+# per host CPU (:func:`host_key`). Read once, when jaxlib loads; a user's setting wins.
+os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
 
 import jax  # noqa: E402
 
@@ -100,6 +104,26 @@ def default_cache_dir() -> str | None:
     return os.path.join(base, "jaxswim", "jax")
 
 
+def host_key() -> str:
+    """A short name of this host's CPU (its model and instruction-set flags, hashed): the
+    compiled code of the persistent cache is kept in a folder of that name, so code
+    compiled for one CPU is never loaded on another (a shared home folder on a cluster)."""
+    import hashlib
+    import platform
+
+    info = platform.machine() + platform.processor()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith(("model name", "flags", "Features", "CPU part")):
+                    info += line
+                if line.strip() == "":  # the first processor is enough
+                    break
+    except OSError:
+        pass
+    return "xla-" + hashlib.sha256(info.encode()).hexdigest()[:12]
+
+
 #: Environment variable that switches the stored traced programs off (:data:`OFF`).
 PROGRAMS_ENV = "JAXSWIM_PROGRAMS"
 
@@ -119,7 +143,8 @@ def enable_compilation_cache(path: str | None = None, programs: bool | None = No
       ``$JAXSWIM_PROGRAMS`` is one of :data:`OFF`).
 
     **Returns:** the folder used, or ``None`` when disabled or the folder cannot be created
-    (then nothing is cached and a warning is printed).
+    (then nothing is cached and a warning is printed). The compiled code goes in its
+    subfolder :func:`host_key` (one per host CPU), the traced programs in ``programs/``.
     """
     import os
     import sys
@@ -134,7 +159,13 @@ def enable_compilation_cache(path: str | None = None, programs: bool | None = No
     except OSError as e:
         print(f"jaxswim: warning: compilation cache disabled ({e})", file=sys.stderr)
         return None
-    jax.config.update("jax_compilation_cache_dir", path)
+    compiled = os.path.join(path, host_key())  # compiled code: per host CPU
+    try:
+        os.makedirs(compiled, exist_ok=True)
+    except OSError as e:
+        print(f"jaxswim: warning: compilation cache disabled ({e})", file=sys.stderr)
+        return None
+    jax.config.update("jax_compilation_cache_dir", compiled)
     # cache every compilation (the defaults skip those under 1 s, most of a CLI call's)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)

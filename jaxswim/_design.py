@@ -210,6 +210,54 @@ class Filament(Family):
         return f"the {self.links}-link filament"
 
 
+@dataclasses.dataclass(frozen=True)
+class ConicalFilament(Family):
+    """The filament of ``links`` links in space under a rotating or conical field, for
+    batches and sweeps of its synchronous state (:func:`jaxswim.steady_state_in_space`;
+    ``docs/theory/helix.md``, "The chain under a conical field").
+
+    Parameters ``sp, mn, delta, mh, kappa0, gamma`` as for :class:`Filament` (no
+    ``epsilon``: the field's strength is in ``mn`` and ``mh``), then the field's cone angle
+    ``cone`` [rad, within [0, pi]] and frequency ``omega`` (in units of the unit frequency
+    of ``sp``; positive). The twist stiffness is the default ratio, 2/3 of the bending
+    stiffness. RFT drag only.
+
+    Not a :class:`Filament`: the planar layers (``optimize``, profiles, waveforms) do not
+    take it; :func:`jaxswim.optimize_in_space` designs it.
+
+    **Fields:** ``links`` (a positive int; default 16).
+    """
+
+    links: int = 16
+    params = ("sp", "mn", "delta", "mh", "kappa0", "gamma", "cone", "omega")
+    design = ("sp", "mn", "delta")
+    defaults = {"mh": 0.0, "kappa0": 2.0, "gamma": 3.0}
+    safe = dict(sp=3.0, mn=0.0, delta=5.0, mh=4.0, kappa0=2.0, gamma=3.0, cone=0.8,
+                omega=0.1)
+    rules = {**{k: v for k, v in FILAMENT_RULES.items() if k != "epsilon"},
+             "cone": ("nonneg", None, None), "omega": ("pos", None, None)}
+
+    def __post_init__(self):
+        object.__setattr__(self, "links", check_links(self.links))
+
+    def chain(self, p):
+        return filament_chain(self.links, p["sp"], p["mn"], p["delta"], p["mh"], p["kappa0"],
+                              p["gamma"], 0.0)
+
+    def _extra_rules(self, arrays, reason, n):
+        filament_reasons(arrays, reason, n)
+        cone = np.broadcast_to(np.asarray(arrays["cone"], float), (n,))
+        for i in np.flatnonzero((reason == "") & (cone > math.pi)):
+            reason[i] = f"cone must lie in [0, pi] rad; got cone={float(cone[i])!r}"
+
+    @property
+    def label(self):
+        return {"links": self.links, "field": "rotating"}
+
+    def describe(self):
+        return f"the {self.links}-link filament in space"
+
+
 def paper(case) -> PaperCase:
     return PaperCase(case)
 
@@ -218,4 +266,4 @@ def filament(links) -> Filament:
     return Filament(links)
 
 
-__all__ = ["Family", "PaperCase", "Filament", "math"]
+__all__ = ["Family", "PaperCase", "Filament", "ConicalFilament", "math"]

@@ -36,7 +36,7 @@ import numpy as np
 
 from . import _config
 from . import _solver
-from ._batch import as_family
+from ._batch import planar_family
 from ._design import Family, Filament, PaperCase
 from ._hydro import hydro_json
 from ._metrics import RESULTS
@@ -235,7 +235,7 @@ def optimize_params(objective="V", case="i", *, model="leading-order", epsilon=N
                              f"case={case!r}")
         family = Filament(links)
     else:
-        family = as_family(case)
+        family = planar_family(case)
     PARAMS = family.design
     case = family.case if isinstance(family, PaperCase) else None
     if model not in MODELS:

@@ -211,7 +211,8 @@ def _as_design_list(family, designs) -> DesignList:
     return DesignList(family.params, size,
                       lambda a, b: {k: v[a:b] for k, v in original.items()},
                       dict(kind="arrays", sha256=_fingerprint(family, original)),
-                      lambda: float(np.max(np.abs(safe["epsilon"]))) if size else 0.0)
+                      lambda: float(np.max(np.abs(safe["epsilon"])))
+                      if size and "epsilon" in safe else 0.0)
 
 
 def default_chunk(epsilon_max: float, angles: int = 2) -> int:

@@ -41,7 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _config
-from ._batch import as_family
+from ._batch import planar_family
 from ._chain import Chain
 from ._collocation import waveform_nodes
 from ._design import Filament, PaperCase
@@ -402,7 +402,7 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         else:
             family = Filament(links)
     else:
-        family = as_family(case)
+        family = planar_family(case)
     PARAMS = family.design
     epsilon, n = check_model(model, epsilon)
     if model == "full":

@@ -46,10 +46,11 @@ def test_cli_fills_the_cache_and_reuses_it_with_the_same_result(tmp_path):
     cache = tmp_path / "cache"
     argv = ["simulate", "--omega", "0.7", "--json"]
     first = run(argv, cache)
-    entries = set(os.listdir(cache))
+    compiled = cache / _config.host_key()  # compiled code: per host CPU
+    entries = set(os.listdir(compiled))
     assert any("collocation" in e for e in entries), entries
     second = run(argv, cache)
     assert second == first and first["status"] == "converged"
-    assert set(os.listdir(cache)) == entries  # nothing new compiled
+    assert set(os.listdir(compiled)) == entries  # nothing new compiled
     none = tmp_path / "none"
     assert run(["--no-cache", *argv], none) == first and not none.exists()

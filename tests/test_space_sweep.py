@@ -1,0 +1,140 @@
+"""Sweeps of the filament in space (jaxswim._design.ConicalFilament through jaxswim/_sweep.py;
+docs/guides/sweeps.md, "In space").
+
+What it holds, against which oracle:
+- every row of a sweep is the vmapped ``steady_state_in_space`` of its design (V, P, eta
+  to 1e-12 relative; X = 2 pi V / omega; the status), in grid order;
+- a sweep's numbers do not depend on how it is cut into chunks (bit-identical);
+- an invalid design is a row with status ``invalid`` and NaN values, naming its parameter,
+  and does not spoil the batch;
+- the command line writes the library's file; bad input exits 2 with one line;
+- the planar design problems refuse the family in space, naming ``optimize_in_space``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import jax
+import numpy as np
+import pytest
+
+import jaxswim as js
+from jaxswim import _sweep as sweep
+from jaxswim._cli import main
+
+N = 4
+FAM = js.ConicalFilament(N)
+#: a head-driven tail (the guide's): sp x cone, in grid order (sp slowest)
+SP, CONE = (2.0, 3.0, 4.0), (0.4, 0.8, 1.2)
+FIXED = dict(mn=0.0, delta=5.0, mh=4.0, kappa0=2.0, gamma=3.0, omega=0.1)
+
+
+def grid():
+    s, c = np.meshgrid(SP, CONE, indexing="ij")
+    return dict(sp=s.ravel(), cone=c.ravel(), **{k: np.full(s.size, v) for k, v in FIXED.items()})
+
+
+def rows(path):
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture(scope="module")
+def direct():
+    d = grid()
+    ch = jax.vmap(lambda s: js.Chain.filament(N, s, 0.0, 5.0, mh=4.0))(jax.numpy.asarray(d["sp"]))
+    return js.steady_state_in_space(ch, js.RotatingField(1.0, jax.numpy.asarray(d["omega"]),
+                                                         jax.numpy.asarray(d["cone"])))
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("space") / "a.csv")
+    summary = sweep.run_sweep(FAM, grid(), out, chunk=4)
+    return out, summary
+
+
+def test_rows_are_the_batched_equilibria(swept, direct):
+    out, summary = swept
+    assert summary["designs"] == 9 and summary["converged"] == 9
+    r = rows(out)
+    assert list(r[0])[:3] == ["links", "field", "sp"] and r[0]["field"] == "rotating"
+    d = grid()
+    for i, row in enumerate(r):
+        assert float(row["sp"]) == d["sp"][i] and float(row["cone"]) == d["cone"][i]
+        assert row["status"] == direct.status_name()[i] == "converged"
+        for k in ("V", "P", "eta"):
+            want = float(np.asarray(getattr(direct, k))[i])
+            assert float(row[k]) == pytest.approx(want, rel=1e-12, abs=0), (i, k)
+        assert float(row["X"]) == pytest.approx(2 * math.pi * float(row["V"]) / 0.1, rel=1e-14)
+
+
+def test_chunking_is_bit_identical(swept, tmp_path):
+    out, _ = swept
+    other = str(tmp_path / "b.csv")
+    sweep.run_sweep(FAM, grid(), other, chunk=8)  # the same padded program, cut otherwise
+    assert open(other).read() == open(out).read()
+
+
+def test_invalid_designs_are_rows(tmp_path):
+    d = grid()
+    d["cone"][1] = 4.0
+    d["mh"][4] = 0.0  # with mn = 0: no moment
+    out = str(tmp_path / "c.csv")
+    summary = sweep.run_sweep(FAM, d, out, chunk=8)
+    assert summary["invalid"] == 2 and summary["converged"] == 7
+    r = rows(out)
+    assert r[1]["status"] == r[4]["status"] == "invalid" and math.isnan(float(r[1]["V"]))
+    reasons = summary["reasons"]
+    assert any("cone must lie in [0, pi]" in k for k in reasons), reasons
+    assert any("at least one magnetic moment" in k for k in reasons), reasons
+
+
+def test_cli_writes_the_library_file(swept, tmp_path, capsys):
+    out, _ = swept
+    cli = str(tmp_path / "cli.csv")
+    argv = ["sweep", "--conical", "--links", str(N), "--sp", "2:4:3", "--mn", "0", "--delta",
+            "5", "--mh", "4", "--cone", "0.4:1.2:3", "--omega", "0.1", "--chunk", "4",
+            "--out", cli, "--json"]
+    assert main(argv) == 0
+    assert open(cli).read() == open(out).read()
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--epsilon", "0.4"], "--epsilon does not apply to --conical"),
+    (["--stability"], "--stability does not apply"),
+    (["--alpha", "1"], "--alpha does not apply"),
+    (["--hydrodynamics", "beads"], "RFT drag only"),
+])
+def test_cli_bad_input(argv, match, tmp_path, capsys):
+    base = ["sweep", "--conical", "--links", "2", "--sp", "3", "--mn", "0", "--delta", "5",
+            "--mh", "4", "--cone", "0.8", "--omega", "0.1", "--out", str(tmp_path / "x.csv")]
+    code = main(base + argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and match in err[0], err
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--sp", "3", "--mn", "0", "--delta", "5", "--mh", "4", "--omega", "0.1"],
+     "needs --cone"),
+    (["--sp", "3", "--mn", "0", "--delta", "5", "--cone", "1"], "needs --omega"),
+])
+def test_cli_missing_parameter(argv, match, tmp_path, capsys):
+    code = main(["sweep", "--conical", "--links", "2", *argv, "--out", str(tmp_path / "y.csv")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and match in err[0], err
+
+
+def test_planar_sweeps_refuse_the_cone(tmp_path, capsys):
+    code = main(["sweep", "--links", "2", "--sp", "3", "--mn", "2", "--delta", "5",
+                 "--epsilon", "0.4", "--cone", "1", "--out", str(tmp_path / "z.csv")])
+    assert code == 2 and "--cone applies only to --conical" in capsys.readouterr().err
+
+
+def test_planar_problems_refuse_the_family_in_space():
+    with pytest.raises(ValueError, match="optimize_in_space"):
+        js.optimize("V", FAM)
+    with pytest.raises(ValueError, match="links must be a positive integer"):
+        js.ConicalFilament(0)
