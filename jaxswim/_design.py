@@ -225,7 +225,9 @@ class ConicalFilament(Family):
     Not a :class:`Filament`: the planar layers (``optimize``, profiles, waveforms) do not
     take it; :func:`jaxswim.optimize_in_space` designs it.
 
-    **Fields:** ``links`` (a positive int; default 16).
+    **Fields:**
+
+    - ``links``: the number of links ``N`` of the filament (a positive int; default 16).
     """
 
     links: int = 16
