@@ -2,8 +2,10 @@
 docs/guides/sweeps.md, "In space").
 
 What it holds, against which oracle:
-- every row of a sweep is the vmapped ``steady_state_in_space`` of its design (V, P, eta
-  to 1e-12 relative; X = 2 pi V / omega; the status), in grid order;
+- every row of a sweep is its design's synchronous state computed alone (``jaxswim
+  conical``, unbatched: V, X, P, eta to 1e-10 relative, measured 1.7e-12; X = 2 pi V /
+  omega; the status),
+  in grid order;
 - a sweep's numbers do not depend on how it is cut into chunks (bit-identical);
 - an invalid design is a row with status ``invalid`` and NaN values, naming its parameter,
   and does not spoil the batch;
@@ -13,10 +15,12 @@ What it holds, against which oracle:
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
+import json
 import math
 
-import jax
 import numpy as np
 import pytest
 
@@ -42,11 +46,19 @@ def rows(path):
 
 
 @pytest.fixture(scope="module")
-def direct():
-    d = grid()
-    ch = jax.vmap(lambda s: js.Chain.filament(N, s, 0.0, 5.0, mh=4.0))(jax.numpy.asarray(d["sp"]))
-    return js.steady_state_in_space(ch, js.RotatingField(1.0, jax.numpy.asarray(d["omega"]),
-                                                         jax.numpy.asarray(d["cone"])))
+def single():
+    """Each design alone, by ``jaxswim conical`` (unbatched: another program, the one
+    tests/test_chain_space.py compiles)."""
+    d, out = grid(), []
+    for i in range(d["sp"].size):
+        argv = ["conical", "--links", str(N), "--json"] + [
+            a for k in ("sp", "mn", "delta", "mh", "kappa0", "gamma", "cone", "omega")
+            for a in (f"--{k}", repr(float(d[k][i])))]
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            assert main(argv) == 0
+        out.append(json.loads(buf.getvalue()))
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +68,7 @@ def swept(tmp_path_factory):
     return out, summary
 
 
-def test_rows_are_the_batched_equilibria(swept, direct):
+def test_rows_are_the_single_designs(swept, single):
     out, summary = swept
     assert summary["designs"] == 9 and summary["converged"] == 9
     r = rows(out)
@@ -64,10 +76,11 @@ def test_rows_are_the_batched_equilibria(swept, direct):
     d = grid()
     for i, row in enumerate(r):
         assert float(row["sp"]) == d["sp"][i] and float(row["cone"]) == d["cone"][i]
-        assert row["status"] == direct.status_name()[i] == "converged"
-        for k in ("V", "P", "eta"):
-            want = float(np.asarray(getattr(direct, k))[i])
-            assert float(row[k]) == pytest.approx(want, rel=1e-12, abs=0), (i, k)
+        assert row["status"] == single[i]["status"] == "converged"
+        for k in ("V", "X", "P", "eta"):
+            # each solve stops at a residual of 1e-12: two programs agree to 1e-10 (as the
+            # CLI and the batch do in tests/test_chain_space.py; measured 1.7e-12)
+            assert float(row[k]) == pytest.approx(single[i][k], rel=1e-10, abs=0), (i, k)
         assert float(row["X"]) == pytest.approx(2 * math.pi * float(row["V"]) / 0.1, rel=1e-14)
 
 
