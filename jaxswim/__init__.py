@@ -82,6 +82,7 @@ from ._predict import table2 as table2
 from ._design import Family as Family
 from ._design import ConicalFilament as ConicalFilament
 from ._design import Filament as Filament
+from ._design import HelixFamily as HelixFamily
 from ._design import PaperCase as PaperCase
 from ._helix import Helix as Helix
 from ._helix import HelixState as HelixState
@@ -188,6 +189,7 @@ __all__ = [
     "Family",
     "Filament",
     "ConicalFilament",
+    "HelixFamily",
     "PaperCase",
     "Helix",
     "HelixState",

@@ -17,7 +17,7 @@ from ._collocation import Collocation, collocation_steady_state, default_nodes
 from ._leading_order import leading_order
 from ._metrics import CONVERGED, INVALID, NOT_CONVERGED, RESULTS, STATUS_NAMES
 from ._programs import stored
-from ._design import ConicalFilament, Family, PaperCase
+from ._design import ConicalFilament, Family, HelixFamily, PaperCase
 from ._model import Swimmer
 
 METRICS = ("V", "X", "P", "eta")
@@ -156,6 +156,8 @@ def evaluate_chunk(family, safe, config, size, devices=None, stability=False) ->
     device. The calls are dispatched asynchronously, so the devices run at the same time.
     **Returns:** numpy arrays ``V, X, P, eta`` and ``status`` of the ``m`` designs.
     """
+    if isinstance(family, HelixFamily):
+        return _helix_chunk(family, safe, size)
     devices = jax.local_devices() if devices is None else list(devices)
     m = next(iter(safe.values())).size
     k = len(devices)
@@ -176,6 +178,24 @@ def evaluate_chunk(family, safe, config, size, devices=None, stability=False) ->
     out = dict(zip(METRICS, res[:4]))
     out["status"] = res[4].astype(np.int32)
     return out
+
+
+def _helix_chunk(family, safe, size) -> dict:
+    """:func:`evaluate_chunk` for a :class:`HelixFamily`: one eager, padded call of
+    :func:`jaxswim.helix_steady_state` on this process's default device (it time-integrates
+    only the designs that stepped out); ``X = 2 pi V / omega`` per turn of the field."""
+    from ._helix import Helix, RotatingField, helix_steady_state
+
+    m = next(iter(safe.values())).size
+    per = -(-max(size, m) // _BLOCK) * _BLOCK
+    p = {k: jnp.asarray(np.concatenate([a, np.full(per - a.size, family.safe[k])]))
+         for k, a in safe.items()}
+    hx = Helix(p["radius"], p["pitch"], p["turns"], p["gamma"], cargo=p["cargo"],
+               moment=jnp.broadcast_to(jnp.asarray(family.moment), (per, 3)))
+    ss = helix_steady_state(hx, RotatingField(p["B0"], p["omega"], p["cone"]))
+    V = np.asarray(ss.V)[:m]
+    return dict(V=V, X=2 * np.pi * V / np.asarray(p["omega"])[:m], P=np.asarray(ss.P)[:m],
+                eta=np.asarray(ss.eta)[:m], status=np.asarray(ss.status)[:m].astype(np.int32))
 
 
 def finish_status(out: dict, reason: np.ndarray) -> None:

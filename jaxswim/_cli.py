@@ -136,8 +136,18 @@ def _build_parser():
                     help="sweep the --links N filament in space under a rotating or conical "
                     "field instead (parameters --sp --mn --delta [--mh --kappa0 --gamma] "
                     "--cone --omega; no --epsilon): its synchronous state")
+    sw.add_argument("--helix", action="store_true",
+                    help="sweep rigid helices instead (parameters --radius --pitch --turns "
+                    "[--gamma --cargo] --B0 --omega [--cone], --moment MX,MY,MZ; no "
+                    "--epsilon): the mean motion, synchronous or stepped out")
+    for name in ("radius", "pitch", "turns", "cargo", "B0"):
+        sw.add_argument(f"--{name}", default=None, metavar="LO:HI:N[:log]",
+                        help=f"the helix's {name} (with --helix)")
+    sw.add_argument("--moment", default=None, metavar="MX,MY,MZ",
+                    help="the helix's magnetic moment in its body frame (with --helix; "
+                    "default 1,0,0)")
     sw.add_argument("--cone", default=None, metavar="C or LO:HI:N[:log]",
-                    help="the field's cone angle [rad] (with --conical)")
+                    help="the field's cone angle [rad] (with --conical or --helix)")
     sw.add_argument("--epsilon", default=None, metavar="E or LO:HI:N[:log]",
                     help="the field's amplitude (required, except with --conical)")
     sw.add_argument("--gamma", default="3", metavar="G or LO:HI:N[:log]")
@@ -538,10 +548,17 @@ def _family(args):
 
 def _sweep_family(args):
     """The family of a sweep; parameters of the other family are refused."""
+    helix_flags = [n for n in ("radius", "pitch", "turns", "cargo", "B0", "moment")
+                   if getattr(args, n) is not None]
+    if args.helix:
+        return _helix_sweep_family(args)
+    if helix_flags:
+        raise ValueError(f"--{helix_flags[0]} applies only to --helix; got "
+                         f"--{helix_flags[0]}={getattr(args, helix_flags[0])}")
     if args.conical:
         return _conical_sweep_family(args)
     if args.cone is not None:
-        raise ValueError(f"--cone applies only to --conical; got --cone={args.cone}")
+        raise ValueError(f"--cone applies only to --conical or --helix; got --cone={args.cone}")
     if args.epsilon is None:
         raise ValueError("sweep needs --epsilon (a number or LO:HI:N[:log]); got none")
     fam = _family(args)
@@ -554,6 +571,42 @@ def _sweep_family(args):
         raise ValueError(f"--{wrong[0]} is not a parameter of {fam.describe()}; got "
                          f"--{wrong[0]}={getattr(args, wrong[0])}")
     missing = [n for n in fam.design if getattr(args, n) is None]
+    if missing:
+        raise ValueError(f"{fam.describe()} needs --{missing[0]} (a number or LO:HI:N[:log]); "
+                         "got none")
+    return fam
+
+
+def _helix_sweep_family(args):
+    """The :class:`HelixFamily` of ``sweep --helix``; the family's defaults fill
+    ``--cargo`` and ``--cone``."""
+    from ._design import HelixFamily
+
+    for flag, bad in (("--conical", args.conical), ("--links", args.links is not None),
+                      ("--case", args.case is not None), ("--epsilon", args.epsilon is not None),
+                      ("--alpha", args.alpha is not None), ("--stability", args.stability),
+                      *((f"--{n}", getattr(args, n) is not None)
+                        for n in ("sp", "mn", "delta")),
+                      ("--mh", args.mh != "0"), ("--kappa0", args.kappa0 != "2")):
+        if bad:
+            raise ValueError(f"{flag} does not apply to --helix (a rigid helix: --radius "
+                             "--pitch --turns --gamma --cargo --B0 --omega --cone)")
+    if _hydrodynamics(args).kind != "rft":
+        raise ValueError("--helix has RFT drag only; got --hydrodynamics="
+                         f"{args.hydrodynamics}")
+    moment = (1.0, 0.0, 0.0)
+    if args.moment is not None:
+        try:
+            moment = tuple(float(v) for v in args.moment.split(","))
+        except ValueError:
+            moment = ()
+        if len(moment) != 3:
+            raise ValueError(f"--moment must be MX,MY,MZ; got --moment={args.moment}")
+    fam = HelixFamily(moment)
+    for n in fam.params:
+        if getattr(args, n) is None and n in fam.defaults:
+            setattr(args, n, repr(fam.defaults[n]))
+    missing = [n for n in fam.params if getattr(args, n) is None]
     if missing:
         raise ValueError(f"{fam.describe()} needs --{missing[0]} (a number or LO:HI:N[:log]); "
                          "got none")

@@ -55,6 +55,10 @@ class Family:
         """The :class:`Chain` of parameters ``p`` (unchecked: traced values allowed)."""
         raise NotImplementedError
 
+    def angles(self) -> int:
+        """The joint angles of one design (sizes a sweep's chunk to the free memory)."""
+        return self.chain(self.safe).links + 1
+
     @property
     def constants(self) -> tuple:
         """Parameters that are not design parameters (held fixed by the optimiser)."""
@@ -260,6 +264,66 @@ class ConicalFilament(Family):
         return f"the {self.links}-link filament in space"
 
 
+@dataclasses.dataclass(frozen=True)
+class HelixFamily(Family):
+    """Rigid helices (with a cargo) under a rotating or conical field, for sweeps of their
+    mean motion (:func:`jaxswim.helix_steady_state`: synchronous, or the slip orbit's
+    means where the swimmer has stepped out; ``docs/theory/helix.md``).
+
+    Parameters ``radius`` (> 0), ``pitch`` (non-zero; > 0 right-handed), ``turns`` (> 0),
+    ``gamma`` (> 0; default 3), ``cargo`` (the cargo's radius, >= 0; default 0), the
+    field's ``B0`` (> 0), ``omega`` (> 0) and ``cone`` (within [0, pi] rad; default pi/2),
+    in the helix's units with ``mu = 1``.
+
+    **Fields:**
+
+    - ``moment``: the magnetic moment in the body frame, three floats, not all zero;
+      default ``(1, 0, 0)``, across the axis.
+    """
+
+    moment: tuple = (1.0, 0.0, 0.0)
+    params = ("radius", "pitch", "turns", "gamma", "cargo", "B0", "omega", "cone")
+    defaults = {"gamma": 3.0, "cargo": 0.0, "cone": math.pi / 2}
+    safe = dict(radius=1.0, pitch=3.0, turns=2.5, gamma=3.0, cargo=0.5, B0=1.0,
+                omega=0.005, cone=math.pi / 2)
+    rules = {"radius": ("pos", None, None), "pitch": ("real", None, None),
+             "turns": ("pos", None, None), "gamma": ("pos", None, None),
+             "cargo": ("nonneg", None, None), "B0": ("pos", None, None),
+             "omega": ("pos", None, None), "cone": ("nonneg", None, None)}
+
+    def __post_init__(self):
+        try:
+            m = tuple(float(v) for v in self.moment)
+        except (TypeError, ValueError):
+            m = ()
+        if len(m) != 3 or not all(map(math.isfinite, m)) or not any(m):
+            raise ValueError("moment must be three finite numbers, not all zero; got "
+                             f"moment={self.moment!r}")
+        object.__setattr__(self, "moment", m)
+
+    def chain(self, p):
+        raise TypeError("a rigid helix is not a chain: it is evaluated by helix_steady_state")
+
+    def angles(self) -> int:
+        return 2
+
+    def _extra_rules(self, arrays, reason, n):
+        pitch = np.broadcast_to(np.asarray(arrays["pitch"], float), (n,))
+        cone = np.broadcast_to(np.asarray(arrays["cone"], float), (n,))
+        for i in np.flatnonzero((reason == "") & (pitch == 0)):
+            reason[i] = "pitch must be non-zero (> 0 right-handed); got pitch=0.0"
+        for i in np.flatnonzero((reason == "") & (cone > math.pi)):
+            reason[i] = f"cone must lie in [0, pi] rad; got cone={float(cone[i])!r}"
+
+    @property
+    def label(self):
+        return {"model": "helix", "mx": self.moment[0], "my": self.moment[1],
+                "mz": self.moment[2]}
+
+    def describe(self):
+        return "the rigid helix"
+
+
 def paper(case) -> PaperCase:
     return PaperCase(case)
 
@@ -268,4 +332,4 @@ def filament(links) -> Filament:
     return Filament(links)
 
 
-__all__ = ["Family", "PaperCase", "Filament", "ConicalFilament", "math"]
+__all__ = ["Family", "PaperCase", "Filament", "ConicalFilament", "HelixFamily", "math"]

@@ -450,7 +450,7 @@ def run_sweep(case, designs, out: str, *, chunk: int | None = None,
     designs = _as_design_list(family, designs)
     n = designs.size
     _check_disk(out, n, len(family.params))
-    size_per = family.chain(family.safe).links + 1
+    size_per = family.angles()
     eps_max = designs.epsilon_bound()
     config = config_for([eps_max]) if config is None else config
     if chunk is None:

@@ -1,5 +1,5 @@
-"""Sweeps of the filament in space (jaxswim._design.ConicalFilament through jaxswim/_sweep.py;
-docs/guides/sweeps.md, "In space").
+"""Sweeps in space: the filament (jaxswim._design.ConicalFilament) and the rigid helix
+(HelixFamily) through jaxswim/_sweep.py (docs/guides/sweeps.md, "In space").
 
 What it holds, against which oracle:
 - every row of a sweep is its design's synchronous state computed alone (``jaxswim
@@ -10,7 +10,10 @@ What it holds, against which oracle:
 - an invalid design is a row with status ``invalid`` and NaN values, naming its parameter,
   and does not spoil the batch;
 - the command line writes the library's file; bad input exits 2 with one line;
-- the planar design problems refuse the family in space, naming ``optimize_in_space``.
+- the planar design problems refuse the family in space, naming ``optimize_in_space``;
+- a helix sweep's rows, synchronous and stepped out, are each design alone by ``jaxswim
+  helix`` (1e-10 synchronous; 1e-8 for the slip orbit's means, integrated at rtol 1e-9),
+  with an invalid design as a row.
 """
 
 from __future__ import annotations
@@ -151,3 +154,62 @@ def test_planar_problems_refuse_the_family_in_space():
         js.optimize("V", FAM)
     with pytest.raises(ValueError, match="links must be a positive integer"):
         js.ConicalFilament(0)
+
+
+#: the guide's helix (radius 1, pitch 3, 2.5 turns, a cargo of radius 0.5, moment across the
+#: axis): synchronous at omega = 0.01, stepped out at 0.2 (step-out near 0.023)
+HELIX = dict(radius=1.0, turns=2.5, gamma=3.0, cargo=0.5, B0=1.0, cone=math.pi / 2)
+
+
+def helix_cli(pitch, omega):
+    argv = ["helix", "--json", "--pitch", repr(pitch), "--omega", repr(omega)] + [
+        a for k, v in HELIX.items() for a in (f"--{k}", repr(v))]
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(argv) == 0
+    return json.loads(buf.getvalue())
+
+
+def test_helix_rows_are_the_single_designs(tmp_path, capsys):
+    """A synchronous, a stepped-out (its slip orbit's means) and an invalid helix in one
+    sweep, each row against ``jaxswim helix`` on that design alone (the synchronous to
+    1e-10, the slip orbit, integrated at rtol 1e-9, to 1e-8)."""
+    pitch, omega = np.array([3.0, 3.0, 0.0]), np.array([0.01, 0.2, 0.01])
+    d = dict(pitch=pitch, omega=omega, **{k: np.full(3, v) for k, v in HELIX.items()})
+    out = str(tmp_path / "h.csv")
+    summary = sweep.run_sweep(js.HelixFamily(), d, out)
+    assert summary["converged"] == 2 and summary["invalid"] == 1
+    r = rows(out)
+    assert list(r[0])[:5] == ["model", "mx", "my", "mz", "radius"]
+    assert r[2]["status"] == "invalid" and "pitch must be non-zero" in next(iter(
+        summary["reasons"]))
+    for i, (regime, tol) in enumerate((("synchronous", 1e-10), ("asynchronous", 1e-8))):
+        one = helix_cli(float(pitch[i]), float(omega[i]))
+        assert one["regime"] == regime and r[i]["status"] == one["status"] == "converged"
+        for k in ("V", "X", "P", "eta"):
+            assert float(r[i][k]) == pytest.approx(one[k], rel=tol, abs=0), (i, k)
+    # the CLI writes the same file
+    cli = str(tmp_path / "cli.csv")
+    assert main(["sweep", "--helix", "--radius", "1", "--pitch", "3", "--turns", "2.5",
+                 "--cargo", "0.5", "--B0", "1", "--omega", "0.01", "--out", cli]) == 0
+    assert rows(cli)[0] == r[0]
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--sp", "3"], "--sp does not apply to --helix"),
+    (["--epsilon", "0.3"], "--epsilon does not apply to --helix"),
+    (["--moment", "1,0"], "--moment must be MX,MY,MZ"),
+    (["--moment", "0,0,0"], "moment must be three finite numbers, not all zero"),
+])
+def test_helix_cli_bad_input(argv, match, tmp_path, capsys):
+    base = ["sweep", "--helix", "--radius", "1", "--pitch", "3", "--turns", "2.5", "--B0", "1",
+            "--omega", "0.01", "--out", str(tmp_path / "x.csv")]
+    code = main(base + argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and match in err[0], err
+
+
+def test_helix_flags_belong_to_helix(tmp_path, capsys):
+    code = main(["sweep", "--links", "2", "--sp", "3", "--mn", "2", "--delta", "5",
+                 "--epsilon", "0.4", "--radius", "1", "--out", str(tmp_path / "z.csv")])
+    assert code == 2 and "--radius applies only to --helix" in capsys.readouterr().err
