@@ -88,6 +88,7 @@ SLOW_TIER = {
     "tests/test_chain.py::test_uniform_filament_without_cargo_does_not_swim[16]",  # 29 s
     "tests/test_chain.py::test_uniform_filament_without_cargo_does_not_swim[4]",  # 32 s
     "tests/test_design.py::test_filament_batch_matches_single_designs_and_flags_invalid",  # 22 s
+    "tests/test_space_sweep.py::test_helix_rows_are_the_single_designs",  # 36 s
     "tests/test_design.py::test_filament_cli_json_keys_and_gradient",  # 54 s
     "tests/test_design.py::test_optimize_filament_goes_through_the_model",  # 80 s
     "tests/test_figures.py::test_swimmer_file",  # 65 s
@@ -166,7 +167,7 @@ FILE_SECONDS = {"test_steady_state.py": 113, "test_gradients.py": 101, "test_cha
                 "test_optimize.py": 59, "test_hydro.py": 56, "test_waveforms.py": 52,
                 "test_results.py": 48, "test_design.py": 46, "test_helix.py": 38,
                 "test_cli.py": 38, "test_sweep.py": 35, "test_inputs.py": 31, "test_chain_space.py": 60,
-                "test_space_design.py": 60, "test_space_sweep.py": 80,
+                "test_space_design.py": 60, "test_space_sweep.py": 45,
                 "test_traced_validity.py": 27, "test_dynamics.py": 26, "test_validation.py": 26,
                 "test_chain3d.py": 19, "test_programs.py": 18, "test_closed_form.py": 14,
                 "test_fuzz.py": 12, "test_figures.py": 10, "test_units.py": 5}
