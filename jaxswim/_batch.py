@@ -89,12 +89,14 @@ def as_family(case) -> Family:
 
 
 def planar_family(case) -> Family:
-    """:func:`as_family` for the planar design problems (``optimize``, waveforms): a
-    :class:`ConicalFilament` is refused, naming :func:`jaxswim.optimize_in_space`."""
+    """:func:`as_family` for the planar design problems (``optimize``, waveforms): the
+    families in space are refused, naming their own optimiser
+    (:func:`jaxswim.optimize_in_space`, :func:`jaxswim.optimize_helix`)."""
     family = as_family(case)
-    if isinstance(family, ConicalFilament):
-        raise ValueError(f"{family.describe()} is designed by optimize_in_space, not by the "
-                         f"planar design problems; got case={family!r}")
+    for kind, name in ((ConicalFilament, "optimize_in_space"), (HelixFamily, "optimize_helix")):
+        if isinstance(family, kind):
+            raise ValueError(f"{family.describe()} is designed by {name}, not by the planar "
+                             f"design problems; got case={family!r}")
     return family
 
 

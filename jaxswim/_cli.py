@@ -149,7 +149,7 @@ def _build_parser():
     sw.add_argument("--cone", default=None, metavar="C or LO:HI:N[:log]",
                     help="the field's cone angle [rad] (with --conical or --helix)")
     sw.add_argument("--epsilon", default=None, metavar="E or LO:HI:N[:log]",
-                    help="the field's amplitude (required, except with --conical)")
+                    help="the field's amplitude (required, except with --conical or --helix)")
     sw.add_argument("--gamma", default="3", metavar="G or LO:HI:N[:log]")
     for name in ("omega", "alpha", "delta", "sp", "mn"):
         sw.add_argument(f"--{name}", default=None, metavar="LO:HI:N[:log]")
@@ -623,8 +623,9 @@ def _conical_sweep_family(args):
                       ("--alpha", args.alpha is not None), ("--stability",
                                                             args.stability)):
         if bad:
-            raise ValueError(f"{flag} does not apply to --conical (the synchronous state in "
-                             "space is always checked for stability)")
+            why = (" (its synchronous state is always checked for stability)"
+                   if flag == "--stability" else "")
+            raise ValueError(f"{flag} does not apply to --conical{why}")
     if _hydrodynamics(args).kind != "rft":
         raise ValueError("--conical has RFT drag only; got --hydrodynamics="
                          f"{args.hydrodynamics}")

@@ -152,6 +152,8 @@ def test_planar_sweeps_refuse_the_cone(tmp_path, capsys):
 def test_planar_problems_refuse_the_family_in_space():
     with pytest.raises(ValueError, match="optimize_in_space"):
         js.optimize("V", FAM)
+    with pytest.raises(ValueError, match="optimize_helix"):
+        js.optimize("V", js.HelixFamily())
     with pytest.raises(ValueError, match="links must be a positive integer"):
         js.ConicalFilament(0)
 
