@@ -21,7 +21,7 @@ from . import _config, _solver
 from ._helix import (NEWTON_MAX_ITERATIONS, NEWTON_TOL, Helix, RotatingField, _broadcast,
                      _check_pair, _step_out, _sync_state)
 from ._metrics import RESULTS
-from ._problem import DesignResult
+from ._problem import SolvedDesign
 
 #: The helix's design parameters (positive: optimised in their logarithms).
 HELIX_DESIGN = ("radius", "pitch", "turns", "cargo")
@@ -32,7 +32,7 @@ HELIX_OBJECTIVES = ("step_out_speed", "V")
 
 
 @dataclasses.dataclass(frozen=True)
-class HelixDesignResult(DesignResult):
+class HelixDesignResult(SolvedDesign):
     """The optimal helix (:class:`~jaxswim.DesignResult`'s fields, and ``helix``: the
     optimal :class:`~jaxswim.Helix`; ``omega``: the frequency of the optimum, the
     step-out frequency for ``step_out_speed``).
@@ -60,24 +60,6 @@ class HelixDesignResult(DesignResult):
       ``step_out_speed``, the field's ``omega`` for ``"V"`` [rad / time].
     """
 
-    objective: str
-    model: str
-    epsilon: None
-    design: dict
-    value: float
-    V: float
-    X: float
-    P: float
-    eta: float
-    converged: bool
-    status: str
-    reason: str
-    iterations: int
-    evaluations: int
-    method: str
-    at_bound: list
-    starts: dict
-    history: None
     helix: Helix
     omega: float
 

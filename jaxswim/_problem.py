@@ -56,6 +56,32 @@ class DesignResult:
         raise AttributeError(name)
 
 
+@dataclasses.dataclass(frozen=True)
+class SolvedDesign(DesignResult):
+    """:data:`DesignResult.FIELDS` as dataclass fields, in that order: the base of the
+    results in space (:class:`~jaxswim.HelixDesignResult`,
+    :class:`~jaxswim.SpaceDesignResult`), which add their problem's data after them."""
+
+    objective: str
+    model: str
+    epsilon: None
+    design: dict
+    value: float
+    V: float
+    X: float
+    P: float
+    eta: float
+    converged: bool
+    status: str
+    reason: str
+    iterations: int
+    evaluations: int
+    method: str
+    at_bound: list
+    starts: dict
+    history: None
+
+
 def family_chain(family, q, case_id=None):
     """The :class:`~jaxswim.Chain` of ``family`` at the parameters ``q`` (a dict, traced
     values allowed); for a :class:`~jaxswim.PaperCase` the case is ``case_id`` (traced: one

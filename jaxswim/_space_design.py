@@ -26,7 +26,7 @@ from ._chain_space import MAX_STEPS, TOL, _state
 from ._design import Filament
 from ._helix import RotatingField
 from ._metrics import RESULTS
-from ._problem import DesignResult
+from ._problem import SolvedDesign
 
 #: The design parameters of the tail in space (positive: optimised in their logarithms):
 #: the filament's ``sp, mn, mh, delta, kappa0`` and the field's cone angle.
@@ -38,7 +38,7 @@ _FILAMENT = ("sp", "mn", "mh", "delta", "kappa0")
 
 
 @dataclasses.dataclass(frozen=True)
-class SpaceDesignResult(DesignResult):
+class SpaceDesignResult(SolvedDesign):
     """The optimal tail in space (:class:`~jaxswim.DesignResult`'s fields and the ones
     below). Units are the filament's (``docs/theory/chain.md``, "The filament preset"):
     speed ``L omega_0``, power ``zeta_n L^3 omega_0^2``.
@@ -66,24 +66,6 @@ class SpaceDesignResult(DesignResult):
       replaced).
     """
 
-    objective: str
-    model: str
-    epsilon: None
-    design: dict
-    value: float
-    V: float
-    X: float
-    P: float
-    eta: float
-    converged: bool
-    status: str
-    reason: str
-    iterations: int
-    evaluations: int
-    method: str
-    at_bound: list
-    starts: dict
-    history: None
     links: int
     twist: float
     omega: float
