@@ -136,43 +136,15 @@ def optimize_helix(helix: Helix, field: RotatingField, *, free=("pitch", "turns"
     if method not in _solver.METHODS:
         raise ValueError(f"method must be one of {', '.join(_solver.METHODS)}; got "
                          f"method={method!r}")
-    free = tuple(free.split(",")) if isinstance(free, str) else tuple(free)
-    bad = [k for k in free if k not in HELIX_DESIGN]
-    if bad or not free:
-        raise ValueError(f"free must name some of {', '.join(HELIX_DESIGN)}; got "
-                         f"free={','.join(free)!r}")
     p0 = np.array([float(getattr(helix, k)) for k in HELIX_DESIGN])
-    for k in free:
-        if p0[HELIX_DESIGN.index(k)] <= 0:
-            raise ValueError(f"a free {k} must start positive (it is optimised in its "
-                             f"logarithm); got {k}={p0[HELIX_DESIGN.index(k)]!r}")
-    bounds = dict(bounds or {})
-    for k in bounds:
-        if k not in free:
-            raise ValueError(f"bounds apply to free parameters ({', '.join(free)}); got "
-                             f"bounds for {k!r}")
-    lo, hi = p0 / 10, p0 * 10
-    for k, b in bounds.items():
-        j = HELIX_DESIGN.index(k)
-        try:
-            lo_k, hi_k = (float(v) for v in b)
-        except (TypeError, ValueError):
-            raise ValueError(f"bounds[{k!r}] must be (lo, hi); got {b!r}") from None
-        if not (0 < lo_k <= p0[j] <= hi_k < math.inf):
-            raise ValueError(f"bounds[{k!r}] must satisfy 0 < lo <= start <= hi < inf; got "
-                             f"({lo_k:g}, {hi_k:g}) with start {k}={p0[j]:g}")
-        lo[j], hi[j] = lo_k, hi_k
-    mask = np.array([k in free for k in HELIX_DESIGN])
-    safe = np.where(p0 > 0, p0, 1.0)
-    llo = np.where(mask, np.log(np.where(mask, lo, 1.0)), np.log(safe))
-    lhi = np.where(mask, np.log(np.where(mask, hi, 1.0)), np.log(safe))
+    free, mask, x0, llo, lhi = _solver.log_box(HELIX_DESIGN, p0, free, bounds)
     key = (objective, method)
     if key not in _BUILT:
         _BUILT[key] = _build(objective, method)
     init, run, _ = _BUILT[key]
     data = (jnp.asarray(llo), jnp.asarray(lhi), jnp.asarray(mask))
     args = (helix, field, jnp.asarray(mask), jnp.asarray(p0))
-    x0 = jnp.asarray(np.log(safe))[None]
+    x0 = jnp.asarray(x0)[None]
     carry = _solver.solve(run, init(x0, data, 1.0), (data, args, float(gtol), 1.0),
                           int(max_iterations), 20 * int(max_iterations), None)
     fs, gn, conv, codes, best = _solver.pick_start(carry, float(gtol), objective)
@@ -182,9 +154,7 @@ def optimize_helix(helix: Helix, field: RotatingField, *, free=("pitch", "turns"
     opt = eqx.tree_at(lambda h: (h.radius, h.pitch, h.turns, h.cargo), helix,
                       tuple(jnp.asarray(v) for v in q))
     m = {k: float(v[best]) for k, v in carry["metrics"].items()}
-    at = [k for j, k in enumerate(HELIX_DESIGN)
-          if mask[j] and (abs(x[j] - llo[j]) < _solver.REPORT_AT_BOUND
-                          or abs(x[j] - lhi[j]) < _solver.REPORT_AT_BOUND)]
+    at = _solver.at_bound(HELIX_DESIGN, mask, x, llo, lhi)
     code = int(codes[best])
     res = HelixDesignResult(
         objective=objective, model="rigid-helix", epsilon=None, design=design,

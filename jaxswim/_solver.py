@@ -177,6 +177,65 @@ class Product:
         return jnp.concatenate([p.initial_held(d) for p, d in zip(self.parts, data)])
 
 
+def log_box(names, p0, free, bounds=None, top=None):
+    """The box in the log-parameters of a design problem whose parameters ``names`` start
+    at ``p0`` (an array in that order) with ``free`` of them optimised (a tuple or a
+    comma-separated string): checks every rule once and names the parameter it breaks.
+
+    ``bounds``: ``{name: (lo, hi)}`` of free parameters (default ``start / 10`` to
+    ``start * 10``); ``top``: ``{name: cap}``, the largest value a parameter may take (the
+    default upper bound is capped there too). **Returns:** ``(free, mask, x0, llo, lhi)``:
+    the free names (a tuple), which parameters are free, the start's logarithms (held
+    entries: the log of their value, or 0 where it is not positive) and the box; held
+    entries have ``llo = lhi = x0``.
+    """
+    free = tuple(free.split(",")) if isinstance(free, str) else tuple(free)
+    bad = [k for k in free if k not in names]
+    if bad or not free or len(set(free)) != len(free):
+        raise ValueError(f"free must name some of {', '.join(names)} (each once); got "
+                         f"free={','.join(free)!r}")
+    top = dict(top or {})
+    p0 = np.asarray(p0, float)
+    for k in free:
+        v = p0[names.index(k)]
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"a free {k} must start positive and finite (it is optimised "
+                             f"in its logarithm); got {k}={v!r}")
+    bounds = dict(bounds or {})
+    for k in bounds:
+        if k not in free:
+            raise ValueError(f"bounds apply to free parameters ({', '.join(free)}); got "
+                             f"bounds for {k!r}")
+    mask = np.array([k in free for k in names])
+    safe = np.where(mask, p0, np.where(np.isfinite(p0) & (p0 > 0), p0, 1.0))
+    lo, hi = safe / 10, safe * 10
+    for k, cap in top.items():
+        j = names.index(k)
+        hi[j] = min(hi[j], cap)
+    for k, b in bounds.items():
+        j = names.index(k)
+        try:
+            lo_k, hi_k = (float(v) for v in b)
+        except (TypeError, ValueError):
+            raise ValueError(f"bounds[{k!r}] must be (lo, hi); got {b!r}") from None
+        cap = top.get(k, math.inf)
+        if not (0 < lo_k <= p0[j] <= hi_k < math.inf and hi_k <= cap):
+            rule = f"<= {cap:g}" if k in top else "< inf"
+            raise ValueError(f"bounds[{k!r}] must satisfy 0 < lo <= start <= hi {rule}; "
+                             f"got ({lo_k:g}, {hi_k:g}) with start {k}={p0[j]:g}")
+        lo[j], hi[j] = lo_k, hi_k
+    x0 = np.log(safe)
+    return free, mask, x0, np.where(mask, np.log(lo), x0), np.where(mask, np.log(hi), x0)
+
+
+def at_bound(names, mask, x, llo, lhi) -> list:
+    """The free parameters among ``names`` whose log-value ``x`` ends on a bound of the box
+    ``(llo, lhi)`` (within :data:`REPORT_AT_BOUND`)."""
+    return [k for j, k in enumerate(names)
+            if mask[j] and (abs(x[j] - llo[j]) < REPORT_AT_BOUND
+                            or abs(x[j] - lhi[j]) < REPORT_AT_BOUND)]
+
+
 def project_budgets(y, groups, lo, hi, fixed=None):
     """The feasible point nearest ``y`` in Kullback-Leibler divergence of each budget group:
     per group, ``y -> sigma clip(sigma y - tau, a, b)`` with ``tau`` such that

@@ -173,45 +173,13 @@ def optimize_in_space(family: Filament, field: RotatingField, start: dict, *,
         raise ValueError(f"start must be a dict of the filament's parameters; got "
                          f"start={start!r:.60}")
     p = family.check({"epsilon": 0.0, **start})
-    free = tuple(free.split(",")) if isinstance(free, str) else tuple(free)
-    bad = [k for k in free if k not in SPACE_DESIGN]
-    if bad or not free or len(set(free)) != len(free):
-        raise ValueError(f"free must name some of {', '.join(SPACE_DESIGN)} (each once); "
-                         f"got free={','.join(free)!r}")
+    p0 = np.array([p[k] for k in _FILAMENT] + [float(field.cone)])
+    free, mask, x0, llo, lhi = _solver.log_box(SPACE_DESIGN, p0, free, bounds,
+                                               top={"cone": math.pi})
     hold = bool(hold_moments)
     if hold and ("sp" not in free or {"mn", "mh"} & set(free)):
         raise ValueError("hold_moments ties mn and mh to a free sp: free must contain sp "
                          f"and neither mn nor mh; got free={','.join(free)!r}")
-    p0 = np.array([p[k] for k in _FILAMENT] + [float(field.cone)])
-    for k in free:
-        v = p0[SPACE_DESIGN.index(k)]
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"a free {k} must start positive and finite (it is optimised "
-                             f"in its logarithm); got {k}={v!r}")
-    bounds = dict(bounds or {})
-    for k in bounds:
-        if k not in free:
-            raise ValueError(f"bounds apply to free parameters ({', '.join(free)}); got "
-                             f"bounds for {k!r}")
-    mask = np.array([k in free for k in SPACE_DESIGN])
-    safe = np.where(mask, p0, 1.0)
-    lo, hi = safe / 10, safe * 10
-    j = SPACE_DESIGN.index("cone")
-    hi[j] = min(hi[j], math.pi)
-    for k, b in bounds.items():
-        j = SPACE_DESIGN.index(k)
-        try:
-            lo_k, hi_k = (float(v) for v in b)
-        except (TypeError, ValueError):
-            raise ValueError(f"bounds[{k!r}] must be (lo, hi); got {b!r}") from None
-        top = math.pi if k == "cone" else math.inf
-        if not (0 < lo_k <= p0[j] <= hi_k and hi_k <= top and hi_k < math.inf):
-            rule = "<= pi" if k == "cone" else "< inf"
-            raise ValueError(f"bounds[{k!r}] must satisfy 0 < lo <= start <= hi {rule}; "
-                             f"got ({lo_k:g}, {hi_k:g}) with start {k}={p0[j]:g}")
-        lo[j], hi[j] = lo_k, hi_k
-    llo = np.where(mask, np.log(lo), np.log(safe))
-    lhi = np.where(mask, np.log(hi), np.log(safe))
     key = (family, objective, float(twist), method)
     if key not in _BUILT:
         _BUILT[key] = _build(family, objective, float(twist), method)
@@ -220,7 +188,7 @@ def optimize_in_space(family: Filament, field: RotatingField, start: dict, *,
     dargs = (jnp.asarray(p0), jnp.asarray(mask), jnp.asarray(hold))
     args = (consts, jnp.asarray(field.omega, float), jnp.asarray(field.B0, float), dargs)
     data = (jnp.asarray(llo), jnp.asarray(lhi), jnp.asarray(mask))
-    x0 = jnp.asarray(np.log(safe))[None]
+    x0 = jnp.asarray(x0)[None]
     # the start's value: the first pass of the loop evaluates it
     carry0 = _solver.solve(run, init(x0, data, 1.0), (data, args, float(gtol), 1.0), 1,
                            1, None)
@@ -231,9 +199,7 @@ def optimize_in_space(family: Filament, field: RotatingField, start: dict, *,
     x = np.asarray(carry["x"][best])
     q = {k: float(v) for k, v in design_values(jnp.asarray(x), dargs).items()}
     m = {k: float(v[best]) for k, v in carry["metrics"].items()}
-    at = [k for j, k in enumerate(SPACE_DESIGN)
-          if mask[j] and (abs(x[j] - llo[j]) < _solver.REPORT_AT_BOUND
-                          or abs(x[j] - lhi[j]) < _solver.REPORT_AT_BOUND)]
+    at = _solver.at_bound(SPACE_DESIGN, mask, x, llo, lhi)
     code = int(codes[best])
     res = SpaceDesignResult(
         objective=objective, model="chain-in-space", epsilon=None, design=q,
