@@ -9,7 +9,7 @@ What it holds, against which oracle:
   remainder falls as h^4, the optimum itself is exact to below 1e-8);
 - the optimum of two parameters is a maximum: central differences of ``log |V|`` (not the
   implicit gradient the optimiser used) fall as h^2 there (fitted order within [1.8, 2.2]),
-  their Richardson extrapolation vanishes to 1e-6 (measured 6e-11) and their Hessian is
+  their Richardson extrapolation vanishes to 1e-6 (measured 4e-10) and their Hessian is
   negative definite;
 - ``hold_moments`` moves ``mn`` and ``mh`` with ``sp^4`` exactly (1e-12), and the optimum
   is not worse than the start;

@@ -7,7 +7,7 @@ AVX-512, 2 cores), loading prints pages of ``cpu_aot_loader.cc ... +prefer-no-ga
 supported on the host machine`` (XLA treats tuning flags as ISA features: jax-ml/jax#38445,
 openxla/xla#44565; ``TF_CPP_MIN_LOG_LEVEL=3`` silences them), and for ``N >= 300`` the load
 ends in a segmentation fault (exit 139). gdb shows a stack overflow on a thread-pool worker:
-about 1950 frames of recursive ``llvm::orc`` materialisation under
+about 1980 frames of recursive ``llvm::orc`` materialisation under
 ``xla::cpu::ObjectLoader::LookupSymbols`` <- ``CpuAotLoader::LoadAotCompilationResult`` <-
 ``PjRtCpuClient::LoadSerializedExecutable``; ``ulimit -s`` does not help. ``N = 200`` loads
 fine (0.19 s against 3.35 s cold).
