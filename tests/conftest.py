@@ -3,16 +3,20 @@
 * One persistent compilation cache serves the whole session: both pytest-xdist workers, the
   in-process CLI calls and the CLI subprocesses (which inherit ``JAXSWIM_CACHE_DIR``). A
   program that one test file compiled is loaded, not compiled again, by every later file
-  (the compiled programs are dropped from memory after each file, below). The folder is
+  (one that is still in memory is not even traced again, below). The folder is
   ``.jax_cache`` at the repository root (git-ignored; a clean clone starts empty), or
   ``$JAXSWIM_TEST_CACHE`` (``off`` switches the cache off). It is never the user's own
   cache. JAX keys each entry on the program, its shapes, the compile options and the
   jax/jaxlib versions, so a stale entry can never be loaded.
-* Compiled programs are dropped after every test module. On the CPU, XLA's LLVM JIT maps a
-  few memory regions per executable and keeps them while the executable is cached; a
-  pytest-xdist worker that runs many modules would otherwise reach the kernel's per-process
+* Compiled programs stay in memory from one test module to the next (a later module that
+  calls the same program skips tracing and compiling it) until the worker holds more than
+  ``_MAPS_LIMIT`` memory mappings; then they are dropped after the module. On the CPU, XLA's
+  LLVM JIT maps a few memory regions per executable and keeps them while the executable is
+  cached; a pytest-xdist worker that kept them all would reach the kernel's per-process
   mapping limit (``vm.max_map_count``, 65530 by default), and LLVM then aborts the worker
   inside a compilation ("Fatal Python error: Aborted" in ``backend_compile_and_load``).
+* Files that compile the same programs form a group (``GROUPS``) that one worker runs, one
+  file after the other (``--dist loadgroup``); the groups go to the workers heaviest first.
 """
 
 import gc
@@ -43,9 +47,11 @@ def _mappings():
 
 
 _EVENTS = os.environ.get("JAXSWIM_TEST_EVENTS")  # diagnostics: a file for per-test JAX times
+_CONTROLLER = []  # set (pytest_configure) in a pytest-xdist controller, which runs no tests
 if _EVENTS:
     import collections
     import json
+    import time
 
     _event_seconds = collections.Counter()
     def _on_event(event, secs, fun_name=None, **kw):
@@ -54,20 +60,43 @@ if _EVENTS:
 
     jax.monitoring.register_event_duration_secs_listener(_on_event)
 
-    @pytest.fixture(autouse=True)
-    def _record_events(request):
+    import logging
+
+    class _CacheLog(logging.Handler):  # the persistent cache's hits and misses, by key
+        def emit(self, record):
+            if record.args and len(record.args) == 2:
+                kind = "hit" if "hit" in record.msg else "miss"
+                _event_seconds[f"{kind} {record.args[0]} {record.args[1][-12:]}"] += 1
+
+    _log = logging.getLogger("jax._src.compiler")
+    _log.setLevel(logging.DEBUG)
+    _log.addHandler(_CacheLog())
+
+    # Hooks, not a fixture: a test's time includes the setup of the module fixtures it
+    # is the first to use.
+    def pytest_runtest_logstart(nodeid, location):
         _event_seconds.clear()
-        yield
+        _event_seconds["start"] = time.time()
+
+    def pytest_runtest_logfinish(nodeid, location):
+        if _CONTROLLER:
+            return
+        _event_seconds["wall"] = time.time() - _event_seconds["start"]
         with open(_EVENTS, "a") as f:
-            f.write(json.dumps({"test": request.node.nodeid, **_event_seconds}) + "\n")
+            f.write(json.dumps({"test": nodeid, "pid": os.getpid(), **_event_seconds}) + "\n")
+
+
+#: mappings above which the compiled programs are dropped after a module
+_MAPS_LIMIT = int(os.environ.get("JAXSWIM_TEST_MAPS_LIMIT", "25000"))
 
 
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_programs(request):
     yield
     before = _mappings()
-    jax.clear_caches()
-    gc.collect()
+    if before > _MAPS_LIMIT:
+        jax.clear_caches()
+        gc.collect()
     log = os.environ.get("JAXSWIM_TEST_MAPS")  # diagnostics: a file to append counts to
     if log:
         with open(log, "a") as f:
@@ -157,25 +186,59 @@ SLOW_TIER = {
     "tests/test_waveforms.py::test_coils_and_direction_agree_at_leading_order_only",  # 41 s
 }
 
-#: Measured seconds per test file in the default suite (2 workers, a clean clone, from
-#: ``--durations=0``, 2026-12-18), heaviest first: the files are handed to the workers in this
-#: order (pytest-xdist's ``--dist loadfile`` takes them in collection order), so that no
-#: heavy file starts last and leaves one worker idle.
-FILE_SECONDS = {"test_steady_state.py": 113, "test_gradients.py": 101, "test_chain.py": 90,
-                "test_stability.py": 88, "test_profiles.py": 85, "test_design_problem.py": 82,
-                "test_gradient_methods.py": 75, "test_docs.py": 71, "test_hang.py": 67,
-                "test_optimize.py": 59, "test_hydro.py": 56, "test_waveforms.py": 52,
-                "test_results.py": 48, "test_design.py": 46, "test_helix.py": 38,
-                "test_cli.py": 38, "test_sweep.py": 35, "test_inputs.py": 31, "test_chain_space.py": 60,
-                "test_space_design.py": 60, "test_space_sweep.py": 45,
-                "test_traced_validity.py": 27, "test_dynamics.py": 26, "test_validation.py": 26,
-                "test_chain3d.py": 19, "test_programs.py": 18, "test_closed_form.py": 14,
-                "test_fuzz.py": 12, "test_figures.py": 10, "test_units.py": 5}
+#: Measured seconds per test file in the default suite (2 workers, from ``--durations=0``,
+#: 2026-12-21; a program two files share is counted in the first), heaviest first: the
+#: groups (below) are handed to the workers heaviest first, so that no heavy one starts last
+#: and leaves the other worker idle.
+FILE_SECONDS = {"test_design_problem.py": 120, "test_docs.py": 118,
+                "test_gradient_methods.py": 76, "test_chain_space.py": 72, "test_chain.py": 62,
+                "test_gradients.py": 55, "test_space_design.py": 54, "test_hang.py": 48,
+                "test_results.py": 48, "test_design.py": 47, "test_wall.py": 41,
+                "test_waveforms.py": 40, "test_stability.py": 39, "test_fit.py": 38,
+                "test_helix.py": 33, "test_inputs.py": 32, "test_cli.py": 30,
+                "test_steady_state.py": 30, "test_validation.py": 24, "test_sweep.py": 23,
+                "test_dynamics.py": 18, "test_programs.py": 18, "test_chain3d.py": 16,
+                "test_hydro.py": 14, "test_traced_validity.py": 13, "test_profiles.py": 12,
+                "test_closed_form.py": 10, "test_figures.py": 8, "test_fuzz.py": 3,
+                "test_space_sweep.py": 2, "test_optimize.py": 2}
+
+
+#: Files that compile the same programs, run one after another on one worker
+#: (``--dist loadgroup``), where the second finds them compiled in memory (no tracing, no
+#: compiling); every other file is a group of its own.
+GROUPS = {
+    "test_chain_space.py": "space", "test_space_sweep.py": "space",  # jaxswim conical
+    # the 8-link profile optimum and Table I's case (i) optimum
+    "test_design_problem.py": "optimisers", "test_profiles.py": "optimisers",
+    "test_optimize.py": "optimisers",
+}
+
+
+def _group(item):
+    """The item's group: its own (by node id), its file's, or its file."""
+    return GROUPS.get(item.nodeid, GROUPS.get(item.path.name, item.path.name))
+
+
+def pytest_configure(config):
+    if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
+        _CONTROLLER.append(True)
+    # pytest-xdist hands the groups to the workers in collection order (below), not
+    # reordered by their number of tests
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
 
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
+    seconds = {}
+    for name in {item.path.name for item in items}:
+        group = GROUPS.get(name, name)
+        seconds[group] = seconds.get(group, 0) + FILE_SECONDS.get(name, 0)
+    for item in items:  # a group of single items (a documentation page)
+        seconds.setdefault(_group(item), 0)
     for item in items:
         if item.nodeid in SLOW_TIER:
             item.add_marker(pytest.mark.slow)
-    items.sort(key=lambda item: -FILE_SECONDS.get(item.path.name, 0))  # stable: files stay whole
+        item.add_marker(pytest.mark.xdist_group(_group(item)))
+    # heaviest group first, its files whole and in their order (the sort is stable)
+    items.sort(key=lambda item: (-seconds[_group(item)], _group(item)))

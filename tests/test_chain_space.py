@@ -79,8 +79,9 @@ def test_balance_is_covariant_under_rotations():
     Qs = jax.vmap(expso3)(jnp.asarray(rng.normal(size=(N + 1, 3))))
     B = jnp.asarray(rng.normal(size=3))
     R = expso3(jnp.asarray(rng.normal(size=3)))
-    u = C.twists3d(ch, Qs, B)
-    v = C.twists3d(ch, jnp.einsum("ij,njk->nik", R, Qs), R @ B)
+    twists = jax.jit(C.twists3d)  # one compilation, not one per operation
+    u = twists(ch, Qs, B)
+    v = twists(ch, jnp.einsum("ij,njk->nik", R, Qs), R @ B)
     np.testing.assert_allclose(v.reshape(-1, 3), (u.reshape(-1, 3) @ R.T), rtol=0,
                                atol=1e-13 * float(jnp.max(jnp.abs(u))))
 

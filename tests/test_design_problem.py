@@ -21,6 +21,9 @@ from jaxswim._cli import main
 from jaxswim._problem import family_chain
 
 LINKS = 3
+#: the links of the profile problems under RFT: tests/test_profiles.py's, whose compiled
+#: programs the two files share (conftest.GROUPS)
+PROFILE_LINKS = 8
 KINDS = ("rft", "beads", "interacting")
 BODY = {"sp": 3.0, "mn": 2.0, "delta": 10.0}
 
@@ -93,7 +96,8 @@ class _Optima(dict):
     """Profile optima by drag model, each computed once, when first asked for."""
 
     def __missing__(self, kind):
-        self[kind] = js.optimize("V", _family(kind), free="stiffness,magnetisation")
+        fam = _family(kind, PROFILE_LINKS if kind == "rft" else LINKS)
+        self[kind] = js.optimize("V", fam, free="stiffness,magnetisation")
         return self[kind]
 
 
@@ -107,9 +111,10 @@ def profile_optima():
     pytest.param("interacting", marks=pytest.mark.slow)])
 def test_profile_optimum_is_its_drag_models(profile_optima, kind):
     res = profile_optima[kind]
-    assert res.converged and res.family.hydrodynamics == _family(kind).hydrodynamics
+    hyd = _family(kind).hydrodynamics
+    assert res.converged and res.family.hydrodynamics == hyd
     ch = res.chain()
-    assert ch.hydrodynamics == _family(kind).hydrodynamics
+    assert ch.hydrodynamics == hyd
     assert _rel(res.V, _lo_V(ch)) < 1e-10
     if kind != "rft":  # the drag model matters: evaluated under RFT it is another number
         assert _rel(res.V, _lo_V(ch.replace(hydrodynamics="rft"))) > 1e-3
@@ -145,7 +150,7 @@ def test_profiles_with_sp_beat_profiles_alone(profile_optima):
     its optimum is at least the profiles-only one (which it contains, from the same start),
     its sp moved, and its metrics are those of its design."""
     alone = profile_optima["rft"]
-    both = js.optimize("V", _family("rft"), free="stiffness,magnetisation,sp")
+    both = js.optimize("V", _family("rft", PROFILE_LINKS), free="stiffness,magnetisation,sp")
     assert both.converged and both.free == ("magnetisation", "stiffness", "sp")
     assert both.value >= alone.value * (1 - 1e-9)
     assert abs(both.constants["sp"] - BODY["sp"]) > 1e-3 and both.start == {"sp": 3.0}
@@ -245,7 +250,7 @@ def test_profiles_of_a_filament_without_cargo(profile_optima):
     """A fixed parameter enters exactly, infinity included (``delta = inf``: no cargo), with
     the same compiled program: the body's fixed parameters never pass through a log."""
     with_cargo = profile_optima["rft"]
-    free = js.optimize("V", _family("rft"), free="stiffness,magnetisation",
+    free = js.optimize("V", _family("rft", PROFILE_LINKS), free="stiffness,magnetisation",
                        fix={"delta": float("inf")})
     assert free.converged and free.constants["delta"] == float("inf")
     assert np.isfinite(free.V) and _rel(free.V, with_cargo.V) > 1e-3

@@ -10,6 +10,8 @@ import pytest
 import jaxswim as js
 
 RNG = np.random.default_rng(0)
+#: jitted once (an eager call compiles each of its operations on first use)
+assemble, rates = jax.jit(js.assemble), jax.jit(js.rates)
 
 
 def eq6_A(q, r, l, g):
@@ -35,7 +37,7 @@ def random_swimmer(h_tail, h_head):
 def test_A_from_force_balance_equals_eq6(trial):
     sw = random_swimmer(1.0, 0.0)
     q = RNG.uniform(-math.pi, math.pi, size=4)
-    A, _ = js.assemble(sw, q, 0.3)
+    A, _ = assemble(sw, q, 0.3)
     np.testing.assert_allclose(A, eq6_A(q, float(sw.r), float(sw.l), float(sw.gamma)),
                                rtol=1e-13, atol=1e-13 * np.abs(A).max())
 
@@ -45,7 +47,7 @@ def test_b_case_i_as_in_errata(trial):
     # b = gamma/(2 pi mu) [0, 0, h B0 sin(psi - theta - phi), -k phi]
     sw = random_swimmer(RNG.uniform(0.5, 2), 0.0)
     q, p = RNG.uniform(-2, 2, size=4), RNG.uniform(-1, 1)
-    _, b = js.assemble(sw, q, p)
+    _, b = assemble(sw, q, p)
     fac = float(sw.gamma / (2 * math.pi * sw.mu))
     expect = fac * np.array([0, 0, float(sw.h_tail * sw.B0) * np.sin(p - q[2] - q[3]),
                              -float(sw.k) * q[3]])
@@ -58,7 +60,7 @@ def test_b_case_iii_as_in_text(trial):
     # A is unchanged.
     sw = random_swimmer(0.0, RNG.uniform(0.5, 2))
     q, p = RNG.uniform(-2, 2, size=4), RNG.uniform(-1, 1)
-    A, b = js.assemble(sw, q, p)
+    A, b = assemble(sw, q, p)
     fac = float(sw.gamma / (2 * math.pi * sw.mu))
     MB = float(sw.h_head * sw.B0) * np.sin(p - q[2])
     np.testing.assert_allclose(b, fac * np.array([0, 0, MB, -float(sw.k) * q[3] - MB]),
@@ -71,8 +73,8 @@ def test_structured_solve_equals_dense_solve():
     for _ in range(10):
         sw = random_swimmer(RNG.uniform(-2, 2), RNG.uniform(-2, 2))
         q, p = RNG.uniform(-3, 3, size=4), RNG.uniform(-1, 1)
-        A, b = js.assemble(sw, q, p)
-        np.testing.assert_allclose(js.rates(sw, q, p), np.linalg.solve(A, b), rtol=1e-11,
+        A, b = assemble(sw, q, p)
+        np.testing.assert_allclose(rates(sw, q, p), np.linalg.solve(A, b), rtol=1e-11,
                                    atol=1e-14)
 
 
@@ -80,9 +82,9 @@ def test_rotation_and_translation_invariance():
     # rotating the whole swimmer and the field by beta rotates the velocities
     sw = random_swimmer(1.3, 0.4)
     q, p, beta = RNG.uniform(-1, 1, size=4), 0.2, 0.7
-    qd = np.asarray(js.rates(sw, q, p))
+    qd = np.asarray(rates(sw, q, p))
     q2 = q + np.array([5.0, -3.0, beta, 0.0])
-    qd2 = np.asarray(js.rates(sw, q2, p + beta))
+    qd2 = np.asarray(rates(sw, q2, p + beta))
     R = np.array([[np.cos(beta), -np.sin(beta)], [np.sin(beta), np.cos(beta)]])
     np.testing.assert_allclose(qd2[:2], R @ qd[:2], atol=1e-13)
     np.testing.assert_allclose(qd2[2:], qd[2:], atol=1e-13)
@@ -94,8 +96,8 @@ def test_reflection_symmetry_behind_the_leading_order():
     sw = random_swimmer(0.8, -0.5)
     for _ in range(5):
         q, p = np.concatenate([[0, 0], RNG.uniform(-1, 1, 2)]), RNG.uniform(-1, 1)
-        qd = np.asarray(js.rates(sw, q, p))
-        qm = np.asarray(js.rates(sw, -q, -p))
+        qd = np.asarray(rates(sw, q, p))
+        qm = np.asarray(rates(sw, -q, -p))
         np.testing.assert_allclose(qm[2:], -qd[2:], atol=1e-14)
         np.testing.assert_allclose(qm[0], qd[0], atol=1e-14)
         np.testing.assert_allclose(qm[1], -qd[1], atol=1e-14)
@@ -106,7 +108,7 @@ def test_power_balance_pointwise():
     sw = random_swimmer(1.1, 0.7)
     for _ in range(5):
         q, p = RNG.uniform(-2, 2, size=4), RNG.uniform(-1, 1)
-        qd = js.rates(sw, q, p)
+        qd = rates(sw, q, p)
         lhs = js.magnetic_power(sw, q, qd, p)
         rhs = js.dissipation(sw, q, qd) + sw.k * q[3] * qd[3]
         np.testing.assert_allclose(lhs, rhs, rtol=1e-12, atol=1e-14)

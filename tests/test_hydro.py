@@ -23,11 +23,8 @@ def rel(a, b):
     return abs(float(a) - float(b)) / abs(float(b))
 
 
-def resistance(model, q):
-    """Generalised resistance ``R`` (N+3, N+3) from the drag's power bilinear form
-    ``-sum_bodies f(u) . v(w)``: symmetric by Lorentz reciprocity, positive definite by
-    dissipation (not so by construction: the forces come from a linear solve)."""
-    ch = model if isinstance(model, js.Chain) else model.chain()
+@jax.jit
+def _resistance(ch, q):
     d = q.shape[0]
 
     def form(u, w):
@@ -36,7 +33,15 @@ def resistance(model, q):
                  + F.M_c * K.thd)
 
     eye = jnp.eye(d)
-    return np.asarray(jax.vmap(lambda u: jax.vmap(lambda w: form(u, w))(eye))(eye))
+    return jax.vmap(lambda u: jax.vmap(lambda w: form(u, w))(eye))(eye)
+
+
+def resistance(model, q):
+    """Generalised resistance ``R`` (N+3, N+3) from the drag's power bilinear form
+    ``-sum_bodies f(u) . v(w)``: symmetric by Lorentz reciprocity, positive definite by
+    dissipation (not so by construction: the forces come from a linear solve). Jitted:
+    one compilation per model structure, not one per operation and shape."""
+    return np.asarray(_resistance(model if isinstance(model, js.Chain) else model.chain(), q))
 
 
 def row(m, aspect):
@@ -80,12 +85,13 @@ def test_pair_mobility_is_continuous_across_its_branches():
 
 def test_grand_mobility_is_symmetric_positive_definite_for_any_configuration():
     rng = np.random.default_rng(0)
+    # jitted: one compilation per number of spheres, not one per operation and shape
+    mobility = jax.jit(lambda x, a: H.grand_mobility(x, a, None, True, 1.3))
     for trial in range(20):
         n = rng.integers(2, 9)
         a = rng.uniform(0.05, 1.0, n)
         x = rng.normal(size=(n, 2)) * rng.choice([0.2, 1.0, 5.0])  # apart, overlapping,
-        M = np.asarray(H.grand_mobility(jnp.asarray(x), jnp.asarray(a),  # nested
-                                        np.arange(n), True, 1.3))
+        M = np.asarray(mobility(jnp.asarray(x), jnp.asarray(a)))  # nested
         assert np.abs(M - M.T).max() < 1e-13 * np.abs(M).max()
         assert np.linalg.eigvalsh(M).min() > 0, trial
 
