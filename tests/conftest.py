@@ -10,7 +10,7 @@
   jax/jaxlib versions, so a stale entry can never be loaded.
 * Compiled programs stay in memory from one test module to the next (a later module that
   calls the same program skips tracing and compiling it) until the worker holds more than
-  ``_MAPS_LIMIT`` memory mappings; then they are dropped after the module. On the CPU, XLA's
+  ``_MAPS_LIMIT`` memory mappings; then they are dropped after the test. On the CPU, XLA's
   LLVM JIT maps a few memory regions per executable and keeps them while the executable is
   cached; a pytest-xdist worker that kept them all would reach the kernel's per-process
   mapping limit (``vm.max_map_count``, 65530 by default), and LLVM then aborts the worker
@@ -86,21 +86,22 @@ if _EVENTS:
             f.write(json.dumps({"test": nodeid, "pid": os.getpid(), **_event_seconds}) + "\n")
 
 
-#: mappings above which the compiled programs are dropped after a module
+#: mappings above which the compiled programs are dropped after a test (a quarter of the
+#: kernel's default limit, 65530, is far more than any one test adds)
 _MAPS_LIMIT = int(os.environ.get("JAXSWIM_TEST_MAPS_LIMIT", "25000"))
 
 
-@pytest.fixture(autouse=True, scope="module")
+@pytest.fixture(autouse=True)
 def _release_compiled_programs(request):
     yield
-    before = _mappings()
+    before = _mappings()  # about 5 ms
     if before > _MAPS_LIMIT:
         jax.clear_caches()
         gc.collect()
     log = os.environ.get("JAXSWIM_TEST_MAPS")  # diagnostics: a file to append counts to
     if log:
         with open(log, "a") as f:
-            f.write(f"{os.getpid()} {request.module.__name__} {before} {_mappings()}\n")
+            f.write(f"{os.getpid()} {request.node.nodeid} {before} {_mappings()}\n")
 
 
 #: Tests moved to the slow tier for their cost: each took 14 s or more on this project's
