@@ -86,8 +86,8 @@ if _EVENTS:
             f.write(json.dumps({"test": nodeid, "pid": os.getpid(), **_event_seconds}) + "\n")
 
 
-#: mappings above which the compiled programs are dropped after a test (a quarter of the
-#: kernel's default limit, 65530, is far more than any one test adds)
+#: mappings above which the compiled programs are dropped after a test: well under the
+#: kernel's default limit, 65530 (the most one file added in the default suite was 4926)
 _MAPS_LIMIT = int(os.environ.get("JAXSWIM_TEST_MAPS_LIMIT", "25000"))
 
 
@@ -216,8 +216,7 @@ GROUPS = {
 
 
 def _group(item):
-    """The item's group: its own (by node id), its file's, or its file."""
-    return GROUPS.get(item.nodeid, GROUPS.get(item.path.name, item.path.name))
+    return GROUPS.get(item.path.name, item.path.name)
 
 
 def pytest_configure(config):
@@ -231,12 +230,10 @@ def pytest_configure(config):
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
-    seconds = {}
+    seconds = {}  # by group
     for name in {item.path.name for item in items}:
         group = GROUPS.get(name, name)
         seconds[group] = seconds.get(group, 0) + FILE_SECONDS.get(name, 0)
-    for item in items:  # a group of single items (a documentation page)
-        seconds.setdefault(_group(item), 0)
     for item in items:
         if item.nodeid in SLOW_TIER:
             item.add_marker(pytest.mark.slow)
