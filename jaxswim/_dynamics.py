@@ -34,6 +34,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import _config
 from ._chain import Chain, as_chain
@@ -78,14 +79,23 @@ def _torque_factor(psi_t, beta):
     return psi_t[1] * jnp.cos(beta) - psi_t[0] * jnp.sin(beta)
 
 
+#: the signs of ``e_z x a = (-a_y, a_x)`` on the reversed components ``(a_y, a_x)``. The
+#: 2-vector products are written with a reversal (one operation each) rather than component
+#: by component: the component slices and their transposes (pads) made a tenth of the
+#: program under the leading order's nested derivatives, and every equation costs tracing
+#: and compiling time (docs/benchmarks.md, "Start-up"); a reversal fuses like the slices, so
+#: the compiled loops run as fast (a product with a 2x2 matrix did not: 26% slower)
+_PERP_SIGN = np.array([-1.0, 1.0])
+
+
 def _cross(a, b):
-    """z-component of ``a x b`` for 2-vectors along the last axis."""
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    """z-component of ``a x b = a . (-e_z x b)`` for 2-vectors along the last axis."""
+    return -jnp.sum(a * _perp(b), axis=-1)
 
 
 def _perp(a):
     """``e_z x a`` (rotation by +90 degrees) along the last axis."""
-    return jnp.stack([-a[..., 1], a[..., 0]], axis=-1)
+    return jnp.flip(a, axis=-1) * _PERP_SIGN
 
 
 def _cumsum(x):

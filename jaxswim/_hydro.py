@@ -168,21 +168,31 @@ def pair_coefficients(R, ai, aj):
     tensor), overlapping (``|ai - aj| < R < ai + aj``) and one inside the other. Continuous
     across both boundaries.
     """
-    s2 = ai**2 + aj**2
-    far = (1 / (8 * math.pi * R) * (1 + s2 / (3 * R**2)),
-           1 / (8 * math.pi * R) * (1 - s2 / R**2),
-           -1 / (16 * math.pi * R**3),
-           1 / (8 * math.pi * R**2))
+    # the powers of R, ai, aj formed once (each ``**`` is a primitive whose derivatives of
+    # every order the leading order's nested differentiation would expand separately)
+    R2 = R * R
+    R3 = R2 * R
+    a2, b2 = ai * ai, aj * aj
+    s2 = a2 + b2
+    inv8R = 1 / (8 * math.pi * R)
+    far = (inv8R * (1 + s2 / (3 * R2)),
+           inv8R * (1 - s2 / R2),
+           -1 / (16 * math.pi * R3),
+           inv8R / R)
     d = ai - aj
-    close_t = 1 / (6 * math.pi * ai * aj * 32 * R**3)
-    close_r = 1 / (8 * math.pi * ai**3 * aj**3 * 64 * R**3)
-    cA = (5 * R**6 - 27 * R**4 * s2 + 32 * R**3 * (ai**3 + aj**3)
-          - 9 * R**2 * (ai**2 - aj**2) ** 2 - d**4 * (ai**2 + 4 * ai * aj + aj**2))
-    close = (close_t * (16 * R**3 * (ai + aj) - (d**2 + 3 * R**2) ** 2),
-             close_t * 3 * (d**2 - R**2) ** 2,
+    d2 = d * d
+    close_t = 1 / (6 * math.pi * ai * aj * 32 * R3)
+    close_r = 1 / (8 * math.pi * (a2 * ai) * (b2 * aj) * 64 * R3)
+    cA = (R2 * (R2 * (5 * R2 - 27 * s2) + 32 * R * (a2 * ai + b2 * aj) - 9 * (a2 - b2) ** 2)
+          - d2 * d2 * (s2 + 4 * ai * aj))
+    sq = d2 + 3 * R2
+    dR = d2 - R2
+    ajR = aj - R
+    close = (close_t * (16 * R3 * (ai + aj) - sq * sq),
+             close_t * 3 * (dR * dR),
              close_r * cA,
-             (aj - ai + R) ** 2 * (ai**2 + 2 * ai * (aj + R) - 3 * (aj - R) ** 2)
-             / (16 * math.pi * aj**3 * ai * 8 * R**2))
+             (aj - ai + R) ** 2 * (a2 + 2 * ai * (aj + R) - 3 * (ajR * ajR))
+             / (16 * math.pi * (b2 * aj) * ai * 8 * R2))
     big = jnp.maximum(ai, aj)
     inside = (1 / (6 * math.pi * big), jnp.zeros_like(R), 1 / (8 * math.pi * big**3),
               jnp.zeros_like(R))
@@ -221,6 +231,18 @@ def grand_mobility(x, a, body, interacting: bool, mu):
                              axis=-1)  # omega_i from F_j: (u_j from T_i)^T
     blocks = jnp.concatenate([top, bottom], axis=-2)  # (n, n, 3, 3)
     return jnp.transpose(blocks, (0, 2, 1, 3)).reshape(3 * n, 3 * n) / mu
+
+
+def spd_solve(M, b):
+    """``M^-1 b`` for a symmetric positive definite ``M`` (n, n), ``b`` (n,) or (n, k).
+
+    Cholesky, differentiated implicitly (``lax.custom_linear_solve``): the tangent is
+    ``M^-1 (b' - M' x)``, one more solve with the same factor, to every order, instead of the
+    derivative of the factorisation itself (a program several times larger under the nested
+    forward and reverse derivatives of the leading order and its gradient)."""
+    factor = jsl.cho_factor(jax.lax.stop_gradient(M), lower=True)
+    return jax.lax.custom_linear_solve(lambda x: M @ x, b,
+                                       lambda _, y: jsl.cho_solve(factor, y), symmetric=True)
 
 
 def bead_layout(links: int, beads: int):
@@ -290,7 +312,7 @@ def _bead_drag(ch, hyd, beads, start, t_hat, n_hat, centre, betad, xd, r_c, v_c,
     M, keep = _swimmer_mobility(ch, hyd, r_c, xb, a, link)
     U = jnp.concatenate([jnp.concatenate([v_c, thd[None]]),
                          jnp.concatenate([ub, betad[link][:, None]], axis=1).reshape(-1)])
-    W = -jsl.cho_solve(jsl.cho_factor(M, lower=True), U).reshape(-1, 3)  # M is SPD
+    W = -spd_solve(M, U).reshape(-1, 3)
     f_c, M_c = keep * W[0, :2], keep * W[0, 2]
     F, T = W[1:, :2], W[1:, 2]
     arm = xb - centre[link]
@@ -323,7 +345,7 @@ def frame_resistance(ch, phi, beads: int | None = None):
                       jnp.stack([zero, zero, zero, zero, one, arm * n_hat[1]], -1),
                       jnp.stack([zero, zero, zero, zero, zero, one], -1)], axis=1)
     K = jnp.concatenate([keep * jnp.eye(3, 6), tail.reshape(3 * m, 6)], axis=0)
-    return K.T @ jsl.cho_solve(jsl.cho_factor(M, lower=True), K)
+    return K.T @ spd_solve(M, K)
 
 
 def _row_mobility(h, m: int, a, mu):

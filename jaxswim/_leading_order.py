@@ -189,9 +189,12 @@ def _leading_order_jit(sw: Chain) -> LeadingOrder:
         d1 = lambda s: jax.jvp(fun, (z0 + s * u,), (u,))[1]  # noqa: E731
         return jax.jvp(d1, (0.0,), (1.0,))[1]
 
-    pair = lambda z: second(jnp.real(z)) + second(jnp.imag(z))  # noqa: E731
     both = jnp.stack([z_hat, z_hat * jnp.exp(1j)])  # the phase turned: the same means
-    terms = jnp.sum(jax.vmap(jax.vmap(pair))(both), axis=1)  # (2, 3)
+    # every direction's real and imaginary part through one vmapped ``second`` (traced once:
+    # the program's size, hence its tracing and compiling, is that of one second derivative)
+    parts = jnp.stack([jnp.real(both), jnp.imag(both)])  # (2, 2, K, 2N + 3)
+    each = jax.vmap(second)(parts.reshape(-1, parts.shape[-1]))  # one vmap: less to trace
+    terms = jnp.sum(each.reshape(parts.shape[:-1] + (3,)), axis=(0, 2))  # (2, 3)
     V, P, P_diss = 0.25 * terms[0]
     V_error = 0.25 * jnp.abs(terms[1, 0] - terms[0, 0])
     status = jnp.where(jnp.abs(V) <= 10 * V_error, RESULTS.imprecise,

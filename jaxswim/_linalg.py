@@ -11,13 +11,19 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+
+
+#: the adjugate of a 2x2 matrix is ``M`` reversed in both axes, transposed, times these signs
+#: (exact; two cheap operations in place of eight component slices: less to trace and to
+#: differentiate)
+_ADJ_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])
 
 
 def solve2(M, v):
     """Solve a 2x2 system by Cramer's rule. ``M`` (2, 2), ``v`` (2,) or (2, k)."""
     det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
-    inv = jnp.stack([jnp.stack([M[1, 1], -M[0, 1]]), jnp.stack([-M[1, 0], M[0, 0]])]) / det
-    return inv @ v
+    return ((jnp.flip(M, (0, 1)).T * _ADJ_SIGN) / det) @ v
 
 
 def inverse(M):

@@ -287,6 +287,14 @@ def _coefficient_starts(K, sel, constraint, n_starts, seed):
     return starts, kinds
 
 
+def iteration_limit(max_iterations, n: int) -> int:
+    """SLSQP's iteration limit for ``n`` variables: ``max_iterations``, or by default
+    (``None``) 200, or 10 per variable where that is more (a quasi-Newton method gains its
+    curvature one direction per iteration: the 16-link profiles with a 5-harmonic waveform
+    needed 231)."""
+    return max(200, 10 * int(n)) if max_iterations is None else int(max_iterations)
+
+
 def _run_slsqp(vg, args, x0, K, sel, constraint, llo, lhi, max_iterations, ftol, lock,
                groups=(), ratio=(0.1, 10.0)):
     """SLSQP (:func:`jaxswim._solver.slsqp`) from ``x0 = (c, log p, y)`` (coefficients where
@@ -332,7 +340,7 @@ def _run_slsqp(vg, args, x0, K, sel, constraint, llo, lhi, max_iterations, ftol,
 def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, constraint="peak",
                       actuation="direction", parity="all", model="leading-order",
                       epsilon=None, gamma=3.0, fix=None, bounds=None, constants=None,
-                      start=None, n_starts=4, seed=0, max_iterations=200, ftol=1e-12,
+                      start=None, n_starts=4, seed=0, max_iterations=None, ftol=1e-12,
                       sinusoid=True, free=None, bounds_ratio=DEFAULT_RATIO,
                       progress: bool | Callable | None = None,
                       throw=True) -> WaveformResult:
@@ -364,8 +372,10 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
       sinusoid's design, from :func:`~jaxswim.optimize` with the same free parameters; with
       profiles, the uniform filament's).
     - ``n_starts`` (default 4): the sinusoid, the square wave (peak bound) and random
-      shapes (``seed``, default 0); ``max_iterations`` (default 200), ``ftol`` (default
-      1e-12): SLSQP's iteration limit and tolerance on the scaled objective.
+      shapes (``seed``, default 0); ``max_iterations`` (default ``None``: 200, or 10 per
+      variable of the problem where that is more: a quasi-Newton method builds its
+      curvature one direction per iteration), ``ftol`` (default 1e-12): SLSQP's iteration
+      limit and tolerance on the scaled objective.
     - ``sinusoid``: also solve the ``K = 1`` problem for the reference ``gain`` (default
       True).
     - ``free``, ``bounds_ratio``: with a filament, per-link profiles (and any of ``sp, mn,
@@ -388,6 +398,8 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
     _check_choice("parity", parity, PARITIES)
     _check_choice("objective", objective, OBJECTIVES)
     for k, v in (("n_starts", n_starts), ("max_iterations", max_iterations)):
+        if k == "max_iterations" and v is None:
+            continue
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
             raise ValueError(f"{k} must be a positive integer; got {k}={v!r}")
     for k, v in (("sinusoid", sinusoid), ("throw", throw)):
@@ -494,10 +506,12 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         args = base + (jnp.asarray(abs(f0)),)
         runs = []
         for i, c0 in enumerate(cs):
+            x0 = np.concatenate([c0, x_body])
+            iters = iteration_limit(max_iterations, x0.size)
             try:
                 x, code, message, nit, evals = _run_slsqp(
-                    vg, args, np.concatenate([c0, x_body]), K, sel, constraint, llo, lhi,
-                    max_iterations, ftol, lock, groups, ratio)
+                    vg, args, x0, K, sel, constraint, llo, lhi, iters, ftol, lock, groups,
+                    ratio)
             except KeyboardInterrupt:
                 if not runs:
                     raise

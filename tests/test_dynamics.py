@@ -129,3 +129,20 @@ def test_vector_field_jit_vmap_grad():
     h = 1e-6
     fd = (phidot(10 + h) - phidot(10 - h)) / (2 * h)
     np.testing.assert_allclose(g, fd, rtol=1e-7)
+
+
+def test_plane_vector_helpers_are_the_component_formulas():
+    """``_cross``, ``_perp`` and ``solve2`` are written as small matrix products (fewer
+    equations to trace under nested derivatives); they equal the component formulas to
+    rounding, and ``solve2`` solves its system."""
+    from jaxswim._dynamics import _cross, _perp
+    from jaxswim._linalg import solve2
+    a, b = RNG.normal(size=(7, 2)), RNG.normal(size=(7, 2))
+    cross = jax.jit(_cross)(jnp.asarray(a), jnp.asarray(b))
+    ref = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    assert np.abs(np.asarray(cross) - ref).max() <= 4e-16 * np.abs(a * b[:, ::-1]).sum(1).max()
+    assert np.array_equal(np.asarray(jax.jit(_perp)(jnp.asarray(a))),
+                          np.stack([-a[:, 1], a[:, 0]], 1))
+    M, v = RNG.normal(size=(2, 2)), RNG.normal(size=(2, 3))
+    x = np.asarray(jax.jit(solve2)(jnp.asarray(M), jnp.asarray(v)))
+    assert np.abs(M @ x - v).max() < 1e-13 * np.abs(v).max() * np.linalg.cond(M)

@@ -83,6 +83,55 @@ def test_pair_mobility_is_continuous_across_its_branches():
     assert tR == pytest.approx((3 * R / (32 * a)) / (6 * math.pi * a), rel=1e-14)
 
 
+def _zuk_exact(R, ai, aj):
+    """Zuk et al.'s (2014) pair coefficients as printed (docs/theory/hydrodynamics.md), in
+    exact rational arithmetic, over ``pi``, with each one's condition scale: the sum of the
+    absolute values of its terms (a rounding bound is a few ulps of it)."""
+    from fractions import Fraction as Q
+    R, a, b = Q(R), Q(ai), Q(aj)
+    s2, d = a * a + b * b, a - b
+    if R >= a + b:
+        vals = [(1 + s2 / (3 * R**2)) / (8 * R), (1 - s2 / R**2) / (8 * R),
+                -1 / (16 * R**3), 1 / (8 * R**2)]
+        terms = [(1 + s2 / (3 * R**2)) / (8 * R), (1 + s2 / R**2) / (8 * R),
+                 1 / (16 * R**3), 1 / (8 * R**2)]
+    elif R <= abs(d):
+        big = max(a, b)
+        vals = [1 / (6 * big), Q(0), 1 / (8 * big**3), Q(0)]
+        terms = [abs(v) for v in vals]
+    else:
+        ct, cr = 1 / (6 * a * b * 32 * R**3), 1 / (8 * a**3 * b**3 * 64 * R**3)
+        cA = [5 * R**6, -27 * R**4 * s2, 32 * R**3 * (a**3 + b**3),
+              -9 * R**2 * (a * a - b * b) ** 2, -d**4 * (a * a + 4 * a * b + b * b)]
+        cc = 1 / (16 * b**3 * a * 8 * R**2)
+        vals = [ct * (16 * R**3 * (a + b) - (d * d + 3 * R**2) ** 2),
+                ct * 3 * (d * d - R**2) ** 2, cr * sum(cA),
+                cc * (b - a + R) ** 2 * (a * a + 2 * a * (b + R) - 3 * (b - R) ** 2)]
+        terms = [ct * (16 * R**3 * (a + b) + (d * d + 3 * R**2) ** 2),
+                 ct * 3 * (d * d + R**2) ** 2, cr * sum(abs(t) for t in cA),
+                 cc * (b - a + R) ** 2 * (a * a + 2 * a * (b + R) + 3 * (b - R) ** 2)]
+    return [float(v) / math.pi for v in vals], [float(t) / math.pi for t in terms]
+
+
+def test_pair_mobility_is_zuks_formulas_to_rounding():
+    """Against the printed formulas in exact arithmetic (an independent evaluation: the
+    code forms the powers once and nests the polynomial), in all three branches: within a
+    small multiple of the rounding of the formula's own terms (the overlapping rotation
+    coefficient cancels to 1e-11 of its value near the nested boundary, in either form)."""
+    rng = np.random.default_rng(3)
+    ai, aj = rng.uniform(0.01, 2, 600), rng.uniform(0.01, 2, 600)
+    R = rng.uniform(0.001, 4.5, 600)
+    got = np.asarray(jax.jit(H.pair_coefficients)(jnp.asarray(R), jnp.asarray(ai),
+                                                  jnp.asarray(aj)))
+    branches = set()
+    for k in range(R.size):
+        vals, terms = _zuk_exact(R[k], ai[k], aj[k])
+        branches.add((R[k] >= ai[k] + aj[k], R[k] <= abs(ai[k] - aj[k])))
+        for c in range(4):
+            assert abs(got[c, k] - vals[c]) <= 64 * 2.0**-52 * terms[c], (k, c)
+    assert len(branches) == 3
+
+
 def test_grand_mobility_is_symmetric_positive_definite_for_any_configuration():
     rng = np.random.default_rng(0)
     # jitted: one compilation per number of spheres, not one per operation and shape
@@ -94,6 +143,27 @@ def test_grand_mobility_is_symmetric_positive_definite_for_any_configuration():
         M = np.asarray(mobility(jnp.asarray(x), jnp.asarray(a)))  # nested
         assert np.abs(M - M.T).max() < 1e-13 * np.abs(M).max()
         assert np.linalg.eigvalsh(M).min() > 0, trial
+
+
+def test_spd_solve_derivatives_are_those_of_the_solve():
+    """The implicitly differentiated Cholesky solve: value, first and second derivatives in
+    the matrix and the right-hand side equal those of ``jnp.linalg.solve`` (LU,
+    differentiated through its factorisation), and the tangent is one more solve."""
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(6, 6))
+    M0 = jnp.asarray(A @ A.T + 6 * np.eye(6))
+    dM = jnp.asarray(rng.normal(size=(6, 6)))
+    dM = dM + dM.T
+    b = jnp.asarray(rng.normal(size=(6, 2)))
+    f = lambda s, fn: fn(M0 + s * dM, b * (1 + s))  # noqa: E731
+    d1 = lambda s, fn: jax.jvp(lambda t: f(t, fn), (s,), (1.0,))[1]  # noqa: E731
+    d2 = lambda s, fn: jax.jvp(lambda t: d1(t, fn), (s,), (1.0,))[1]  # noqa: E731
+    for order in (f, d1, d2):
+        ours, ref = order(0.1, H.spd_solve), order(0.1, jnp.linalg.solve)
+        assert np.abs(ours - ref).max() < 1e-12 * np.abs(ref).max()
+    g = jax.grad(lambda m: jnp.sum(H.spd_solve(m, b) ** 2))(M0)
+    g_ref = jax.grad(lambda m: jnp.sum(jnp.linalg.solve(m, b) ** 2))(M0)
+    assert np.abs(g - g_ref).max() < 1e-12 * np.abs(g_ref).max()
 
 
 # ------------------------------------------------------------------ 2. reciprocity

@@ -287,3 +287,14 @@ def test_cli_waveform_json():
         assert key in out
     assert len(out["waveform"]["a"]) == len(out["waveform"]["b"]) == 3
     assert abs(out["gain"] - 1.0) < 1e-8 and "V" in out["sinusoid"]
+
+
+def test_slsqp_iteration_limit_grows_with_the_variables():
+    """The default limit is 200, or 10 per variable where that is more (the 16-link profiles
+    with a 5-harmonic waveform need more than 200: docs/guides/profiles.md); a given limit is
+    kept, and a bad one is refused by name."""
+    from jaxswim._waveforms import iteration_limit
+    assert iteration_limit(None, 13) == 200 and iteration_limit(None, 20) == 200
+    assert iteration_limit(None, 45) == 450 and iteration_limit(50, 45) == 50
+    with pytest.raises(ValueError, match="max_iterations must be a positive integer"):
+        js.optimize_waveform("V", "i", harmonics=2, max_iterations=0)
