@@ -17,10 +17,14 @@ leading order's nested derivatives multiply. Each program is measured in a fresh
 Counted: the equations of the jaxpr, nested ones included; the seconds of ``make_jaxpr``
 (tracing) and of lowering plus compiling (``jit(...).lower(...).compile()``, no cache).
 
-    python benchmarks/program_size.py [--against REV]
+    python benchmarks/program_size.py [--against REV] [--engine ROUNDS]
 
 writes ``results/program_size.json`` and prints a markdown table. With ``--against``,
-``REV`` is checked out in a temporary git worktree and measured by the same code.
+``REV`` is checked out in a temporary git worktree and measured by the same code. With
+``--engine``, a smaller program must not be a slower one: the compiled steady-state engine's
+rate (``steady_state_batch``, warm: 4096 designs of the paper's swimmer, median of 5 calls;
+256 of the 16-link filament, median of 3) is measured in fresh processes, alternating
+between the trees, ``ROUNDS`` times each.
 """
 
 from __future__ import annotations
@@ -99,17 +103,51 @@ def measure(program: str) -> dict:
                 lower_compile_s=round(compile_s, 2))
 
 
+def engine_rate() -> dict:
+    """Designs per second of the warm steady-state engine, in this process."""
+    import statistics
+
+    import numpy as np
+
+    import jaxswim as js
+
+    rng = np.random.default_rng(0)
+    n = 4096
+    omega = np.exp(rng.uniform(np.log(0.05), np.log(2.0), n))
+    alpha, delta = np.exp(rng.uniform(0.0, np.log(30.0), n)), rng.uniform(0.5, 5.0, n)
+    sp, mn = rng.uniform(1.0, 10.0, 256), rng.uniform(0.5, 8.0, 256)
+    out = {}
+    for name, size, reps, call in (
+            ("paper swimmer", n, 5,
+             lambda: js.steady_state_batch("i", omega, alpha, delta, 3.0, 0.4)),
+            ("16-link filament", 256, 3,
+             lambda: js.steady_state_batch(js.Filament(16), sp=sp, mn=mn, delta=10.0,
+                                           epsilon=0.3))):
+        call()
+        times = []
+        for _ in range(reps):
+            t = time.perf_counter()
+            call()
+            times.append(time.perf_counter() - t)
+        out[name] = round(size / statistics.median(times), 1)
+    return out
+
+
+def _child(root: str, expr: str) -> dict:
+    env = dict(os.environ, PYTHONPATH=root, JAX_COMPILATION_CACHE_DIR="",
+               JAXSWIM_CACHE_DIR="off", OPENBLAS_NUM_THREADS="1")
+    code = (f"import sys, json; sys.path.insert(0, {HERE!r}); import program_size as p; "
+            f"print(json.dumps({expr}))")
+    res = subprocess.run([sys.executable, "-c", code], env=env, cwd=root,
+                         capture_output=True, text=True, check=True)
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
 def run_all(root: str) -> list[dict]:
     """Every program, each in a fresh process importing jaxswim from ``root``."""
-    env = dict(os.environ, PYTHONPATH=root, JAX_COMPILATION_CACHE_DIR="",
-               JAXSWIM_CACHE_DIR="off")
     out = []
     for program in PROGRAMS:
-        code = (f"import sys, json; sys.path.insert(0, {HERE!r}); import program_size as p; "
-                f"print(json.dumps(p.measure({program!r})))")
-        res = subprocess.run([sys.executable, "-c", code], env=env, cwd=root,
-                             capture_output=True, text=True, check=True)
-        out.append(json.loads(res.stdout.strip().splitlines()[-1]))
+        out.append(_child(root, f"p.measure({program!r})"))
         print(f"  {root}: {out[-1]}", flush=True)
     return out
 
@@ -117,28 +155,48 @@ def run_all(root: str) -> list[dict]:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--against", help="a git revision to measure side by side")
+    ap.add_argument("--engine", type=int, default=0, metavar="ROUNDS",
+                    help="also time the steady-state engine, ROUNDS times per tree")
+    ap.add_argument("--no-programs", action="store_true",
+                    help="skip the program sizes (with --engine: the engine alone)")
     args = ap.parse_args(argv)
     sys.path.insert(0, HERE)
     from _common import machine, source_info
 
-    results = {"machine": machine(), "this": source_info(os.path.join(ROOT, "jaxswim")),
-               "programs": {"this": run_all(ROOT)}}
-    if args.against:
-        with tempfile.TemporaryDirectory() as tmp:
-            tree = os.path.join(tmp, "tree")
-            subprocess.run(["git", "worktree", "add", "--detach", tree, args.against],
-                           cwd=ROOT, check=True, capture_output=True)
-            try:
-                rev = subprocess.run(["git", "rev-parse", args.against], cwd=ROOT,
-                                     capture_output=True, text=True).stdout.strip()
-                results["against"] = {"revision": args.against, "commit": rev}
-                results["programs"]["against"] = run_all(tree)
-            finally:
-                subprocess.run(["git", "worktree", "remove", "--force", tree], cwd=ROOT)
-    path = os.path.join(HERE, "results", "program_size.json")
+    results = {"machine": machine(), "this": source_info(os.path.join(ROOT, "jaxswim"))}
+    with tempfile.TemporaryDirectory() as tmp:
+        trees = {"this": ROOT}
+        if args.against:
+            trees["against"] = os.path.join(tmp, "tree")
+            subprocess.run(["git", "worktree", "add", "--detach", trees["against"],
+                            args.against], cwd=ROOT, check=True, capture_output=True)
+            rev = subprocess.run(["git", "rev-parse", args.against], cwd=ROOT,
+                                 capture_output=True, text=True).stdout.strip()
+            results["against"] = {"revision": args.against, "commit": rev}
+        try:
+            if not args.no_programs:
+                results["programs"] = {k: run_all(t) for k, t in trees.items()}
+            if args.engine:
+                results["engine"] = {k: [] for k in trees}
+                for _ in range(args.engine):  # alternating: a drift of the machine is shared
+                    for k, t in trees.items():
+                        results["engine"][k].append(_child(t, "p.engine_rate()"))
+                        print(f"  engine {k}: {results['engine'][k][-1]}", flush=True)
+        finally:
+            if args.against:
+                subprocess.run(["git", "worktree", "remove", "--force", trees["against"]],
+                               cwd=ROOT)
+    name = "program_size.json" if not args.no_programs else "program_size_engine.json"
+    path = os.path.join(HERE, "results", name)
     with open(path, "w") as f:
         json.dump(results, f, indent=1)
     print(f"wrote {path}\n")
+    if args.engine:
+        for k, runs in results["engine"].items():
+            print(f"engine, {k}: " + "; ".join(
+                f"{m} {', '.join(str(r[m]) for r in runs)} designs/s" for m in runs[0]))
+    if args.no_programs:
+        return
     cols = ["this"] + (["against"] if args.against else [])
     head = "| program | " + " | ".join(
         f"{c}: equations | trace s | compile s" for c in cols) + " |"
