@@ -65,33 +65,32 @@ def measure(program: str) -> dict:
     from jaxswim._design import PaperCase
 
     model, what = program.split()
-    if model == "case-i":
-        def chain(x):
-            return PaperCase.chain_of_case(0, {"omega": x[0], "alpha": x[1], "delta": x[2],
-                                               "gamma": 3.0, "epsilon": 0.0})
-        x = jnp.array([0.5, 10.0, 2.0])
-    else:
-        fam = (js.Filament(8) if model == "filament-8"
-               else js.Filament(3, js.Hydrodynamics("beads", beads=3)))
+    body = {"sp": 3.0, "mn": 2.0, "delta": 10.0}
 
-        def chain(x):
-            return fam.chain({"sp": x[0], "mn": x[1], "delta": x[2], "mh": 0.0,
-                              "kappa0": 2.0, "gamma": 3.0, "epsilon": 0.0})
-        x = jnp.array([3.0, 2.0, 10.0])
+    def leading(chain):  # every objective the optimiser can pick, at the leading order
+        lo = js.leading_order(chain)
+        return lo.V + lo.eta + lo.X
 
-    def V(x):
-        lo = js.leading_order(chain(x))
-        return lo.V + lo.eta + lo.X  # every objective the optimiser can pick
+    def filament(fam):
+        return lambda x: leading(fam.chain({"sp": x[0], "mn": x[1], "delta": x[2], "mh": 0.0,
+                                            "kappa0": 2.0, "gamma": 3.0, "epsilon": 0.0}))
 
-    if model == "space-4":
-        x = jnp.array([2.5, 97.65625, 1.2])
+    def space(x):
+        ch = js.Filament(4).chain({"sp": x[0], "mn": 0.0, "mh": x[1], "delta": 9.28,
+                                   "kappa0": 2.0, "gamma": 3.0, "epsilon": 0.0})
+        ss = js.steady_state_in_space(ch, js.RotatingField(1.0, 1.0, x[2]))
+        return ss.V + ss.eta
 
-        def V(x):
-            ch = js.Filament(4).chain({"sp": x[0], "mn": 0.0, "mh": x[1], "delta": 9.28,
-                                       "kappa0": 2.0, "gamma": 3.0, "epsilon": 0.0})
-            ss = js.steady_state_in_space(ch, js.RotatingField(1.0, 1.0, x[2]))
-            return ss.V + ss.eta
-
+    V, x = {
+        "case-i": (lambda x: leading(PaperCase.chain_of_case(
+            0, {"omega": x[0], "alpha": x[1], "delta": x[2], "gamma": 3.0, "epsilon": 0.0})),
+            [0.5, 10.0, 2.0]),
+        "filament-8": (filament(js.Filament(8)), list(body.values())),
+        "beads-3": (filament(js.Filament(3, js.Hydrodynamics("beads", beads=3))),
+                    list(body.values())),
+        "space-4": (space, [2.5, 97.65625, 1.2]),
+    }[model]
+    x = jnp.array(x)
     fn = V if what == "V" else jax.grad(V)
     t = time.perf_counter()
     jaxpr = jax.make_jaxpr(fn)(x)
@@ -104,12 +103,12 @@ def measure(program: str) -> dict:
 
 
 def engine_rate() -> dict:
-    """Designs per second of the warm steady-state engine, in this process."""
-    import statistics
-
+    """Designs per second of the warm steady-state engine, in this process (medians of
+    :func:`_common.timed`)."""
     import numpy as np
 
     import jaxswim as js
+    from _common import timed
 
     rng = np.random.default_rng(0)
     n = 4096
@@ -123,13 +122,7 @@ def engine_rate() -> dict:
             ("16-link filament", 256, 3,
              lambda: js.steady_state_batch(js.Filament(16), sp=sp, mn=mn, delta=10.0,
                                            epsilon=0.3))):
-        call()
-        times = []
-        for _ in range(reps):
-            t = time.perf_counter()
-            call()
-            times.append(time.perf_counter() - t)
-        out[name] = round(size / statistics.median(times), 1)
+        out[name] = round(size / timed(call, reps)[0], 1)
     return out
 
 
