@@ -52,9 +52,29 @@ class Trajectory(eqx.Module):
     stats: dict
 
 
-def default_solver():
-    """Kvaerno5: a stiff-safe 5th-order ESDIRK; accurate and robust at small alpha."""
-    return diffrax.Kvaerno5()
+#: the tightest tolerances given to the implicit stages' chord solve (relative, absolute)
+ROOT_TOL_FLOOR = (1e-10, 1e-12)
+
+
+def default_solver(controller=None):
+    """Kvaerno5: a stiff-safe 5th-order ESDIRK; accurate and robust at small alpha.
+
+    Its stages' chord solve takes the tolerances of ``controller`` (a
+    ``diffrax.PIDController``), but none tighter than ``ROOT_TOL_FLOOR``. The solve stops
+    when its remaining error is below 1e-2 of its tolerance, so at the floor the stages are
+    exact to ~1e-12 relative; asked for more (diffrax's default copies the controller's
+    rtol 1e-12 / atol 1e-14 of :func:`shooting_steady_state`), the chord iteration meets
+    round-off, fails, and every failure rejects the step: a 12-link filament at epsilon 0.8
+    then spent its 200000 steps inside one period (117290 of them rejected); with the floor
+    it takes 2581 (25 rejected). At or above the floor (:func:`simulate`'s defaults) the
+    solver is diffrax's default one."""
+    rtol, atol = getattr(controller, "rtol", None), getattr(controller, "atol", None)
+    if (not all(isinstance(v, (int, float)) for v in (rtol, atol))
+            or (rtol >= ROOT_TOL_FLOOR[0] and atol >= ROOT_TOL_FLOOR[1])):
+        return diffrax.Kvaerno5()
+    return diffrax.Kvaerno5(root_finder=diffrax.VeryChord(
+        rtol=max(rtol, ROOT_TOL_FLOOR[0]), atol=max(atol, ROOT_TOL_FLOOR[1]),
+        norm=controller.norm))
 
 
 def default_controller(rtol=1e-10, atol=1e-12):
@@ -84,8 +104,8 @@ def simulate(model, t1, *, t0=0.0, q0=None, ts=None, solver=None,
     _config.ensure_x64()
     sw = single_design(model, "simulate")
     nq = sw.links + 3
-    solver = default_solver() if solver is None else solver
     controller = default_controller() if stepsize_controller is None else stepsize_controller
+    solver = default_solver(controller) if solver is None else solver
     adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
     q0 = jnp.zeros(nq) if q0 is None else jnp.asarray(q0, jnp.float64)
     if q0.shape != (nq,):
@@ -158,7 +178,9 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
     ``newton_not_converged``, ``integrator_failed`` or ``nonfinite``; ``imprecise`` when
     ``V_error`` (the change of V when that last period is integrated at 1000x looser
     tolerances) exceeds ``1e-3 |V|``. ``throw``: raise on
-    failure (default) or return the status, as for :func:`~jaxswim.steady_state`. Defaults: Kvaerno5 at rtol 1e-12, atol 1e-14.
+    failure (default) or return the status, as for :func:`~jaxswim.steady_state`. Defaults:
+    Kvaerno5 at rtol 1e-12, atol 1e-14, its stages solved to 1e-10 / 1e-12
+    (``default_solver``).
     A reference for tests and benchmarks, not the fast engine.
 
     **Start and attractor:** ``start`` is ``'leading-order'`` (the default: the orbit of the
@@ -189,9 +211,9 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
     for k, v in (("max_steps", max_steps), ("newton_iterations", newton_iterations)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
             raise ValueError(f"{k} must be a positive integer; got {k}={v!r}")
-    solver = default_solver() if solver is None else solver
     controller = (default_controller(1e-12, 1e-14) if stepsize_controller is None
                   else stepsize_controller)
+    solver = default_solver(controller) if solver is None else solver
     if not isinstance(throw, bool):
         raise ValueError(f"throw must be True or False; got throw={throw!r}")
     _check_periods("transient_periods", transient_periods)
