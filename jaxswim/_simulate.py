@@ -52,29 +52,30 @@ class Trajectory(eqx.Module):
     stats: dict
 
 
-#: the tightest tolerances given to the implicit stages' chord solve (relative, absolute)
-ROOT_TOL_FLOOR = (1e-10, 1e-12)
+#: the smallest absolute tolerance given to the implicit stages' chord solve
+ROOT_ATOL_FLOOR = 1e-13
 
 
 def default_solver(controller=None):
     """Kvaerno5: a stiff-safe 5th-order ESDIRK; accurate and robust at small alpha.
 
     Its stages' chord solve takes the tolerances of ``controller`` (a
-    ``diffrax.PIDController``), but none tighter than ``ROOT_TOL_FLOOR``. The solve stops
-    when its remaining error is below 1e-2 of its tolerance, so at the floor the stages are
-    exact to ~1e-12 relative; asked for more (diffrax's default copies the controller's
-    rtol 1e-12 / atol 1e-14 of :func:`shooting_steady_state`), the chord iteration meets
-    round-off, fails, and every failure rejects the step: a 12-link filament at epsilon 0.8
-    then spent its 200000 steps inside one period (117290 of them rejected); with the floor
-    it takes 2581 (25 rejected). At or above the floor (:func:`simulate`'s defaults) the
-    solver is diffrax's default one."""
+    ``diffrax.PIDController``), but an absolute tolerance no smaller than
+    ``ROOT_ATOL_FLOOR``. The solve stops when its remaining error is below 1e-2 of its
+    tolerance; at :func:`shooting_steady_state`'s atol 1e-14 (diffrax's default copies the
+    controller's) that is below round-off for an angle near zero, the chord iteration
+    fails, and every failure rejects the step. One period of a 12-link filament at
+    epsilon 0.8 then did not finish in 200000 steps (117290 rejected); with the floor it
+    takes 5499 (1738 rejected). The floor is a trade: at 1e-12 the same period took 2581
+    steps, but the shooting power at Table I's stiff corner (case ii, P = 4.5e-9) moved
+    1.0e-9 from the collocation's; at 1e-13 it is 1.0e-10 (7e-12 without a floor). At or
+    above the floor (:func:`simulate`'s defaults) the solver is diffrax's default one."""
     rtol, atol = getattr(controller, "rtol", None), getattr(controller, "atol", None)
     if (not all(isinstance(v, (int, float)) for v in (rtol, atol))
-            or (rtol >= ROOT_TOL_FLOOR[0] and atol >= ROOT_TOL_FLOOR[1])):
+            or atol >= ROOT_ATOL_FLOOR):
         return diffrax.Kvaerno5()
     return diffrax.Kvaerno5(root_finder=diffrax.VeryChord(
-        rtol=max(rtol, ROOT_TOL_FLOOR[0]), atol=max(atol, ROOT_TOL_FLOOR[1]),
-        norm=controller.norm))
+        rtol=rtol, atol=ROOT_ATOL_FLOOR, norm=controller.norm))
 
 
 def default_controller(rtol=1e-10, atol=1e-12):
@@ -179,7 +180,7 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
     ``V_error`` (the change of V when that last period is integrated at 1000x looser
     tolerances) exceeds ``1e-3 |V|``. ``throw``: raise on
     failure (default) or return the status, as for :func:`~jaxswim.steady_state`. Defaults:
-    Kvaerno5 at rtol 1e-12, atol 1e-14, its stages solved to 1e-10 / 1e-12
+    Kvaerno5 at rtol 1e-12, atol 1e-14, its stages solved to atol 1e-13
     (``default_solver``).
     A reference for tests and benchmarks, not the fast engine.
 

@@ -476,19 +476,20 @@ def test_the_stage_solve_is_never_asked_for_more_than_round_off_allows():
     """At shooting's rtol 1e-12 / atol 1e-14 diffrax's default chord solve (the controller's
     tolerances, to 1e-2 of them) meets round-off, and every failed solve rejects a step: one
     period of a 2-link filament at epsilon 0.8 took 3501 steps, 1546 of them rejected (at 12
-    links 200000 steps did not finish the period). The default solver floors the chord
-    tolerances at 1e-10 / 1e-12 (731 steps, 24 rejected, the same state to 1.1e-14); at or
-    above the floor it is diffrax's default."""
-    from jaxswim._simulate import ROOT_TOL_FLOOR, default_controller, default_solver
+    links 200000 steps did not finish the period). The default solver floors the chord's
+    absolute tolerance at 1e-13 (1914 steps, 673 rejected); at or above the floor it is
+    diffrax's default. (That the floor keeps shooting's accuracy: the slow shooting
+    comparisons, e.g. tests/test_steady_state.py at Table I's stiff corner, 1e-9.)"""
+    from jaxswim._simulate import ROOT_ATOL_FLOOR, default_controller, default_solver
 
     tight = diffrax.PIDController(rtol=1e-12, atol=1e-14)
     rf = default_solver(tight).root_finder
-    assert (rf.rtol, rf.atol) == ROOT_TOL_FLOOR == (1e-10, 1e-12)
+    assert (rf.rtol, rf.atol) == (1e-12, ROOT_ATOL_FLOOR) == (1e-12, 1e-13)
     assert default_solver(default_controller()) == diffrax.Kvaerno5()
     tr = js.simulate(js.Chain.filament(2, *FIL, epsilon=0.8), 2 * math.pi,
                      stepsize_controller=tight)
     accepted, rejected = int(tr.stats["num_accepted_steps"]), int(tr.stats["num_rejected_steps"])
-    assert rejected < 0.1 * accepted, (accepted, rejected)
+    assert rejected < 0.6 * accepted, (accepted, rejected)  # 1546 / 1955 without the floor
 
 
 @pytest.mark.parametrize("kwargs,name", [({"sweeps": 0}, "sweeps"), ({"sweeps": 2.5}, "sweeps"),
