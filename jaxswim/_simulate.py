@@ -66,9 +66,10 @@ def default_solver(controller=None):
     controller's) that is below round-off for an angle near zero, the chord iteration
     fails, and every failure rejects the step. One period of a 12-link filament at
     epsilon 0.8 then did not finish in 200000 steps (117290 rejected); with the floor it
-    takes 5499 (1738 rejected). The floor is a trade: at 1e-12 the same period took 2581
-    steps, but the shooting power at Table I's stiff corner (case ii, P = 4.5e-9) moved
-    1.0e-9 from the collocation's; at 1e-13 it is 1.0e-10 (7e-12 without a floor). At or
+    takes 5499 (1738 rejected). The floor is a trade: at 1e-12 (with a relative floor of
+    1e-10 the same period took 2581 steps) the shooting power at Table I's stiff corner
+    (case ii, P = 4.5e-9) moved 1.01e-9 to 1.05e-9 from the collocation's; at 1e-13 it is
+    1.0e-10 (7e-12 without a floor). At or
     above the floor (:func:`simulate`'s defaults) the solver is diffrax's default one."""
     rtol, atol = getattr(controller, "rtol", None), getattr(controller, "atol", None)
     if (not all(isinstance(v, (int, float)) for v in (rtol, atol))
