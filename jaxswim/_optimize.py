@@ -201,10 +201,14 @@ TABLE1_PAPER = {
 def eta_supremum(case="i", gamma=3.0, floors=(1e-6, 1e-7)):
     """Estimate the supremum of the leading-order ``eta`` of ``case``.
 
-    The supremum is approached as ``omega, alpha -> 0`` at a fixed ratio: the bound-limited
-    optimum (:func:`optimize` with ``objective='eta'``, ``throw=False``) with the lower
-    bounds of omega and alpha at each floor (upper bounds 1e3 and 1e4) is extrapolated
-    linearly in the floor to zero, from the last two floors (the deficit is linear in it).
+    The supremum is approached as ``omega, alpha -> 0`` at a fixed ratio, so the optimum
+    with the lower bound of omega at a floor has omega at that floor: at each floor, the
+    optimum over ``alpha, delta`` (:func:`optimize` with ``objective='eta'``,
+    ``throw=False``) with omega fixed there (alpha between the floor and 1e4) is
+    extrapolated linearly in the floor to zero, from the last two floors (the deficit is
+    linear in it). (With omega free too, the optimiser stalls short of the bound once the
+    gain of the last step there, about 4e-9 of eta at the floor 1e-7, is below the
+    objective's rounding: fixing it makes the floor exact.)
 
     **Arguments:**
 
@@ -217,8 +221,8 @@ def eta_supremum(case="i", gamma=3.0, floors=(1e-6, 1e-7)):
     coefficient of ``eta``, in the paper's normalised units of the case) and the
     :class:`OptimizeResult` of each floor, a list.
     """
-    res = [optimize("eta", case, gamma=gamma, throw=False,
-                    bounds={"omega": (fl, 1e3), "alpha": (fl, 1e4)}) for fl in floors]
+    res = [optimize("eta", case, gamma=gamma, throw=False, fix={"omega": fl},
+                    bounds={"alpha": (fl, 1e4)}) for fl in floors]
     (s1, f1), (s2, f2) = [(fl, r.eta) for fl, r in zip(floors[-2:], res[-2:])]
     return f2 + (f2 - f1) * s2 / (s1 - s2), res
 

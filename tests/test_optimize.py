@@ -166,8 +166,11 @@ def test_eta_ascent_direction_and_supremum(eta_opt):
     assert r.eta == pytest.approx(ETA_SUP, rel=1e-5)
     # lowering the bounds raises it further, towards the same limit
     sup, res = js.eta_supremum("i")
-    assert all(x.at_bound == ["omega"] for x in res) and res[1].eta > res[0].eta > paper
-    assert not res[0].supremum  # bounds given by the caller: a constrained optimum
+    # (omega fixed at each floor: the optimum over alpha and delta, interior and converged)
+    assert [x.omega for x in res] == [1e-6, 1e-7] and all(x.converged for x in res)
+    assert all(x.at_bound == [] for x in res) and res[1].eta > res[0].eta > paper
+    assert res[0].omega / res[0].alpha == pytest.approx(r.omega / r.alpha, rel=1e-3)
+    assert not res[0].supremum  # omega fixed by the caller: a constrained optimum
     assert sup == pytest.approx(ETA_SUP, rel=1e-6)
 
 
