@@ -215,7 +215,15 @@ def test_collocation_matches_shooting(eps):
 @pytest.mark.parametrize("n", [4, 12])
 @pytest.mark.parametrize("eps", [0.3, 0.8])
 def test_collocation_matches_shooting_default_solver(n, eps):
-    _check_against_shooting(js.Chain.filament(n, *FIL, epsilon=eps))
+    ch = js.Chain.filament(n, *FIL, epsilon=eps)
+    start = "leading-order"
+    if (n, eps) == (12, 0.8):
+        # From the leading order, Newton takes three period sensitivities here (residuals
+        # 0.034, 5.7e-6, 1e-13), each 134 s on 2 cores; from the collocation's a(0) one, which
+        # must still find the orbit periodic to 1e-11 by its own integration. The other three
+        # cases start from the leading order.
+        start = js.periodic_orbit(ch, 18)[1][0]
+    _check_against_shooting(ch, start=start)
 
 
 @pytest.mark.slow

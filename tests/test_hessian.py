@@ -56,11 +56,13 @@ def test_forward_over_reverse_equals_reverse_over_forward_and_third_derivative()
     fr = np.asarray(jax.jit(jax.jacfwd(jax.jacrev(f)))(x))
     rf = np.asarray(jax.jit(jax.jacrev(jax.jacfwd(f)))(x))
     np.testing.assert_allclose(fr, rf, rtol=1e-10, atol=1e-13 * np.abs(fr).max())
-    # third derivative of V along a direction u: d/ds (u^T H(x + s u) u) at s = 0
+    # third derivative of V along a direction u: d/ds (u^T H(x + s u) u) at s = 0, forward
+    # over forward over reverse (u^T H u as a Hessian-vector product): the same numbers, to
+    # 1e-15, as u^T hessian(V) u and its grad in s, which took 120 s against 45 s cold
     u = jnp.asarray([0.6, -0.3, 0.74])
     V = lambda y: f(y)[0]  # noqa: E731
-    curv = jax.jit(lambda y: u @ jax.hessian(V)(y) @ u)
-    third = float(jax.jit(jax.grad(lambda s: curv(x + s * u)))(0.0))
+    curv = jax.jit(lambda y: jax.jvp(jax.grad(V), (y,), (u,))[1] @ u)
+    third = float(jax.jit(lambda s: jax.jvp(lambda t: curv(x + t * u), (s,), (1.0,))[1])(0.0))
     h = 1e-4
     fd = (float(curv(x + h * u)) - float(curv(x - h * u))) / (2 * h)
     print("third derivative", third, fd)
