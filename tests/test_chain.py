@@ -222,7 +222,7 @@ def test_collocation_matches_shooting_default_solver(n, eps):
         # 0.034, 5.7e-6, 1e-13), each 134 s on 2 cores; from the collocation's a(0) one, which
         # must still find the orbit periodic to 1e-11 by its own integration. The other three
         # cases start from the leading order.
-        start = js.periodic_orbit(ch, 18)[1][0]
+        start = js.periodic_orbit(ch, js.default_nodes(eps))[1][0]  # steady_state's nodes
     _check_against_shooting(ch, start=start)
 
 
