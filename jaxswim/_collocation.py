@@ -680,7 +680,9 @@ def collocation_steady_state(model, config: Collocation | None = None, *,
     for k, v in (("throw", throw), ("stability", stability)):
         if not isinstance(v, bool):
             raise ValueError(f"{k} must be True or False; got {k}={v!r}")
-    return _collocation_jit(sw, config, n, throw, stability)
+    # the check is made outside the compiled program, which the persistent cache can then
+    # store (raise_if_failed)
+    return raise_if_failed(_collocation_jit(sw, config, n, False, stability), throw)
 
 
 @stored("steady-state")

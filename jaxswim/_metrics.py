@@ -143,13 +143,28 @@ def status_code(*, nonfinite, not_converged, under_resolved=False, integrator_fa
 
 
 def raise_if_failed(ss: "SteadyState", throw: bool) -> "SteadyState":
-    """With ``throw``, a runtime error (``eqx.EquinoxRuntimeError`` under ``eqx.filter_jit``)
-    carrying the :class:`RESULTS` message when the status is not ``successful`` (any member
-    of a vmapped batch); otherwise ``ss`` unchanged."""
+    """With ``throw``, an ``eqx.EquinoxRuntimeError`` carrying the :class:`RESULTS` message
+    when the status is not ``successful`` (any member of a batch); otherwise ``ss``
+    unchanged.
+
+    A concrete result (an eager call) is checked here, in Python. A traced one (inside a
+    caller's ``jit``, ``grad`` or ``vmap``) gets the check in its program
+    (``eqx.branched_error_if``, a host callback). So a solver's own compiled program should
+    be built with ``throw=False`` and its result passed here: JAX's persistent compilation
+    cache does not store a program that holds a host callback, so an eager call with the
+    check inside would compile afresh in every process."""
     if not throw:
         return ss
     msgs = [f"steady state ({ss.method}) failed: {RESULTS.message(c) or 'ok'}; "
             "pass throw=False to get the status instead" for c in RESULTS.codes()]
+    if not isinstance(ss.status, jax.core.Tracer):
+        import numpy as np
+
+        codes = np.asarray(ss.status).ravel()
+        bad = codes != RESULTS.successful
+        if np.any(bad):
+            raise eqx.EquinoxRuntimeError(msgs[int(codes[np.argmax(bad)])])
+        return ss
     V = eqx.branched_error_if(ss.V, ss.status != RESULTS.successful, ss.status, msgs)
     return eqx.tree_at(lambda s: s.V, ss, V)
 

@@ -64,7 +64,9 @@ if _EVENTS:
 
     class _CacheLog(logging.Handler):  # the persistent cache's hits and misses, by key
         def emit(self, record):
-            if record.args and len(record.args) == 2:
+            if str(record.msg).startswith("Not writing persistent cache entry"):
+                _event_seconds[f"unwritten {record.args[0] if record.args else '?'}"] += 1
+            elif record.args and len(record.args) == 2:
                 kind = "hit" if "hit" in record.msg else "miss"
                 _event_seconds[f"{kind} {record.args[0]} {record.args[1][-12:]}"] += 1
 

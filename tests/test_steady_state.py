@@ -36,6 +36,29 @@ def test_collocation_matches_shooting(case, design, eps):
         assert rel(getattr(col, k), getattr(sh, k)) < 1e-9, k
 
 
+def test_throw_is_checked_outside_the_compiled_program():
+    """An eager ``steady_state(throw=True)`` runs the very program of ``throw=False`` and
+    checks the status in Python: no second compilation. (A program with the check inside
+    holds a host callback, and JAX's persistent cache stores no such program, so every new
+    process compiled it again; under ``jit`` the check is in the caller's program:
+    test_under_resolved_or_unconverged_is_flagged, slow tier.)"""
+    sw = js.Swimmer.nondimensional("i", 0.5, 10.0, 2.0, 3.0, 0.4)
+    quiet = js.steady_state(sw, throw=False)
+    compiles = []
+
+    def listener(event, secs, **kw):
+        if event.endswith("backend_compile_duration"):
+            compiles.append(kw.get("fun_name"))
+
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        loud = js.steady_state(sw)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+    assert compiles == [] and loud.status_name() == "converged"
+    assert float(loud.V) == float(quiet.V)
+
+
 @pytest.mark.parametrize("case", js.CASES)
 def test_long_integration_from_rest_reaches_the_orbit(case):
     # non-stiff design: the transient dies within a few periods
