@@ -23,7 +23,7 @@ import numpy as np
 from . import _lazy
 from . import _config
 from ._chain import as_chain, single_design
-from ._dynamics import angle_rates, psi, vector_field
+from ._dynamics import angle_rates, angle_rates_and_jacobian, psi, vector_field
 from ._leading_order import first_order_orbit
 from ._metrics import RESULTS, SteadyState, make_steady_state, raise_if_failed, status_code
 
@@ -434,9 +434,45 @@ TRANSIENT_RTOL, TRANSIENT_ATOL = 1e-7, 1e-9
 TRANSIENT_STEPS_PER_PERIOD = 20_000
 
 
+#: ``|lambda|_max T`` (the fastest rate of the angle dynamics at rest times the period) up
+#: to which a transient is integrated by an explicit solver (:func:`transient_solvers`)
+EXPLICIT_STIFFNESS = 1e4
+
+
+@eqx.filter_jit
+def _rest_jacobian(sw):
+    return angle_rates_and_jacobian(sw, jnp.zeros(sw.links + 1), psi(sw, 0.0))[1]
+
+
+def stiffness(model) -> float:
+    """``max |eig(df/da)| T``: the fastest rate of the angle dynamics ``a' = f(a, psi)`` at
+    rest and ``t = 0`` (the elastic and magnetic relaxation of the joints) times the period.
+    An explicit solver takes at least about ``stiffness / 3.3`` steps per period (its
+    stability bound on the negative real axis), whatever the tolerance; an implicit one
+    does not (``docs/theory/stability.md``, "The attractor from rest"). Measured: 37 for
+    Table I's case i design at epsilon 3, 3.7e3 for case ii at omega 0.05; 750, 7.3e4 and
+    1.2e6 for filaments of 4, 12 and 24 links at Sp 3."""
+    sw = single_design(model, "stiffness")
+    J = np.asarray(_rest_jacobian(sw))
+    return float(np.max(np.abs(np.linalg.eigvals(J)))) * 2 * math.pi / float(
+        np.asarray(sw.omega))
+
+
+def transient_solvers(model, controller):
+    """The diffrax solvers to try, in order, for a loose transient of ``model`` under
+    ``controller``: ``Tsit5`` first (then :func:`default_solver`'s Kvaerno5 should it spend
+    its step budget) where :func:`stiffness` is at most :data:`EXPLICIT_STIFFNESS`, else
+    Kvaerno5 alone. On Table I's case i design at epsilon 3, 182 periods at rtol 1e-8 took
+    Kvaerno5 402906 steps (222638 of them rejected, 47 s) and Tsit5 23483 (0.17 s); a
+    12-link filament at Sp 1 took Kvaerno5 5469 steps for two periods, Tsit5 not 400000."""
+    if stiffness(model) <= EXPLICIT_STIFFNESS:
+        return (diffrax.Tsit5(), default_solver(controller))
+    return (default_solver(controller),)
+
+
 def collocation_from_rest(model, periods: int = 30, config=None) -> SteadyState | None:
     """The attractor from rest by the collocation: ``periods`` periods of transient from rest
-    (Kvaerno5 at ``TRANSIENT_RTOL``), then Newton on the full-period collocation equations
+    (at ``TRANSIENT_RTOL``, by :func:`transient_solvers`), then Newton on the full-period collocation equations
     (no symmetry imposed) from the state over the next period, and the orbit's Floquet
     multipliers (``docs/theory/stability.md``, "The attractor from rest"). Returns the
     steady state (``throw=False``; ``method`` says how it was found), or ``None`` where the
@@ -451,10 +487,15 @@ def collocation_from_rest(model, periods: int = 30, config=None) -> SteadyState 
     m = node_count(full, n)
     T = 2 * math.pi / float(np.asarray(sw.omega))
     ts = periods * T + T * np.arange(m) / m  # the nodes tau_j = 2 pi j / m of one period
-    tr = simulate(sw, float(ts[-1]), ts=jnp.asarray(ts),
-                  stepsize_controller=default_controller(TRANSIENT_RTOL, TRANSIENT_ATOL),
-                  max_steps=TRANSIENT_STEPS_PER_PERIOD * (periods + 1), throw=False)
-    if tr.result != diffrax.RESULTS.successful or not np.all(np.isfinite(np.asarray(tr.q))):
+    controller = default_controller(TRANSIENT_RTOL, TRANSIENT_ATOL)
+    for solver in transient_solvers(sw, controller):
+        tr = simulate(sw, float(ts[-1]), ts=jnp.asarray(ts), solver=solver,
+                      stepsize_controller=controller,
+                      max_steps=TRANSIENT_STEPS_PER_PERIOD * (periods + 1), throw=False)
+        ok = tr.result == diffrax.RESULTS.successful and np.all(np.isfinite(np.asarray(tr.q)))
+        if ok:
+            break
+    if not ok:
         return None
     ss = _collocation_jit(full, config, n, False, True, start=tr.q[:, 2:])
     return dataclasses.replace(ss, method=f"{ss.method} from rest ({periods} periods)")

@@ -7,6 +7,8 @@ import json
 import math
 
 import diffrax
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -25,13 +27,15 @@ TRANSIENT = diffrax.PIDController(rtol=1e-8, atol=1e-10)
 
 def rest_simulation_speed(sw, periods=60):
     """Mean speed over period ``periods`` of a plain diffrax simulation from rest: the first
-    ``periods - 1`` at rtol 1e-8, the last at the default rtol 1e-10 (at the default design
-    and epsilon 3, an earlier all-1e-10 version of this simulation differed from the
-    attractor by 2.0e-4, 5.7e-6, 1.6e-7, 2.8e-8 relative after 35, 45, 55, 60 periods:
-    transients decay like 0.70^k)."""
+    ``periods - 1`` by Tsit5 at rtol 1e-8 (these one-link swimmers are not stiff: Kvaerno5
+    took 402906 steps, 222638 rejected, for the 182 periods Tsit5 does in 23483), the last by
+    the default Kvaerno5 at rtol 1e-10 (at the default design and epsilon 3, an earlier
+    all-1e-10 version of this simulation differed from the attractor by 2.0e-4, 5.7e-6,
+    1.6e-7, 2.8e-8 relative after 35, 45, 55, 60 periods: transients decay like 0.70^k)."""
     T = 2 * math.pi / float(sw.omega)
     t1 = (periods - 1) * T
-    tr = js.simulate(sw, t1, stepsize_controller=TRANSIENT, max_steps=2_000_000)
+    tr = js.simulate(sw, t1, solver=diffrax.Tsit5(), stepsize_controller=TRANSIENT,
+                     max_steps=2_000_000)
     last = js.simulate(sw, periods * T, t0=t1, q0=tr.q[-1], max_steps=2_000_000)
     return float(last.q[-1, 0] - last.q[0, 0]) / T
 
@@ -94,6 +98,35 @@ def test_the_attractor_from_rest_by_the_full_period_collocation():
     assert sym.status_name() == "unstable" and rest.status_name() == "converged"
     assert bool(rest.stable) and float(np.max(np.abs(np.asarray(rest.floquet)))) < 0.75
     assert float(rest.V) * float(sym.V) < 0  # the symmetry is broken: it swims the other way
+
+
+def test_stiffness_bounds_an_explicit_solver_and_picks_the_transient_solver():
+    """``stiffness`` is ``max |eig(df/da)| T`` at rest (a central-difference Jacobian of the
+    public ``angle_rates`` gives the same); on a stiff 4-link filament (Sp 1, s = 6.1e4) Tsit5
+    takes about s / 3.5 steps per period whatever the tolerance (measured: 17291 and 17293
+    accepted steps a period at rtol 1e-3 and 1e-6, s / 3.3 = 18421), so a quarter period is
+    stability-bound; the transient of the one-link swimmer is explicit, of a 12-link
+    filament implicit."""
+    ch = js.Chain.filament(4, 1.0, 2.0, 10.0, epsilon=0.8)
+    s = _sim.stiffness(ch)
+    T = 2 * math.pi / float(ch.omega)
+    a0, h = np.zeros(ch.links + 1), 1e-6
+    psi0 = _sim.psi(ch, 0.0)  # the drive at t = 0
+    f = jax.jit(jax.vmap(lambda a: js.angle_rates(ch, a, psi0)))
+    E = h * np.eye(a0.size)
+    J = (np.asarray(f(a0 + E)) - np.asarray(f(a0 - E))).T / (2 * h)
+    assert s == pytest.approx(np.max(np.abs(np.linalg.eigvals(J))) * T, rel=1e-6)
+    # (traced tolerances: one program for both)
+    steps = [int(js.simulate(ch, T / 4, solver=diffrax.Tsit5(), max_steps=100_000,
+                             stepsize_controller=diffrax.PIDController(
+                                 rtol=jnp.asarray(r), atol=jnp.asarray(r * 1e-2))
+                             ).stats["num_accepted_steps"]) for r in (1e-3, 1e-6)]
+    assert steps[1] == pytest.approx(steps[0], rel=0.01)  # not the tolerance: stability
+    assert s / 4 / 4.0 < steps[0] < s / 4 / 3.0
+    fast = _sim.transient_solvers(js.Swimmer.nondimensional("i", *FIG2A, 3.0, 3.0), TRANSIENT)
+    stiff = _sim.transient_solvers(js.Chain.filament(12, 3.0, 2.0, 10.0), TRANSIENT)
+    assert [type(v).__name__ for v in fast] == ["Tsit5", "Kvaerno5"]
+    assert [type(v).__name__ for v in stiff] == ["Kvaerno5"]
 
 
 @pytest.mark.slow
