@@ -56,10 +56,45 @@ class Trajectory(eqx.Module):
 ROOT_ATOL_FLOOR = 1e-13
 
 
-def default_solver(controller=None):
-    """Kvaerno5: a stiff-safe 5th-order ESDIRK; accurate and robust at small alpha.
+#: ``|lambda|_max T`` (the fastest rate of the angle dynamics at rest times the period) up
+#: to which :func:`default_solver` is explicit
+EXPLICIT_STIFFNESS = 1e4
 
-    Its stages' chord solve takes the tolerances of ``controller`` (a
+
+@eqx.filter_jit
+def _rest_jacobian(sw):
+    return angle_rates_and_jacobian(sw, jnp.zeros(sw.links + 1), psi(sw, 0.0))[1]
+
+
+def stiffness(model) -> float:
+    """``max |eig(df/da)| T``: the fastest rate of the angle dynamics ``a' = f(a, psi)`` at
+    rest and ``t = 0`` (the elastic and magnetic relaxation of the joints) times the period.
+    An explicit solver takes at least about ``stiffness / 3.5`` steps per period (Tsit5's
+    stability bound on the negative real axis), whatever the tolerance; an implicit one
+    does not (``docs/theory/stability.md``, "The default solver"). Measured: 37 for
+    Table I's case i design at epsilon 3, 3.7e3 for case ii at omega 0.05; 750, 7.3e4 and
+    1.2e6 for filaments of 4, 12 and 24 links at Sp 3."""
+    sw = single_design(model, "stiffness")
+    J = np.asarray(_rest_jacobian(sw))
+    return float(np.max(np.abs(np.linalg.eigvals(J)))) * 2 * math.pi / float(
+        np.asarray(sw.omega))
+
+
+def default_solver(controller=None, model=None):
+    """The solver of :func:`simulate` and :func:`shooting_steady_state` where none is given:
+    ``Dopri8`` where ``model`` is given, concrete (not traced) and its :func:`stiffness` is at
+    most :data:`EXPLICIT_STIFFNESS`, else Kvaerno5, a stiff-safe 5th-order ESDIRK
+    (``docs/theory/stability.md``, "The default solver").
+
+    On the one-link swimmers the implicit solver is the slow one: on Table I's case i
+    design at epsilon 3 (stiffness 37) Kvaerno5 took 55958 steps for 10 periods at rtol
+    1e-10 (30752 of them rejected: its stage solves and the step-size controller fight),
+    Dopri8 766, to the same position within 5e-12 relative; shooting the default design
+    (one core, beside a test run) took Kvaerno5 79.5 s with compilation and 4.1 s without,
+    Dopri8 13.0 s and 0.48 s, to the same V within 2e-13. A filament is stiff
+    (:func:`stiffness`), and there Kvaerno5 is the one that finishes.
+
+    Kvaerno5's stages' chord solve takes the tolerances of ``controller`` (a
     ``diffrax.PIDController``), but an absolute tolerance no smaller than
     ``ROOT_ATOL_FLOOR``. The solve stops when its remaining error is below 1e-2 of its
     tolerance; at :func:`shooting_steady_state`'s atol 1e-14 (diffrax's default copies the
@@ -71,12 +106,28 @@ def default_solver(controller=None):
     (case ii, P = 4.5e-9) moved 1.01e-9 to 1.05e-9 from the collocation's; at 1e-13 it is
     1.0e-10 (7e-12 without a floor). At or
     above the floor (:func:`simulate`'s defaults) the solver is diffrax's default one."""
+    if model is not None and _concrete(model) and stiffness(model) <= EXPLICIT_STIFFNESS:
+        return diffrax.Dopri8()
     rtol, atol = getattr(controller, "rtol", None), getattr(controller, "atol", None)
     if (not all(isinstance(v, (int, float)) for v in (rtol, atol))
             or atol >= ROOT_ATOL_FLOOR):
         return diffrax.Kvaerno5()
     return diffrax.Kvaerno5(root_finder=diffrax.VeryChord(
         rtol=rtol, atol=ROOT_ATOL_FLOOR, norm=controller.norm))
+
+
+def _concrete(model) -> bool:
+    return not any(isinstance(v, jax.core.Tracer) for v in jax.tree_util.tree_leaves(model))
+
+
+def transient_solvers(model, controller):
+    """The diffrax solvers to try, in order, for a loose transient of ``model`` under
+    ``controller``: :func:`default_solver`, then Kvaerno5 should an explicit one spend its
+    step budget (the stiffness is measured at rest; the orbit may be stiffer)."""
+    first = default_solver(controller, model)
+    if isinstance(first, diffrax.Kvaerno5):
+        return (first,)
+    return (first, default_solver(controller))
 
 
 def default_controller(rtol=1e-10, atol=1e-12):
@@ -96,7 +147,9 @@ def simulate(model, t1, *, t0=0.0, q0=None, ts=None, solver=None,
     - ``q0``: initial ``(x, y, theta, phi_1..phi_N)``, shape (N+3,).
     - ``ts``: save times, shape (n,); default ``[t0, t1]``.
     - ``solver``, ``stepsize_controller``, ``adjoint``, ``max_steps``, ``dt0``: passed to
-      ``diffrax.diffeqsolve`` (defaults: Kvaerno5, PID at rtol 1e-10 / atol 1e-12,
+      ``diffrax.diffeqsolve`` (defaults: Dopri8 for a model that is not stiff, else
+      Kvaerno5 (``docs/theory/stability.md``, "The default solver"); PID at rtol 1e-10 /
+      atol 1e-12;
       ``RecursiveCheckpointAdjoint``).
     - ``throw``: raise on solver failure (step limit, divergence). With ``throw=False`` the
       failure is in ``Trajectory.result`` (for batches).
@@ -107,7 +160,7 @@ def simulate(model, t1, *, t0=0.0, q0=None, ts=None, solver=None,
     sw = single_design(model, "simulate")
     nq = sw.links + 3
     controller = default_controller() if stepsize_controller is None else stepsize_controller
-    solver = default_solver(controller) if solver is None else solver
+    solver = default_solver(controller, sw) if solver is None else solver
     adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
     q0 = jnp.zeros(nq) if q0 is None else jnp.asarray(q0, jnp.float64)
     if q0.shape != (nq,):
@@ -181,8 +234,8 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
     ``V_error`` (the change of V when that last period is integrated at 1000x looser
     tolerances) exceeds ``1e-3 |V|``. ``throw``: raise on
     failure (default) or return the status, as for :func:`~jaxswim.steady_state`. Defaults:
-    Kvaerno5 at rtol 1e-12, atol 1e-14, its stages solved to atol 1e-13
-    (``default_solver``).
+    :func:`default_solver` (Dopri8 for a model that is not stiff, else Kvaerno5 with its
+    stages solved to atol 1e-13) at rtol 1e-12, atol 1e-14.
     A reference for tests and benchmarks, not the fast engine.
 
     **Start and attractor:** ``start`` is ``'leading-order'`` (the default: the orbit of the
@@ -198,8 +251,9 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
     **Arguments:**
 
     - ``model``: one :class:`~jaxswim.Swimmer` or :class:`~jaxswim.Chain` design.
-    - ``solver``, ``stepsize_controller``: diffrax objects (default ``Kvaerno5`` and a PID
-      controller at ``rtol = 1e-12``, ``atol = 1e-14``).
+    - ``solver``, ``stepsize_controller``: diffrax objects (default: Dopri8 for a model
+      that is not stiff, else Kvaerno5, and a PID controller at ``rtol = 1e-12``,
+      ``atol = 1e-14``).
     - ``max_steps``: step budget of each diffrax solve (default 200000).
     - ``newton_iterations``: at most this many Newton steps on the period map (default 6).
     - ``tol``: the relative periodicity residual that counts as periodic (default 1e-11).
@@ -215,7 +269,7 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
             raise ValueError(f"{k} must be a positive integer; got {k}={v!r}")
     controller = (default_controller(1e-12, 1e-14) if stepsize_controller is None
                   else stepsize_controller)
-    solver = default_solver(controller) if solver is None else solver
+    solver = default_solver(controller, sw) if solver is None else solver
     if not isinstance(throw, bool):
         raise ValueError(f"throw must be True or False; got throw={throw!r}")
     _check_periods("transient_periods", transient_periods)
@@ -432,42 +486,6 @@ def attracting_steady_state(model, config=None, *, periods: int = 30,
 TRANSIENT_RTOL, TRANSIENT_ATOL = 1e-7, 1e-9
 #: the transient's step budget per period (one design at a time: a bound on its time)
 TRANSIENT_STEPS_PER_PERIOD = 20_000
-
-
-#: ``|lambda|_max T`` (the fastest rate of the angle dynamics at rest times the period) up
-#: to which a transient is integrated by an explicit solver (:func:`transient_solvers`)
-EXPLICIT_STIFFNESS = 1e4
-
-
-@eqx.filter_jit
-def _rest_jacobian(sw):
-    return angle_rates_and_jacobian(sw, jnp.zeros(sw.links + 1), psi(sw, 0.0))[1]
-
-
-def stiffness(model) -> float:
-    """``max |eig(df/da)| T``: the fastest rate of the angle dynamics ``a' = f(a, psi)`` at
-    rest and ``t = 0`` (the elastic and magnetic relaxation of the joints) times the period.
-    An explicit solver takes at least about ``stiffness / 3.3`` steps per period (its
-    stability bound on the negative real axis), whatever the tolerance; an implicit one
-    does not (``docs/theory/stability.md``, "The attractor from rest"). Measured: 37 for
-    Table I's case i design at epsilon 3, 3.7e3 for case ii at omega 0.05; 750, 7.3e4 and
-    1.2e6 for filaments of 4, 12 and 24 links at Sp 3."""
-    sw = single_design(model, "stiffness")
-    J = np.asarray(_rest_jacobian(sw))
-    return float(np.max(np.abs(np.linalg.eigvals(J)))) * 2 * math.pi / float(
-        np.asarray(sw.omega))
-
-
-def transient_solvers(model, controller):
-    """The diffrax solvers to try, in order, for a loose transient of ``model`` under
-    ``controller``: ``Tsit5`` first (then :func:`default_solver`'s Kvaerno5 should it spend
-    its step budget) where :func:`stiffness` is at most :data:`EXPLICIT_STIFFNESS`, else
-    Kvaerno5 alone. On Table I's case i design at epsilon 3, 182 periods at rtol 1e-8 took
-    Kvaerno5 402906 steps (222638 of them rejected, 47 s) and Tsit5 23483 (0.17 s); a
-    12-link filament at Sp 1 took Kvaerno5 5469 steps for two periods, Tsit5 not 400000."""
-    if stiffness(model) <= EXPLICIT_STIFFNESS:
-        return (diffrax.Tsit5(), default_solver(controller))
-    return (default_solver(controller),)
 
 
 def collocation_from_rest(model, periods: int = 30, config=None) -> SteadyState | None:

@@ -202,9 +202,9 @@ def _check_against_shooting(ch, config=None, **shooting):
 @pytest.mark.parametrize("eps", [0.3, 0.8])
 def test_collocation_matches_shooting(eps):
     # The design is not stiff, so an explicit solver serves: Dopri5 runs this in ~2 s of CPU
-    # against ~10 s for the default Kvaerno5 (whose runs are the slow test below); the
-    # compilation (~18 s of CPU) is the same for either. eps = 0.8 is slow only for the
-    # collocation at n = 18 that it compiles.
+    # against ~10 s for Kvaerno5 (the default solver, Dopri8 for this design, is the slow
+    # test below; at 12 links it is Kvaerno5); the compilation (~18 s of CPU) is the same
+    # for either. eps = 0.8 is slow only for the collocation at n = 18 that it compiles.
     _check_against_shooting(
         js.Chain.filament(4, *FIL, epsilon=eps), solver=diffrax.Dopri5(),
         stepsize_controller=diffrax.PIDController(rtol=1e-12, atol=1e-14),
@@ -494,8 +494,9 @@ def test_the_stage_solve_is_never_asked_for_more_than_round_off_allows():
     rf = default_solver(tight).root_finder
     assert (rf.rtol, rf.atol) == (1e-12, ROOT_ATOL_FLOOR) == (1e-12, 1e-13)
     assert default_solver(default_controller()) == diffrax.Kvaerno5()
+    # (this filament is not stiff: the default for it is Dopri8, so ask for Kvaerno5)
     tr = js.simulate(js.Chain.filament(2, *FIL, epsilon=0.8), 2 * math.pi,
-                     stepsize_controller=tight)
+                     solver=default_solver(tight), stepsize_controller=tight)
     accepted, rejected = int(tr.stats["num_accepted_steps"]), int(tr.stats["num_rejected_steps"])
     assert rejected < 0.6 * accepted, (accepted, rejected)  # 1546 / 1955 without the floor
 

@@ -105,8 +105,8 @@ def test_stiffness_bounds_an_explicit_solver_and_picks_the_transient_solver():
     public ``angle_rates`` gives the same); on a stiff 4-link filament (Sp 1, s = 6.1e4) Tsit5
     takes about s / 3.5 steps per period whatever the tolerance (measured: 17291 and 17293
     accepted steps a period at rtol 1e-3 and 1e-6, s / 3.3 = 18421), so a quarter period is
-    stability-bound; the transient of the one-link swimmer is explicit, of a 12-link
-    filament implicit."""
+    stability-bound; the default solver of the one-link swimmer is explicit (Kvaerno5 after
+    it for a transient), of a 12-link filament implicit."""
     ch = js.Chain.filament(4, 1.0, 2.0, 10.0, epsilon=0.8)
     s = _sim.stiffness(ch)
     T = 2 * math.pi / float(ch.omega)
@@ -125,7 +125,7 @@ def test_stiffness_bounds_an_explicit_solver_and_picks_the_transient_solver():
     assert s / 4 / 4.0 < steps[0] < s / 4 / 3.0
     fast = _sim.transient_solvers(js.Swimmer.nondimensional("i", *FIG2A, 3.0, 3.0), TRANSIENT)
     stiff = _sim.transient_solvers(js.Chain.filament(12, 3.0, 2.0, 10.0), TRANSIENT)
-    assert [type(v).__name__ for v in fast] == ["Tsit5", "Kvaerno5"]
+    assert [type(v).__name__ for v in fast] == ["Dopri8", "Kvaerno5"]
     assert [type(v).__name__ for v in stiff] == ["Kvaerno5"]
 
 

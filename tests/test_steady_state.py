@@ -64,7 +64,7 @@ def test_long_integration_from_rest_reaches_the_orbit(case):
     # non-stiff design: the transient dies within a few periods
     sw = js.Swimmer.nondimensional(case, 0.5, 10.0, 2.0, 3.0, 0.6)
     T = 2 * math.pi / 0.5
-    # explicit Tsit5 is right for this non-stiff design (the default Kvaerno5 is stiff-safe)
+    # explicit Tsit5 serves this non-stiff design (the default solver for it is Dopri8)
     traj = js.simulate(sw, 25 * T, ts=np.array([24 * T, 25 * T]), solver=diffrax.Tsit5(),
                        stepsize_controller=diffrax.PIDController(rtol=1e-11, atol=1e-13))
     V = (traj.q[1, 0] - traj.q[0, 0]) / T
