@@ -2,8 +2,9 @@
 shooting on the period map after the same transient (issue 27, item 8).
 
 For each design, in one run and one process: ``jaxswim._simulate.collocation_from_rest``
-(30 periods of Kvaerno5 from rest at rtol 1e-7, then Newton on the full-period collocation
-from the next period's node values, with the Floquet multipliers) and
+(30 periods from rest at rtol 1e-7 by the default solver, Dopri8 where the model is not
+stiff, else Kvaerno5 (before 2026-12-22: Kvaerno5 always), then Newton on the full-period
+collocation from the next period's node values, with the Floquet multipliers) and
 ``shooting_from_rest`` (30 periods at rtol 1e-12, then Newton shooting with forward-mode
 sensitivities), both timed on their first call (compilation included: the call a user
 makes) and again on a second design 1% away (compiled: the cost of the arithmetic alone).
