@@ -490,9 +490,10 @@ TRANSIENT_STEPS_PER_PERIOD = 20_000
 
 def collocation_from_rest(model, periods: int = 30, config=None) -> SteadyState | None:
     """The attractor from rest by the collocation: ``periods`` periods of transient from rest
-    (at ``TRANSIENT_RTOL``, by :func:`transient_solvers`), then Newton on the full-period collocation equations
-    (no symmetry imposed) from the state over the next period, and the orbit's Floquet
-    multipliers (``docs/theory/stability.md``, "The attractor from rest"). Returns the
+    (at ``TRANSIENT_RTOL``, by :func:`transient_solvers`), then Newton on the full-period
+    collocation equations (no symmetry imposed) from the state over the next period, and
+    the orbit's Floquet multipliers (``docs/theory/stability.md``, "The attractor from
+    rest"). Returns the
     steady state (``throw=False``; ``method`` says how it was found), or ``None`` where the
     transient spent its step budget."""
     from ._collocation import Collocation, _collocation_jit, full_period, node_count
