@@ -493,9 +493,8 @@ def collocation_from_rest(model, periods: int = 30, config=None) -> SteadyState 
     (at ``TRANSIENT_RTOL``, by :func:`transient_solvers`), then Newton on the full-period
     collocation equations (no symmetry imposed) from the state over the next period, and
     the orbit's Floquet multipliers (``docs/theory/stability.md``, "The attractor from
-    rest"). Returns the
-    steady state (``throw=False``; ``method`` says how it was found), or ``None`` where the
-    transient spent its step budget."""
+    rest"). Returns the steady state (``throw=False``; ``method`` says how it was found),
+    or ``None`` where the transient spent its step budget."""
     from ._collocation import Collocation, _collocation_jit, full_period, node_count
 
     sw = single_design(model, "attracting_steady_state")
