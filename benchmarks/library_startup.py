@@ -1,6 +1,6 @@
 """Start-up time of a library call in a fresh process: ``js.steady_state(model)`` with its
 default ``throw=True``, against the same call with the error check inside the compiled
-program (as it was before 2026-12-22, still reachable as ``_collocation_jit(..., throw=True)``).
+program (as it was before 2026-12-22: ``raise_if_failed(..., throw=True)`` under ``jit``).
 
 JAX's persistent compilation cache does not store a program that holds a host callback, and
 the error check is one (``eqx.branched_error_if``). So with the check inside, every new
@@ -42,9 +42,12 @@ MODELS = {
 CALLS = {
     "steady_state (check in Python)": "ss = js.steady_state(model)",
     "check inside the program (before)": (
+        "import equinox as eqx\n"
         "from jaxswim._collocation import _collocation_jit, single_design\n"
+        "from jaxswim._metrics import raise_if_failed\n"
         "cfg, sw = js.Collocation(), single_design(model, 'steady_state')\n"
-        "ss = _collocation_jit(sw, cfg, cfg.nodes_for(sw.epsilon, sw.waveform), True, False)"),
+        "n = cfg.nodes_for(sw.epsilon, sw.waveform)\n"
+        "ss = eqx.filter_jit(lambda s: raise_if_failed(_collocation_jit(s, cfg, n), True))(sw)"),
 }
 
 

@@ -15,7 +15,7 @@ from ._watchdog import watchdog
 from . import _config
 from ._collocation import Collocation, collocation_steady_state, default_nodes
 from ._leading_order import leading_order
-from ._metrics import CONVERGED, INVALID, NOT_CONVERGED, RESULTS, STATUS_NAMES
+from ._metrics import CONVERGED, INVALID, NOT_CONVERGED, RESULTS, STATUS_NAMES, raise_failures
 from ._programs import stored
 from ._design import ConicalFilament, Family, HelixFamily, PaperCase
 from ._model import Swimmer
@@ -216,17 +216,6 @@ def finish_status(out: dict, reason: np.ndarray) -> None:
     out["reason"] = reason
 
 
-def raise_failures(out: dict, what: str) -> None:
-    """``throw=True`` for batches: a ``RuntimeError`` naming how many designs failed and the
-    first failure's index and reason (the results are computed, and written, first)."""
-    bad = np.flatnonzero(out["status"] != CONVERGED)
-    if bad.size:
-        i = int(bad[0])
-        raise RuntimeError(f"{what}: {bad.size} of {out['status'].size} designs failed; the "
-                           f"first, design {i}: {RESULTS.name(out['status'][i])}: "
-                           f"{out['reason'][i]} (pass throw=False to get per-design status)")
-
-
 def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsilon=0.4, *,
                        config=None, chunk: int = 2048,
                        progress: bool | Callable | None = None, devices=None,
@@ -319,7 +308,7 @@ def steady_state_batch(case, omega=None, alpha=None, delta=None, gamma=3.0, epsi
         report(stop)
     finish_status(out, reason)
     if throw:
-        raise_failures(out, "steady_state_batch")
+        raise_failures(out["status"], "steady_state_batch", out["reason"])
     return out
 
 

@@ -682,12 +682,12 @@ def collocation_steady_state(model, config: Collocation | None = None, *,
             raise ValueError(f"{k} must be True or False; got {k}={v!r}")
     # the check is made outside the compiled program, which the persistent cache can then
     # store (raise_if_failed)
-    return raise_if_failed(_collocation_jit(sw, config, n, False, stability), throw)
+    return raise_if_failed(_collocation_jit(sw, config, n, stability), throw)
 
 
 @stored("steady-state")
-def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool,
-                     stability: bool = False, start=None) -> SteadyState:
+def _collocation_jit(sw: Chain, config: Collocation, n: int, stability: bool = False,
+                     start=None) -> SteadyState:
     design, sw = sw, tabulate(sw)
     tau, A, res, _, tail = _periodic_orbit(sw, n, tol=config.tol,
                                            max_iterations=config.max_iterations,
@@ -720,4 +720,4 @@ def _collocation_jit(sw: Chain, config: Collocation, n: int, throw: bool,
                            method=f"collocation(n={n})" if half_wave(sw) else
                            f"collocation(n={n}, full period)",
                            floquet=floquet, V_error=V_error)
-    return raise_if_failed(ss, throw)
+    return ss

@@ -313,7 +313,7 @@ def _speed(spec, config, values, omega, B0, epsilon):
         V = lo.V * epsilon**2
         status = jnp.where(jnp.isfinite(V), RESULTS.successful, RESULTS.nonfinite)
     else:
-        ss = _collocation_jit(chain, config, spec.nodes, False, False)
+        ss = _collocation_jit(chain, config, spec.nodes, False)
         V, status = ss.V, ss.status
     return V * unit, status
 

@@ -193,19 +193,21 @@ class StatusNames:
         return [RESULTS.message(v) for v in s.ravel()]
 
 
-def raise_failures(status, what: str) -> None:
-    """``RuntimeError`` naming how many of the designs' ``status`` codes are not
-    ``successful`` and the first one's reason (eager results only: the batch APIs'
-    ``throw=True``)."""
+def raise_failures(status, what: str, reasons=None) -> None:
+    """``throw=True`` for batches (eager results, after they are computed and written): a
+    ``RuntimeError`` naming how many of the designs' ``status`` codes are not
+    ``successful`` and the first failure's index (in the flattened ``status``), its status
+    and its reason (``reasons[i]`` where given, else the status's message)."""
     import numpy as np
 
     codes = np.asarray(status).ravel()
-    bad = codes != RESULTS.successful
-    if np.any(bad):
-        code = int(codes[np.argmax(bad)])
-        raise RuntimeError(f"{what} failed for {int(bad.sum())} of {codes.size} designs: "
-                           f"{RESULTS.message(code)}; pass throw=False to get the status "
-                           "instead")
+    bad = np.flatnonzero(codes != RESULTS.successful)
+    if bad.size:
+        i = int(bad[0])
+        reason = RESULTS.message(int(codes[i])) if reasons is None else reasons[i]
+        raise RuntimeError(f"{what}: {bad.size} of {codes.size} designs failed; the first, "
+                           f"design {i}: {RESULTS.name(int(codes[i]))}: {reason} (pass "
+                           "throw=False to get per-design status)")
 
 
 def redo_subset(out, idx, fn, *inputs):

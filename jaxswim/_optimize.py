@@ -32,7 +32,7 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
              progress: bool | Callable | None = None, links=None,
              constants=None, tolerance: bool = False, method: str = "lbfgs",
              throw: bool = True, free=None, bounds_ratio=None, waveform=None,
-             constraint=None, actuation=None, parity=None):
+             constraint=None, actuation=None, parity=None, profiles=None):
     """Maximise a performance measure over the design of a model family.
 
     The paper's swimmer (``case`` ``'i'``, ``'ii'``, ``'iii'``) has the design
@@ -112,7 +112,9 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
       ``n_starts`` (default 4), ``start``, ``max_iterations`` apply; ``learning_rate``,
       ``gtol``, ``memory_size``, ``log_objective``, ``tolerance``, ``method`` do not. With
       ``free`` profiles as well (a filament), the profiles and the waveform are optimised
-      together (the budgets as equality constraints of SLSQP).
+      together (the budgets as equality constraints of SLSQP). ``profiles`` (a
+      :class:`~jaxswim.ProfileResult`, or ``{"k": (N,), "h": (N,)}`` in filament units)
+      holds a filament's profiles while the waveform is optimised instead.
 
     **Returns:** an :class:`OptimizeResult`. The best (largest objective) converged start is
     returned; if none converged, the best start with ``converged=False`` (``throw=False``). When the optimum
@@ -137,12 +139,12 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
                              "got a callable")
         given = dict(constraint=constraint, actuation=actuation, parity=parity,
                      n_starts=n_starts, max_iterations=max_iterations, free=free,
-                     bounds_ratio=bounds_ratio)
+                     bounds_ratio=bounds_ratio, profiles=profiles)
         return optimize_waveform(objective, case, links=links, harmonics=waveform,
                                  bounds=bounds, start=start, **common,
                                  **{k: v for k, v in given.items() if v is not None})
     for name, value in (("constraint", constraint), ("actuation", actuation),
-                        ("parity", parity)):
+                        ("parity", parity), ("profiles", profiles)):
         if value is not None:
             raise ValueError(f"{name} applies to a waveform optimisation only (pass "
                              f"waveform=K); got {name}={value!r}")

@@ -183,6 +183,14 @@ def profiles_of(links: int, groups: tuple, y, kappa0) -> dict:
     return {"k": k, "h": h}
 
 
+def y_of(groups: tuple, k, h, kappa0) -> np.ndarray:
+    """The design variables ``y`` of ``groups`` for the profiles ``k``, ``h`` (shape ``(N,)``,
+    filament units): the inverse of :func:`profiles_of` (numpy)."""
+    parts = {"magnetisation": lambda: np.log(h), "stiffness": lambda: np.log(k[1:]),
+             "attachment": lambda: np.log(k[:1] / kappa0)}
+    return np.concatenate([parts[g.name]() for g in groups] or [np.zeros(0)])
+
+
 _project_batch = jax.jit(jax.vmap(project, in_axes=(0, None, None, None)), static_argnums=1)
 
 

@@ -184,25 +184,38 @@ def simulate(model, t1, *, t0=0.0, q0=None, ts=None, solver=None,
                       result=sol.result, stats=sol.stats)
 
 
-@jax.jit
-def _angle_term(t, a, sw):
-    return angle_rates(sw, a, psi(sw, t))
-
-
 #: The vector fields as diffrax calls them, jitted: a diffrax solve traces its vector field
 #: dozens of times (output shapes, the implicit stages' Jacobians and root finds), and a
 #: jitted function is traced once per model structure, then only called.
 _vector_field = jax.jit(vector_field)
 
 
-def _period_map(sw, a0, solver, controller, max_steps):
+@jax.jit
+def _angle_term(t, a, sw):
+    return angle_rates(sw, a, psi(sw, t))
+
+
+def _one_period(term, sw, y0, solver, controller, max_steps, adjoint=None):
+    """The state one period ``T`` after ``y0`` (at ``t = 0``) and diffrax's result.
+
+    An adaptive controller picks the first step itself (``dt0=None``): a first step given as
+    a traced number (``T`` is traced) would put diffrax's check of its sign into the
+    program as a host callback, and JAX's persistent cache does not store a program that
+    holds one. A controller without tolerances (a fixed step) takes ``T / 1000``."""
     T = 2 * math.pi / sw.omega
+    dt0 = None if hasattr(controller, "rtol") else T * 1e-3
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(_angle_term), solver, 0.0, T, T * 1e-3, a0, args=sw,
+        diffrax.ODETerm(term), solver, 0.0, T, dt0, y0, args=sw,
         stepsize_controller=controller, max_steps=max_steps,
-        adjoint=diffrax.ForwardMode(), throw=False,
+        adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
+        throw=False,
     )
     return sol.ys[-1], sol.result
+
+
+def _period_map(sw, a0, solver, controller, max_steps):
+    return _one_period(_angle_term, sw, a0, solver, controller, max_steps,
+                       adjoint=diffrax.ForwardMode())
 
 
 START = ("leading-order", "rest")
@@ -236,7 +249,10 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
     failure (default) or return the status, as for :func:`~jaxswim.steady_state`. Defaults:
     :func:`default_solver` (Dopri8 for a model that is not stiff, else Kvaerno5 with its
     stages solved to atol 1e-13) at rtol 1e-12, atol 1e-14.
-    A reference for tests and benchmarks, not the fast engine.
+    A reference for tests and benchmarks, not the fast engine. An adaptive controller picks
+    each period's first step itself, so that with an explicit solver the compiled program
+    holds no host callback and JAX's persistent cache keeps it (with Kvaerno5 it holds two,
+    optimistix's checks of the linear solves that differentiate the stages' root finds).
 
     **Start and attractor:** ``start`` is ``'leading-order'`` (the default: the orbit of the
     linearised dynamics), ``'rest'`` (all angles 0) or an array of the ``N+1`` angles at
@@ -285,9 +301,11 @@ def shooting_steady_state(model, *, solver=None, stepsize_controller=None,
         if a_start.shape != (d,) or not np.all(np.isfinite(np.asarray(a_start))):
             raise ValueError(f"start must be {d} finite angles (theta and {sw.links} joint "
                              f"angles at t = 0); got start={start!r}")
-    # (a static count: the default, 0, compiles no transient loop)
-    return _shoot(sw, a_start, int(transient_periods), solver, controller, max_steps,
-                  newton_iterations, tol, throw)
+    # (a static count: the default, 0, compiles no transient loop). The failure check is
+    # made here, not in the program: a host callback would keep it out of the persistent
+    # cache (raise_if_failed)
+    return raise_if_failed(_shoot(sw, a_start, int(transient_periods), solver, controller,
+                                  max_steps, newton_iterations, tol), throw)
 
 
 #: largest allowed ratio of V's error estimate to |V| (the collocation's default too)
@@ -309,7 +327,7 @@ def _both_tolerances(fn, controller):
 
 @eqx.filter_jit
 def _shoot(sw, a_start, transient_periods, solver, controller, max_steps, newton_iterations,
-           tol, throw):
+           tol):
     def period(_, a):
         return _period_map(sw, a, solver, controller, max_steps)[0]
 
@@ -358,10 +376,8 @@ def _shoot(sw, a_start, transient_periods, solver, controller, max_steps, newton
         # the difference bounds the error of the tight solve
         y0 = jnp.concatenate([jnp.zeros(2), a, jnp.zeros(2)])
         def period(ctrl):
-            sol = diffrax.diffeqsolve(
-                diffrax.ODETerm(_vector_field), solver, 0.0, T, T * 1e-3, y0, args=sw,
-                stepsize_controller=ctrl, max_steps=max_steps, throw=False)
-            return sol.ys[-1], sol.result == diffrax.RESULTS.successful
+            y, result = _one_period(_vector_field, sw, y0, solver, ctrl, max_steps)
+            return y, result == diffrax.RESULTS.successful
 
         ys, oks = _both_tolerances(period, controller)
         y, ok = ys[0], oks[0]
@@ -384,7 +400,7 @@ def _shoot(sw, a_start, transient_periods, solver, controller, max_steps, newton
     ss = make_steady_state(sw, V=y[0] / T, P=y[nq] / T, P_dissipation=y[nq + 1] / T,
                            residual=res, status=status, method="shooting", floquet=floquet,
                            V_error=V_err)
-    return raise_if_failed(ss, throw)
+    return ss
 
 
 #: above this |epsilon| a stable collocation orbit is still checked against the attractor
@@ -515,7 +531,7 @@ def collocation_from_rest(model, periods: int = 30, config=None) -> SteadyState 
             break
     if not ok:
         return None
-    ss = _collocation_jit(full, config, n, False, True, start=tr.q[:, 2:])
+    ss = _collocation_jit(full, config, n, True, start=tr.q[:, 2:])
     return dataclasses.replace(ss, method=f"{ss.method} from rest ({periods} periods)")
 
 

@@ -54,7 +54,7 @@ from ._problem import (DesignResult, check_model, check_names, family_chain,
                        family_constants, model_metrics, positive_finite, resolve_bounds,
                        swim_sign)
 from ._profiles import (DEFAULT_RATIO, _groups, apply_profiles, check_ratio, project,
-                        split_free)
+                        split_free, y_of)
 from ._solver import REPORT_AT_BOUND, slsqp
 
 CONSTRAINTS = ("peak", "rms")
@@ -296,10 +296,11 @@ def iteration_limit(max_iterations, n: int) -> int:
 
 
 def _run_slsqp(vg, args, x0, K, sel, constraint, llo, lhi, max_iterations, ftol, lock,
-               groups=(), ratio=(0.1, 10.0)):
+               groups=(), ratio=(0.1, 10.0), held=False):
     """SLSQP (:func:`jaxswim._solver.slsqp`) from ``x0 = (c, log p, y)`` (coefficients where
     ``lock`` held at zero; the profiles ``y`` of ``groups`` within ``ratio`` and on their
-    budgets, equality constraints); returns ``(x, code, message, iterations, evaluations)``."""
+    budgets, equality constraints, or with ``held`` fixed at their values in ``x0``);
+    returns ``(x, code, message, iterations, evaluations)``."""
     m = 2 * sel.size
     nx = x0.size
     off = m + len(llo)  # where the profiles start
@@ -316,7 +317,7 @@ def _run_slsqp(vg, args, x0, K, sel, constraint, llo, lhi, max_iterations, ftol,
     else:
         cons = [{"type": "ineq", "fun": lambda x: np.array([1.0 - x[:m] @ x[:m]]),
                  "jac": lambda x: np.concatenate([-2 * x[:m], np.zeros(nx - m)])[None]}]
-    for g in groups:
+    for g in () if held else groups:
         if g.sigma == 0:
             continue
         sl = slice(off + g.start, off + g.start + g.size)
@@ -331,7 +332,8 @@ def _run_slsqp(vg, args, x0, K, sel, constraint, llo, lhi, max_iterations, ftol,
         cons.append({"type": "eq", "fun": budget, "jac": budget_jac})
     ny = nx - off
     bounds = ([(0.0, 0.0) if lk else (-2.0, 2.0) for lk in lock] + list(zip(llo, lhi))
-              + [(math.log(ratio[0]), math.log(ratio[1]))] * ny)
+              + ([(float(v), float(v)) for v in x0[off:]] if held
+                 else [(math.log(ratio[0]), math.log(ratio[1]))] * ny))
     # (fixed body parameters have lo = hi)
     return slsqp(value_and_grad, x0, bounds=bounds, constraints=cons,
                  max_iterations=max_iterations, ftol=ftol, failed=_FAILED)
@@ -341,7 +343,7 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
                       actuation="direction", parity="all", model="leading-order",
                       epsilon=None, gamma=3.0, fix=None, bounds=None, constants=None,
                       start=None, n_starts=4, seed=0, max_iterations=None, ftol=1e-12,
-                      sinusoid=True, free=None, bounds_ratio=DEFAULT_RATIO,
+                      sinusoid=True, free=None, bounds_ratio=DEFAULT_RATIO, profiles=None,
                       progress: bool | Callable | None = None,
                       throw=True) -> WaveformResult:
     """Maximise ``objective`` over the field waveform (and any free body parameters).
@@ -370,7 +372,8 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
       there (a filament's ``mh``, ``kappa0``).
     - ``start``: ``{name: value}`` start of the free body parameters (default: the best
       sinusoid's design, from :func:`~jaxswim.optimize` with the same free parameters; with
-      profiles, the uniform filament's).
+      profiles, the uniform filament's for the sinusoid reference, and that reference's
+      profiles and design for the ``K`` harmonics).
     - ``n_starts`` (default 4): the sinusoid, the square wave (peak bound) and random
       shapes (``seed``, default 0); ``max_iterations`` (default ``None``: 200, or 10 per
       variable of the problem where that is more: a quasi-Newton method builds its
@@ -384,6 +387,12 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
       ``bounds_ratio`` default ``(0.1, 10)``): the body parameters free are then those that
       ``free`` names (the others at ``fix`` or 3, 2, 10), the budgets are equality
       constraints of SLSQP, and the returned profiles are projected onto them exactly.
+    - ``profiles``: with a filament, per-link profiles **held** while the waveform (and any
+      body parameter not in ``fix``) is optimised: a :class:`~jaxswim.ProfileResult` (its
+      ``k``, ``h``), or a mapping with ``"k"`` and ``"h"``, each of shape ``(N,)``, positive,
+      in filament units (``k_j`` in ``A / l``, ``k_0`` the attachment; ``h_j`` in ``m l``).
+      For a tail that is already made, or to optimise "the profiles, then the waveform"
+      (default ``None``: the uniform filament). Not with ``free``.
     - ``progress``: True for a line per start on stderr, or a callable
       ``(start_index, n_starts, best_value)`` (default ``None``: silent); ``throw``: raise
       ``RuntimeError`` (result at ``err.result``) when no start converged (default True).
@@ -423,18 +432,29 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         if v is not None and not isinstance(v, dict):
             raise ValueError(f"{k} must be a dict; got {k}={v!r}")
     groups, ratio = (), check_ratio(bounds_ratio)
+    held = profiles is not None  # before free= names its profiles
     if free is not None:  # profiles with the waveform: the body is what free names
         if not isinstance(family, Filament):
             raise ValueError("profiles (free=) need a filament: pass links=N; got "
                              f"free={free!r} with {family.describe()}")
-        profiles, body_free = split_free(free, family.links)
-        groups = _groups(family.links, profiles)
+        names, body_free = split_free(free, family.links)
+        groups = _groups(family.links, names)
         check_names("fix", dict(fix or {}), PARAMS)
         fix = {k: (fix or {}).get(k, family.reference[k]) for k in PARAMS
                if k not in body_free}
     elif bounds_ratio != DEFAULT_RATIO:
         raise ValueError(f"bounds_ratio applies with profiles only (free=); got "
                          f"bounds_ratio={bounds_ratio!r}")
+    if held:
+        if free is not None:
+            raise ValueError("give free= (profiles optimised with the waveform) or profiles= "
+                             f"(profiles held), not both; got free={free!r}")
+        if not isinstance(family, Filament):
+            raise ValueError("profiles= needs a filament: pass links=N; got "
+                             f"{family.describe()}")
+        held_k, held_h = _held_profiles(profiles, family.links)
+        groups = _groups(family.links, ("magnetisation", "attachment") if family.links == 1
+                         else ("magnetisation", "stiffness", "attachment"))
     fixed, lo, hi, _ = resolve_bounds(dict(fix or {}), dict(bounds or {}), family)
     consts, cvec = family_constants(family, constants, float(gamma), epsilon)
     sign = swim_sign(family, cvec)
@@ -463,7 +483,8 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
     else:
         p0 = pfix
     ny = sum(g.size for g in groups)
-    x_body = np.concatenate([np.log(np.clip(p0, lo, hi)), np.zeros(ny)])
+    y0 = y_of(groups, held_k, held_h, consts["kappa0"]) if held else np.zeros(ny)
+    x_body = np.concatenate([np.log(np.clip(p0, lo, hi)), y0])
     llo, lhi = np.log(lo), np.log(hi)
     index = OBJECTIVES.index(objective)
     fam_key = (PaperCase("i", family.hydrodynamics) if isinstance(family, PaperCase)
@@ -487,7 +508,7 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         the constraints hold on what is evaluated and returned, to rounding."""
         c = _feasible(x[:2 * msel], K, sel, constraint)
         y = x[2 * msel + kb:]
-        if groups:
+        if groups and not held:
             y = np.asarray(project(jnp.asarray(y), groups, ratio[0], ratio[1]))
         return np.concatenate([c, x[2 * msel:2 * msel + kb], y])
 
@@ -511,7 +532,7 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
             try:
                 x, code, message, nit, evals = _run_slsqp(
                     vg, args, x0, K, sel, constraint, llo, lhi, iters, ftol, lock, groups,
-                    ratio)
+                    ratio, held)
             except KeyboardInterrupt:
                 if not runs:
                     raise
@@ -554,6 +575,12 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         if groups:
             sin_ref["profiles"] = _profile_lists(family, groups, best1["x"][2 * msel + kb:],
                                                  consts)
+        if groups and start is None:
+            # with profiles, the K-harmonic starts take the sinusoid optimum's profiles and
+            # body (as without profiles they take the best sinusoid's design): the sinusoid
+            # start is then the reference itself (up to a time shift, which changes nothing),
+            # so the result is at least the reference
+            x_body = best1["x"][2 * msel:]
     best, runs = solve(int(n_starts), f"K={K}")
     a, b = np.zeros(K), np.zeros(K)
     a[sel - 1], b[sel - 1] = best["x"][:msel], best["x"][msel:2 * msel]
@@ -577,7 +604,7 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         epsilon=epsilon, gamma=float(gamma), sign=sign, at_bound=at_bound,
         profiles=(_profile_lists(family, groups, best["x"][2 * msel + kb:], consts)
                   if groups else None),
-        free=tuple(g.name for g in groups))
+        free=() if held else tuple(g.name for g in groups))
     if throw and not result.converged:
         err = RuntimeError(f"optimize did not converge: no start converged (best: SLSQP "
                            f"{result.message!r}, status {result.status}); pass throw=False "
@@ -585,6 +612,28 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         err.result = result
         raise err
     return result
+
+
+def _held_profiles(profiles, links: int):
+    """``(k, h)`` of ``profiles`` (a :class:`~jaxswim.ProfileResult` or a mapping with
+    ``"k"`` and ``"h"``) as float arrays of shape ``(links,)``, positive and finite, or
+    ``ValueError`` naming the problem."""
+    try:
+        k, h = ((profiles.k, profiles.h) if hasattr(profiles, "k") and hasattr(profiles, "h")
+                else (profiles["k"], profiles["h"]))
+    except (TypeError, KeyError, IndexError):
+        raise ValueError("profiles must be a ProfileResult or a mapping with 'k' and 'h'; got "
+                         f"profiles={profiles!r}") from None
+    out = []
+    for name, v in (("k", k), ("h", h)):
+        a = np.asarray(v)
+        if (a.dtype.kind not in "iuf" or a.shape != (links,)
+                or not np.all(np.isfinite(a)) or not np.all(a > 0)):
+            raise ValueError(f"profiles[{name!r}] must be {links} positive finite numbers (one "
+                             f"per {'joint' if name == 'k' else 'link'}); got "
+                             f"profiles[{name!r}]={v!r}")
+        out.append(a.astype(float))
+    return tuple(out)
 
 
 def _profile_lists(family, groups, y, consts):

@@ -15,6 +15,8 @@
   cached; a pytest-xdist worker that kept them all would reach the kernel's per-process
   mapping limit (``vm.max_map_count``, 65530 by default), and LLVM then aborts the worker
   inside a compilation ("Fatal Python error: Aborted" in ``backend_compile_and_load``).
+* XLA compiles with little optimisation (``jax_disable_most_optimizations``, below), because
+  the suite's time is mostly compiling; ``JAXSWIM_TEST_OPTIMIZE=full`` switches it back.
 * Files that compile the same programs form a group (``GROUPS``) that one worker runs, one
   file after the other (``--dist loadgroup``); the groups go to the workers heaviest first.
 """
@@ -29,6 +31,14 @@ os.environ["JAXSWIM_CACHE_DIR"] = os.environ.get("JAXSWIM_TEST_CACHE",
 # session runs each program once from a clean clone, where storing only costs an export.
 # tests/test_programs.py switches them on where it tests them (also for subprocesses).
 os.environ["JAXSWIM_PROGRAMS"] = "off"
+# XLA compiles with little optimisation in the test session (JAX's own switch,
+# ``jax_disable_most_optimizations``: LLVM at -O0 without its expensive passes), also in the
+# CLI subprocesses, which inherit it. The suite's time is mostly compiling: two thirds of
+# the slow tier's worker time (docs/validation.md), and a program that runs for
+# milliseconds gains nothing from optimisation that takes a minute. ``JAXSWIM_TEST_OPTIMIZE=full`` runs the
+# suite on fully optimised programs, as users get them.
+if os.environ.get("JAXSWIM_TEST_OPTIMIZE", "little") != "full":
+    os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"] = "1"
 
 import jax  # noqa: E402
 import pytest  # noqa: E402
@@ -104,6 +114,25 @@ def _release_compiled_programs(request):
     if log:
         with open(log, "a") as f:
             f.write(f"{os.getpid()} {request.node.nodeid} {before} {_mappings()}\n")
+
+
+@pytest.fixture
+def full_optimisation():
+    """XLA compiles fully optimised within the test, as users' programs are compiled.
+
+    For a result at the limit of float64 that depends on how XLA rounds (the stiff corner
+    of ``tests/test_results.py``: at little optimisation its tight shooting solve runs out
+    of steps, fully optimised it finishes). The programs compiled before are dropped first,
+    and those compiled in the test after it (JAX's persistent cache keys each entry on its
+    compile options, so the two kinds never mix)."""
+    before = jax.config.read("jax_disable_most_optimizations")
+    jax.clear_caches()
+    jax.config.update("jax_disable_most_optimizations", False)
+    try:
+        yield
+    finally:
+        jax.clear_caches()
+        jax.config.update("jax_disable_most_optimizations", before)
 
 
 #: Tests moved to the slow tier for their cost: each took 14 s or more on this project's

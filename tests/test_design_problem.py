@@ -188,6 +188,36 @@ def test_profiles_with_the_waveform():
     ch = ch.replace(waveform=res.waveform)
     assert _rel(res.V, _lo_V(ch)) < 1e-10
     assert res.gain >= 1 - 1e-9
+    # one after the other: the profiles at the sinusoid, then the waveform with them held.
+    # Its sinusoid reference is then the profile problem itself, and the joint optimum is at
+    # least the sequential one
+    prof = js.optimize("V", fam, free="stiffness,magnetisation")
+    seq = js.optimize("V", fam, waveform=2, n_starts=2, profiles=prof, fix=BODY)
+    assert seq.converged and seq.free == ()
+    np.testing.assert_allclose(seq.profiles["k"], prof.k, rtol=1e-14)
+    np.testing.assert_allclose(seq.profiles["h"], prof.h, rtol=1e-14)
+    assert _rel(seq.sinusoid["V"], prof.V) < 1e-10
+    assert res.value >= seq.value * (1 - 1e-9)
+
+
+@pytest.mark.parametrize("kw,match", [
+    (dict(profiles={"k": [2.0, 1.0, 1.0], "h": [1.0, 1.0, 1.0]},
+          free="stiffness"), "not both"),
+    (dict(profiles={"k": [2.0, 1.0], "h": [1.0, 1.0, 1.0]}), r"profiles\['k'\] must be 3"),
+    (dict(profiles={"k": [2.0, 1.0, 1.0], "h": [1.0, -1.0, 1.0]}), r"profiles\['h'\]"),
+    (dict(profiles=[1.0, 2.0]), "ProfileResult or a mapping"),
+])
+def test_held_profiles_are_checked(kw, match):
+    with pytest.raises(ValueError, match=match):
+        js.optimize("V", _family("rft"), waveform=2, **kw)
+
+
+def test_held_profiles_need_a_filament_and_a_waveform():
+    prof = {"k": [2.0, 1.0, 1.0], "h": [1.0, 1.0, 1.0]}
+    with pytest.raises(ValueError, match="needs a filament"):
+        js.optimize("V", "i", waveform=2, profiles=prof)
+    with pytest.raises(ValueError, match="profiles applies to a waveform optimisation only"):
+        js.optimize("V", _family("rft"), profiles=prof)
 
 
 @pytest.mark.slow

@@ -38,7 +38,9 @@ def burner():
 
 
 def _run_cli(args, timeout):
-    env = dict(os.environ, JAXSWIM_STALL_SECONDS="60")
+    # fully optimised programs, as a user runs them (conftest.py compiles the test
+    # session's own with little optimisation)
+    env = dict(os.environ, JAXSWIM_STALL_SECONDS="60", JAX_DISABLE_MOST_OPTIMIZATIONS="0")
     return subprocess.run([sys.executable, "-m", "jaxswim", *args], capture_output=True,
                           text=True, timeout=timeout, env=env)
 

@@ -255,6 +255,10 @@ def test_two_stable_branches_and_an_unstable_equilibrium():
     assert abs(float(fwd.V) / float(rev.V) - 1) > 1e-5  # the cargo leads or trails
     assert float(bad.residual) < 1e-12 and not bool(bad.stable)
     assert bad.status_name() == "unstable" and not bool(bad.synchronous)
+    with pytest.raises(RuntimeError, match=r"helix steady state: 1 of 1 designs failed; the "
+                       r"first, design 0: unstable: .*pass throw=False"):
+        js.helix_steady_state(h, f, start=flip @ np.asarray(H.rot_z(math.pi)),
+                              asynchronous=False, throw=True)
 
 
 @pytest.mark.slow

@@ -168,9 +168,11 @@ def test_batches_and_sweeps_count_imprecise(tmp_path):
 
 
 @pytest.mark.slow
-def test_stiff_corner_against_shooting():
-    # ~70 s: shooting in the stiff corner is also round-off, and says so; the two engines'
-    # values lie within their combined error estimates
+def test_stiff_corner_against_shooting(full_optimisation):
+    # 21-34 s in CI (2026-12-24): shooting in the stiff corner is also round-off, and says
+    # so; the two engines' values lie within their combined error estimates. Fully optimised, as users run it:
+    # at little optimisation the tight shooting solve runs out of steps (200000, its step
+    # size lost in round-off; stiffness 7.5e18) and the status is integrator_failed
     sw = js.Swimmer.nondimensional(*STIFF[0])
     col, sh = js.steady_state(sw, throw=False), js.shooting_steady_state(sw, throw=False)
     assert col.status_name() == sh.status_name() == "imprecise"

@@ -59,6 +59,37 @@ def test_throw_is_checked_outside_the_compiled_program():
     assert float(loud.V) == float(quiet.V)
 
 
+def _host_callbacks(lowered) -> int:
+    """How many host callbacks a lowered program holds (its Python CPU callbacks: JAX's
+    persistent cache stores no program that holds one). Read from the lowered text, which
+    also shows those that a primitive's lowering adds (a jaxpr does not)."""
+    return lowered.as_text().count("python_cpu_callback")
+
+
+def test_shooting_program_holds_no_host_callback():
+    """The shooting program of a model that is not stiff (an explicit solver) can go into
+    JAX's persistent cache: it holds no host callback. Its adaptive solves pick their first
+    step themselves (diffrax checks a given ``dt0`` against the traced span with a
+    callback), and ``throw`` is checked after the call. The count does find such a
+    callback: a solve with a traced ``dt0`` holds one. (With Kvaerno5, for a stiff model,
+    the program holds two: optimistix differentiates the stages' root finds through a
+    linear solve that checks its result; docs/validation.md.)"""
+    from jaxswim._chain import single_design
+    from jaxswim._simulate import _shoot, default_controller, default_solver
+
+    sw = single_design(js.Swimmer.nondimensional("i", 0.5, 10.0, 2.0, 3.0, 0.4), "shooting")
+    ctrl = default_controller(1e-12, 1e-14)
+    solver = default_solver(ctrl, sw)
+    assert isinstance(solver, diffrax.Dopri8)
+    args = (sw, jax.numpy.zeros(2), 0, solver, ctrl, 1000, 6, 1e-11)
+    assert _host_callbacks(_shoot.lower(*args)) == 0
+
+    def traced_span(T):
+        return diffrax.diffeqsolve(diffrax.ODETerm(lambda t, y, a: -y), diffrax.Tsit5(), 0.0,
+                                   T, T * 1e-3, 1.0, throw=False).ys
+    assert _host_callbacks(jax.jit(traced_span).lower(1.0)) >= 1
+
+
 @pytest.mark.parametrize("case", js.CASES)
 def test_long_integration_from_rest_reaches_the_orbit(case):
     # non-stiff design: the transient dies within a few periods
@@ -189,3 +220,4 @@ def test_solver_failure_is_reported():
     assert traj.result != diffrax.RESULTS.successful
     with pytest.raises(Exception, match="(?i)max.*steps|maximum"):
         js.simulate(sw, 100.0, max_steps=5, solver=diffrax.Tsit5())
+
