@@ -54,6 +54,11 @@ def _build_parser():
                         "--beads and twice as many spheres per link (the limit of many "
                         "spheres, to the next order; tabulated with --table)")
 
+    def wall(sp, unit):
+        sp.add_argument("--wall", type=float, default=None, metavar="H",
+                        help=f"height of the stroke plane over a no-slip wall, in {unit} "
+                        "(default: no wall; resistive-force theory only)")
+
     def design(sp, need_eps):
         sp.add_argument("--case", default=FIG2A["case"], help="i, ii or iii (default i)")
         sp.add_argument("--omega", type=float, default=FIG2A["omega"],
@@ -63,9 +68,7 @@ def _build_parser():
         sp.add_argument("--delta", type=float, default=FIG2A["delta"],
                         help="size ratio l/r (default 2)")
         sp.add_argument("--gamma", type=float, default=3.0, help="slenderness (default 3)")
-        sp.add_argument("--wall", type=float, default=None, metavar="H",
-                        help="height of the stroke plane over a no-slip wall, in the case's "
-                        "length unit (default: no wall; resistive-force theory only)")
+        wall(sp, "the case's length unit")
         if need_eps:
             sp.add_argument("--epsilon", type=float, default=FIG2A["epsilon"],
                             help="field amplitude [rad] (default 0.4)")
@@ -127,6 +130,7 @@ def _build_parser():
                     "status and reason, exit 0)")
     fil.add_argument("--json", action="store_true", help="print JSON")
     hydro(fil)
+    wall(fil, "units of the tail length L")
     sw = sub.add_parser("sweep", help="evaluate a grid of designs, write CSV")
     sw.add_argument("--case", default=None, help="i, ii or iii (default i)")
     sw.add_argument("--links", type=int, default=None,
@@ -171,6 +175,7 @@ def _build_parser():
     sw.add_argument("--throw", action="store_true",
                     help="exit with code 1 (after writing --out) when any design failed")
     hydro(sw)
+    wall(sw, "the family's length unit (the case's, or L for --links)")
     sw.add_argument("--stability", action="store_true",
                     help="check each orbit's Floquet multipliers: an unstable orbit gets status "
                     "'unstable' (default: off; 'converged' then means the orbit solves the "
@@ -244,6 +249,7 @@ def _build_parser():
                     help="field amplitude [rad]; required with --model full, only then")
     op.add_argument("--gamma", type=float, default=3.0, help="slenderness (default 3)")
     hydro(op)
+    wall(op, "the family's length unit (the case's, or L for --links)")
     op.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
                     help="hold a parameter fixed, e.g. --fix alpha=10.88 (repeatable)")
     op.add_argument("--bounds", action="append", default=[], metavar="NAME=LO:HI",
@@ -539,17 +545,41 @@ def _family(args):
 
     hyd = _hydrodynamics(args)
     if args.links is None:
-        return PaperCase("i" if args.case is None else args.case, hyd)
+        return _wall_family(PaperCase, "i" if args.case is None else args.case, hyd, args)
     if args.case is not None:
         raise ValueError(f"--case applies to the paper's swimmer, not to --links; got "
                          f"--case={args.case}")
-    return Filament(args.links, hyd)
+    return _wall_family(Filament, args.links, hyd, args)
+
+
+def _planar_wall_only(args):
+    """``--wall`` with ``--helix`` or ``--conical`` is refused: swimmers in space have no
+    wall yet."""
+    if args.wall is not None and (args.helix or args.conical):
+        flag = "--helix" if args.helix else "--conical"
+        raise ValueError(f"--wall applies to planar swimmers only (the helix and the chain in "
+                         f"space have no wall yet); got --wall={args.wall} with {flag}")
+
+
+def _wall_family(cls, which, hyd, args):
+    """The family ``cls(which, hyd)`` over the wall of ``--wall`` (a bad height, or a wall
+    with a bead model, is one ``ValueError`` naming the flag)."""
+    h = getattr(args, "wall", None)
+    if h is not None and (not math.isfinite(h) or h <= 0):
+        raise ValueError(f"--wall must be a positive finite height; got --wall={h}")
+    try:
+        return cls(which, hyd, h)
+    except ValueError as e:
+        if h is None:
+            raise
+        raise ValueError(f"--wall: {e}") from None
 
 
 def _sweep_family(args):
     """The family of a sweep; parameters of the other family are refused."""
     helix_flags = [n for n in ("radius", "pitch", "turns", "cargo", "B0", "moment")
                    if getattr(args, n) is not None]
+    _planar_wall_only(args)
     if args.helix:
         return _helix_sweep_family(args)
     if helix_flags:
@@ -703,10 +733,10 @@ def _filament(args):
 
     from ._batch import design_metrics
     from ._collocation import Collocation, default_nodes
-    from ._design import Filament
+    from ._design import Filament, drag_json
     from ._metrics import RESULTS
 
-    fam = Filament(args.links, _hydrodynamics(args))
+    fam = _wall_family(Filament, args.links, _hydrodynamics(args), args)
     model = args.model or ("full" if args.epsilon is not None else "leading-order")
     if model == "full" and args.epsilon is None:
         raise ValueError("--model full needs --epsilon (the field amplitude); got none")
@@ -742,7 +772,7 @@ def _filament(args):
     q = {k: jnp.asarray(v) for k, v in p.items()}
     out = {"links": fam.links, **{k: p[k] for k in fam.params}, "model": model}
     out["epsilon"] = args.epsilon
-    out["hydrodynamics"] = hydro_json(fam.hydrodynamics)
+    out.update(drag_json(fam))
     if math.isinf(out["delta"]):
         out["delta"] = "inf"
     why = None
@@ -1114,6 +1144,7 @@ def _optimize_conical(args):
 def _optimize(args):
     import jaxswim as js
 
+    _planar_wall_only(args)
     if args.conical:
         return _optimize_conical(args)
     if args.hold_moments or args.twist is not None:

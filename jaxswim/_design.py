@@ -56,8 +56,11 @@ class Family:
         raise NotImplementedError
 
     def angles(self) -> int:
-        """The joint angles of one design (sizes a sweep's chunk to the free memory)."""
-        return self.chain(self.safe).links + 1
+        """The joint angles of one design (sizes a sweep's chunk to the free memory): from
+        the shapes alone (no rule checked: the safe design may be invalid over a wall)."""
+        import jax
+
+        return jax.eval_shape(self.chain, self.safe).links + 1
 
     @property
     def constants(self) -> tuple:
@@ -102,6 +105,67 @@ class Family:
         raise NotImplementedError
 
 
+def check_family_wall(wall, hydrodynamics):
+    """A family's ``wall``: ``None``, or a positive height as a float (``inf`` allowed and
+    stored as ``None``, the same model). ``ValueError`` names a bad value, and a wall with
+    a bead model (resistive-force theory only, as :class:`~jaxswim.Chain` rules)."""
+    if wall is None:
+        return None
+    h = _number("wall", wall)
+    if not h > 0 or math.isnan(h):
+        raise ValueError(f"wall must be a positive height (or None: no wall); got wall={wall!r}")
+    if math.isinf(h):
+        return None
+    if hydrodynamics.kind != "rft":
+        raise ValueError("a wall is modelled with resistive-force theory only (the bead models "
+                         f"do not have it yet); got wall={h!r} with hydrodynamics="
+                         f"{hydrodynamics.kind!r}")
+    return h
+
+
+def _wall_sizes(family, arrays):
+    """``(r, a)``: the cargo's and the tail's radius of each design (the sizes the wall must
+    be above), from the family's own chain (traced, so that no rule raises)."""
+    import jax
+
+    ch = jax.jit(family.chain)({k: np.asarray(v, float) for k, v in arrays.items()})
+    a = np.sum(np.asarray(ch.l), axis=-1) * np.exp(-np.asarray(ch.gamma))
+    return np.asarray(ch.r), a
+
+
+def wall_reasons(family, arrays, reason, n):
+    """Add the wall's rule (as :class:`~jaxswim.Chain` states it: above the cargo and the
+    tail's radius) to the per-design ``reason`` of a family with a wall."""
+    if family.wall is None:
+        return
+    ok = reason == ""
+    if not ok.any():
+        return
+    r, a = (np.broadcast_to(v, (n,)) for v in _wall_sizes(family, arrays))
+    h = family.wall
+    for i in np.flatnonzero(ok & (h <= r)):
+        reason[i] = (f"wall must be above r (no body may touch or overlap the wall); got "
+                     f"wall={h!r}, r={float(r[i])!r}")
+    for i in np.flatnonzero((reason == "") & (h <= a)):
+        reason[i] = (f"wall must be above the tail's radius L exp(-gamma) (no body may touch "
+                     f"or overlap the wall); got wall={h!r}, L exp(-gamma)={float(a[i])!r}")
+
+
+def wall_label(wall) -> dict:
+    """What names a family's wall in files: ``{"wall": h}``, or ``{}`` without one (files
+    without a wall are as they were before it existed)."""
+    return {} if wall is None else {"wall": wall}
+
+
+def drag_json(family) -> dict:
+    """The JSON keys of a family's drag model: ``"hydrodynamics"`` (its
+    :func:`~jaxswim._hydro.hydro_json`) and ``"wall"`` where the family has one."""
+    from ._hydro import hydro_json
+
+    return {"hydrodynamics": hydro_json(family.hydrodynamics),
+            **wall_label(getattr(family, "wall", None))}
+
+
 def _number(name, value) -> float:
     if isinstance(value, (bool, str, bytes, dict, list, tuple)) or value is None:
         raise ValueError(f"{name} must be a real number; got {name}={value!r}")
@@ -129,10 +193,15 @@ class PaperCase(Family):
       canonical name), the magnetisation preset of Table I (default ``'i'``).
     - ``hydrodynamics``: the drag model, a :class:`~jaxswim.Hydrodynamics` or a kind name
       (``"rft"``, ``"beads"``, ``"interacting"``); default ``Hydrodynamics()``, RFT.
+    - ``wall``: ``None`` (default: no wall) or the height of the stroke plane over a no-slip
+      wall, in the case's length unit (:attr:`Chain.wall <jaxswim.Chain>`; resistive-force
+      theory only). A fixed value of the problem, not a design parameter: each height is
+      its own compiled program.
     """
 
     case: str = "i"
     hydrodynamics: Hydrodynamics = Hydrodynamics()
+    wall: float | None = None
     params = ("omega", "alpha", "delta", "gamma", "epsilon")
     design = ("omega", "alpha", "delta")
     defaults = {"gamma": 3.0, "epsilon": 0.0}
@@ -149,20 +218,26 @@ class PaperCase(Family):
     def __post_init__(self):
         object.__setattr__(self, "case", canonical_case(self.case))
         object.__setattr__(self, "hydrodynamics", as_hydrodynamics(self.hydrodynamics))
+        object.__setattr__(self, "wall", check_family_wall(self.wall, self.hydrodynamics))
 
     def chain(self, p):
-        return self.chain_of_case(CASES.index(self.case), p, self.hydrodynamics)
+        return self.chain_of_case(CASES.index(self.case), p, self.hydrodynamics, self.wall)
 
     @staticmethod
-    def chain_of_case(case_index, p, hydrodynamics=Hydrodynamics()):
+    def chain_of_case(case_index, p, hydrodynamics=Hydrodynamics(), wall=None):
         """The chain of case ``case_index`` (0, 1, 2; may be traced, so that one compilation
-        serves all three cases) at parameters ``p``, with the drag model ``hydrodynamics``."""
+        serves all three cases) at parameters ``p``, with the drag model ``hydrodynamics``
+        over the wall at height ``wall`` (``None``: none)."""
         return preset_swimmer(case_index, p["omega"], p["alpha"], p["delta"], p["gamma"],
-                              p["epsilon"]).chain().replace(hydrodynamics=hydrodynamics)
+                              p["epsilon"]).chain().replace(hydrodynamics=hydrodynamics,
+                                                            wall=wall)
+
+    def _extra_rules(self, arrays, reason, n):
+        wall_reasons(self, arrays, reason, n)
 
     @property
     def label(self):
-        return {"case": self.case, **hydro_label(self.hydrodynamics)}
+        return {"case": self.case, **hydro_label(self.hydrodynamics), **wall_label(self.wall)}
 
     def describe(self):
         return f"case ({self.case})"
@@ -181,10 +256,13 @@ class Filament(Family):
     - ``links``: the number of links ``N`` of the filament (a positive int; default 16).
     - ``hydrodynamics``: the drag model, a :class:`~jaxswim.Hydrodynamics` or a kind name
       (``"rft"``, ``"beads"``, ``"interacting"``); default ``Hydrodynamics()``, RFT.
+    - ``wall``: ``None`` (default: no wall) or the height of the stroke plane over a no-slip
+      wall, in units of the tail length ``L`` (as :class:`PaperCase`'s).
     """
 
     links: int = 16
     hydrodynamics: Hydrodynamics = Hydrodynamics()
+    wall: float | None = None
     params = ("sp", "mn", "delta", "mh", "kappa0", "gamma", "epsilon")
     design = ("sp", "mn", "delta")
     defaults = {"mh": 0.0, "kappa0": 2.0, "gamma": 3.0, "epsilon": 0.0}
@@ -197,18 +275,21 @@ class Filament(Family):
     def __post_init__(self):
         object.__setattr__(self, "links", check_links(self.links))
         object.__setattr__(self, "hydrodynamics", as_hydrodynamics(self.hydrodynamics))
+        object.__setattr__(self, "wall", check_family_wall(self.wall, self.hydrodynamics))
 
     def chain(self, p):
         return filament_chain(self.links, p["sp"], p["mn"], p["delta"], p["mh"], p["kappa0"],
                               p["gamma"], p["epsilon"]).replace(
-                                  hydrodynamics=self.hydrodynamics)
+                                  hydrodynamics=self.hydrodynamics, wall=self.wall)
 
     def _extra_rules(self, arrays, reason, n):
         filament_reasons(arrays, reason, n)
+        wall_reasons(self, arrays, reason, n)
 
     @property
     def label(self):
-        return {"links": self.links, **hydro_label(self.hydrodynamics)}
+        return {"links": self.links, **hydro_label(self.hydrodynamics),
+                **wall_label(self.wall)}
 
     def describe(self):
         return f"the {self.links}-link filament"

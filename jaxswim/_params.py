@@ -37,8 +37,7 @@ import numpy as np
 from . import _config
 from . import _solver
 from ._batch import planar_family
-from ._design import Family, Filament, PaperCase
-from ._hydro import hydro_json
+from ._design import Family, Filament, PaperCase, drag_json
 from ._metrics import RESULTS
 from ._model import CASES
 from ._problem import (MODELS, OBJECTIVES, DesignResult, check_model, check_objective,
@@ -172,7 +171,7 @@ class OptimizeResult(DesignResult):
             if k not in out:
                 out[k] = v
         if self.family is not None:
-            out["hydrodynamics"] = hydro_json(self.family.hydrodynamics)
+            out.update(drag_json(self.family))
         if self.hessian is not None:
             out.update(hessian=self.hessian, tolerance=self.tolerance, principal=self.principal)
         return out
@@ -271,7 +270,7 @@ def optimize_params(objective="V", case="i", *, model="leading-order", epsilon=N
 
     # one compilation for the built-in objectives and for the paper's three cases
     key = objective if callable(objective) else "built-in"
-    fam_key = (PaperCase("i", family.hydrodynamics) if isinstance(family, PaperCase)
+    fam_key = (dataclasses.replace(family, case="i") if isinstance(family, PaperCase)
                else family)
     init, run, vg = _build(key, fam_key, model, n, use_log, int(memory_size), method)
     pfix = np.array([fixed.get(k, 1.0) for k in PARAMS])

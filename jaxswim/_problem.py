@@ -22,6 +22,7 @@ from ._collocation import Collocation, collocation_steady_state, default_nodes
 from ._design import PaperCase
 from ._hydro import Hydrodynamics
 from ._leading_order import leading_order
+from ._metrics import RESULTS
 from ._model import CASES
 
 OBJECTIVES = ("V", "X", "eta")
@@ -88,17 +89,21 @@ def family_chain(family, q, case_id=None):
     compilation serves the three cases), else the family's own."""
     if isinstance(family, PaperCase):
         cid = CASES.index(family.case) if case_id is None else case_id
-        return PaperCase.chain_of_case(cid, q, family.hydrodynamics)
+        return PaperCase.chain_of_case(cid, q, family.hydrodynamics, family.wall)
     return family.chain(q)
 
 
 def model_metrics(ch, model, n):
     """``{V, X, P, eta, status}`` of the chain ``ch``: the ``epsilon**2`` coefficients of
     the leading order (``model='leading-order'``) or the full periodic steady state by
-    collocation with ``n`` nodes (``model='full'``, ``throw=False``)."""
+    collocation with ``n`` nodes (``model='full'``, ``throw=False``); the status is
+    ``invalid`` where the chain breaks one of its rules."""
     if model == "leading-order":
+        # the leading order has no status of its own: a design that breaks a rule of the
+        # chain's (traced, not checked at construction; e.g. a wall through a body) is invalid
         lo = leading_order(ch)
-        return dict(V=lo.V, X=lo.X, P=lo.P, eta=lo.eta, status=jnp.asarray(0, jnp.int32))
+        status = jnp.where(ch.invalid(), RESULTS.invalid_input, 0).astype(jnp.int32)
+        return dict(V=lo.V, X=lo.X, P=lo.P, eta=lo.eta, status=status)
     ss = collocation_steady_state(ch, Collocation(n=max(int(n), 2)), throw=False)
     return dict(V=ss.V, X=ss.X, P=ss.P, eta=ss.eta, status=ss.status)
 

@@ -41,7 +41,7 @@ import numpy as np
 from . import _config
 from . import _solver
 from ._chain import Chain, check_links
-from ._design import Filament
+from ._design import Filament, drag_json
 from ._metrics import RESULTS
 from ._problem import (OBJECTIVES, DesignResult, check_model, family_chain, model_metrics,
                        positive_finite, resolve_bounds)
@@ -357,9 +357,7 @@ class ProfileResult(DesignResult):
                    profiles={"k": [float(v) for v in self.k], "h": [float(v) for v in self.h]},
                    uniform=self.uniform, gain=self.gain)
         if self.family is not None:
-            from ._hydro import hydro_json
-
-            out["hydrodynamics"] = hydro_json(self.family.hydrodynamics)
+            out.update(drag_json(self.family))
         return out
 
 

@@ -44,8 +44,7 @@ from . import _config
 from ._batch import planar_family
 from ._chain import Chain
 from ._collocation import waveform_nodes
-from ._design import Filament, PaperCase
-from ._hydro import hydro_json
+from ._design import Filament, PaperCase, drag_json
 from ._drive import ACTUATIONS, Waveform, _check_harmonics, peak
 from ._metrics import RESULTS
 from ._model import CASES
@@ -233,7 +232,7 @@ class WaveformResult(DesignResult):
         out["gain"] = self.gain
         if self.profiles is not None:
             out.update(free=list(self.free), profiles={k: self.profiles[k] for k in ("k", "h")})
-        out["hydrodynamics"] = hydro_json(fam.hydrodynamics)
+        out.update(drag_json(fam))
         return out
 
 
@@ -487,7 +486,7 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
     x_body = np.concatenate([np.log(np.clip(p0, lo, hi)), y0])
     llo, lhi = np.log(lo), np.log(hi)
     index = OBJECTIVES.index(objective)
-    fam_key = (PaperCase("i", family.hydrodynamics) if isinstance(family, PaperCase)
+    fam_key = (dataclasses.replace(family, case="i") if isinstance(family, PaperCase)
                else family)
     report = _reporter(progress)
 

@@ -225,7 +225,7 @@ SLOW_TIER = {
 FILE_SECONDS = {"test_design_problem.py": 120, "test_docs.py": 118,
                 "test_gradient_methods.py": 76, "test_chain_space.py": 72, "test_chain.py": 62,
                 "test_gradients.py": 55, "test_space_design.py": 54, "test_hang.py": 48,
-                "test_results.py": 48, "test_design.py": 47, "test_wall.py": 41,
+                "test_results.py": 48, "test_design.py": 47, "test_wall.py": 58,
                 "test_waveforms.py": 40, "test_stability.py": 39, "test_fit.py": 38,
                 "test_helix.py": 33, "test_inputs.py": 32, "test_cli.py": 30,
                 "test_steady_state.py": 30, "test_validation.py": 24, "test_sweep.py": 23,

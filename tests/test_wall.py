@@ -166,3 +166,88 @@ def test_cli_wall(capsys, swimmer):
     assert main(["--no-cache", "simulate", "--wall", "0.5", "--json"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "wall must be above r" in err
+
+
+# ------------------------------------------------------------------ the wall of a family
+def test_family_wall_is_the_chains_wall():
+    p = dict(omega=0.5, alpha=10.0, delta=2.0, gamma=3.0, epsilon=0.4)
+    fam = js.PaperCase("i", wall=3)
+    assert fam.wall == 3.0 and fam.label == {"case": "i", "wall": 3.0}
+    assert float(fam.chain(p).wall) == 3.0
+    assert js.PaperCase("i").chain(p).wall is None and js.PaperCase("i").label == {"case": "i"}
+    assert js.Filament(4, wall=np.inf) == js.Filament(4)  # inf is no wall
+    assert float(js.Filament(4, wall=0.5).chain(js.Filament.safe).wall) == 0.5
+
+
+@pytest.mark.parametrize("wall, message", [
+    (0.0, "wall must be a positive height"), (-1.0, "wall must be a positive height"),
+    (np.nan, "wall must be a positive height"), ("2", "wall must be a real number"),
+])
+def test_family_refuses_a_bad_wall(wall, message):
+    with pytest.raises(ValueError, match=message):
+        js.PaperCase("i", wall=wall)
+    with pytest.raises(ValueError, match="resistive-force theory only"):
+        js.Filament(4, "beads", wall=1.0)
+
+
+def test_family_wall_rule_per_design():
+    # the chain's rule, per design: above the cargo (r = 1/delta) and the tail's radius e^-3
+    fam = js.Filament(4, wall=0.04)
+    rows = {k: np.full(3, v) for k, v in js.Filament.safe.items()}
+    rows["delta"] = np.array([10.0, 100.0, np.inf])
+    reason = fam.invalid_reason(rows)
+    assert reason[0].startswith("wall must be above r ") and "r=0.1" in reason[0]
+    assert all(r.startswith("wall must be above the tail's radius") for r in reason[1:])
+    assert list(js.Filament(4, wall=0.2).invalid_reason(rows)) == ["", "", ""]
+    with pytest.raises(ValueError, match="wall must be above r "):
+        js.PaperCase("i", wall=1.0).check(dict(omega=0.5, alpha=10.0, delta=2.0))
+
+
+@pytest.mark.slow  # 36 s: the optimiser's program over a wall (each height is its own)
+def test_optimum_over_a_wall(capsys):
+    """``optimize --wall 2``: the leading-order optimum of case (i) over a wall at twice the
+    cargo radius is the family's own model at the reported design (1e-10), a maximum of it
+    (each parameter moved by 1% either way lowers V), and slower than no wall there."""
+    assert main(["optimize", "--wall", "2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["wall"] == 2.0 and out["status"] == "converged" and out["at_bound"] == []
+    fam = js.PaperCase("i", wall=2.0)
+    q = dict(omega=out["omega"], alpha=out["alpha"], delta=out["delta"], gamma=3.0,
+             epsilon=0.0)
+    V = lambda q: float(js.leading_order(fam.chain(q)).V)  # noqa: E731
+    assert V(q) == pytest.approx(out["V"], rel=1e-10)
+    for name in ("omega", "alpha", "delta"):
+        for f in (0.99, 1.01):
+            assert V({**q, name: q[name] * f}) < out["V"]
+    assert out["V"] < float(js.leading_order(js.PaperCase("i").chain(q)).V)
+
+
+def test_filament_cli_wall(capsys):
+    argv = ["filament", "--links", "4", "--sp", "3", "--mn", "2", "--delta", "10", "--json"]
+    assert main([*argv, "--wall", "0.5"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ch = js.Chain.filament(4, 3.0, 2.0, 10.0, wall=0.5)
+    assert out["wall"] == 0.5 and out["V"] == pytest.approx(float(js.leading_order(ch).V),
+                                                            rel=1e-10)
+    assert main([*argv, "--wall", "0.01"]) == 2  # under the cargo, r = 0.1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "wall must be above r" in err
+    for extra in (["--wall", "0"], ["--wall", "1", "--hydrodynamics", "beads"]):
+        assert main([*argv, *extra]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "--wall" in err
+
+
+def test_sweep_cli_wall(capsys, tmp_path, swimmer):
+    out = tmp_path / "w.csv"
+    # delta = 70: the tail's radius 70 e^-3 = 3.49 is above the wall, so that row is invalid
+    assert main(["sweep", "--case", "i", "--epsilon", "0.4", "--omega", "0.5", "--alpha", "10",
+                 "--delta", "2:70:2", "--wall", "3", "--out", str(out)]) == 0
+    head, row, bad = out.read_text().splitlines()
+    cols = dict(zip(head.split(","), row.split(",")))
+    assert float(cols["wall"]) == 3.0 and cols["status"] == "converged"
+    assert float(cols["V"]) == pytest.approx(
+        float(js.steady_state(swimmer.replace(wall=3.0)).V), rel=1e-10)
+    assert bad.endswith(",invalid") and "tail's radius" in capsys.readouterr().out
+    assert main(["sweep", "--helix", "--wall", "2", "--out", str(out)]) == 2
+    assert "--wall applies to planar swimmers only" in capsys.readouterr().err
