@@ -40,7 +40,7 @@ from ._batch import planar_family
 from ._design import Family, Filament, PaperCase, drag_json
 from ._metrics import RESULTS
 from ._model import CASES
-from ._problem import (MODELS, OBJECTIVES, DesignResult, check_model, check_objective,
+from ._problem import (MODELS, OBJECTIVES, SolvedDesign, check_model, check_objective,
                        draw_starts, family_chain, family_constants, model_metrics,
                        objective_value, positive_finite, resolve_bounds, swim_sign)
 from ._solver import METHODS, REPORT_AT_BOUND, pick_start, progress_fn, raise_unconverged, solve
@@ -54,8 +54,10 @@ START_BOX = PaperCase.start_box
 
 
 @dataclasses.dataclass(frozen=True)
-class OptimizeResult(DesignResult):
-    """Result of :func:`optimize` (the parameter problem).
+class OptimizeResult(SolvedDesign):
+    """Result of :func:`optimize` (the parameter problem): a
+    :class:`~jaxswim._problem.SolvedDesign` (the fields :data:`DesignResult.FIELDS
+    <jaxswim.DesignResult>` first, in that order) with the fields below that it adds.
 
     The design's parameters are also attributes by name (``res.omega``, ``res.alpha``,
     ``res.delta`` of the paper's cases; ``res.sp``, ``res.mn``, ``res.delta`` of a filament).
@@ -122,38 +124,20 @@ class OptimizeResult(DesignResult):
     """
 
     case: str | None
-    objective: str
-    model: str
-    design: dict
-    value: float
-    V: float
-    X: float
-    P: float
-    eta: float
     grad_norm: float
-    iterations: int
-    evaluations: int
-    converged: bool
-    at_bound: list
     supremum: bool
     ascent_direction: dict | None
     bound_gain: dict
     note: str
-    epsilon: float | None
     gamma: float
     sign: float
     bounds: dict
     fixed: dict
-    starts: dict
     family: Family = None
     constants: dict = dataclasses.field(default_factory=dict)
     hessian: list | None = None
     tolerance: dict | None = None
     principal: list | None = None
-    status: str = "converged"
-    reason: str = ""
-    method: str = "lbfgs"
-    history: dict | None = None
 
     def to_dict(self) -> dict:
         """The CLI's JSON object (stable keys first, extras after)."""
@@ -351,7 +335,8 @@ def optimize_params(objective="V", case="i", *, model="leading-order", epsilon=N
         fixed=fixed, starts=starts, family=family,
         constants={k: v for k, v in consts.items() if k not in ("gamma", "epsilon")},
         hessian=hessian, tolerance=tol, principal=principal,
-        status=RESULTS.name(codes[best]), reason=RESULTS.message(codes[best]), method=method)
+        status=RESULTS.name(codes[best]), reason=RESULTS.message(codes[best]), method=method,
+        history=None)
     if throw and not result.converged:
         raise_unconverged(result, gtol)
     return result

@@ -59,8 +59,9 @@ class DesignResult:
 
 @dataclasses.dataclass(frozen=True)
 class SolvedDesign(DesignResult):
-    """:data:`DesignResult.FIELDS` as dataclass fields, in that order: the base of the
-    results in space (:class:`~jaxswim.HelixDesignResult`,
+    """:data:`DesignResult.FIELDS` as dataclass fields, in that order: the one base of every
+    optimiser's result (:class:`~jaxswim.OptimizeResult`, :class:`~jaxswim.ProfileResult`,
+    :class:`~jaxswim.WaveformResult`, :class:`~jaxswim.HelixDesignResult`,
     :class:`~jaxswim.SpaceDesignResult`), which add their problem's data after them."""
 
     objective: str

@@ -43,7 +43,7 @@ from . import _solver
 from ._chain import Chain, check_links
 from ._design import Filament, drag_json
 from ._metrics import RESULTS
-from ._problem import (OBJECTIVES, DesignResult, check_model, family_chain, model_metrics,
+from ._problem import (OBJECTIVES, SolvedDesign, check_model, family_chain, model_metrics,
                        positive_finite, resolve_bounds)
 from ._solver import Group as _Group
 from ._solver import REPORT_AT_BOUND, pick_start, progress_fn, raise_unconverged, solve
@@ -244,20 +244,22 @@ def _build(family, groups, model, n, memory_size, method="lbfgs"):
 
 # ------------------------------------------------------------------------------ results
 @dataclasses.dataclass(frozen=True)
-class ProfileResult(DesignResult):
+class ProfileResult(SolvedDesign):
     """Result of a profile optimisation (:func:`optimize` with ``free=`` profile names).
 
     The fields ``objective``, ``model``, ``epsilon``, ``value``, ``V``, ``X``, ``P``,
     ``eta``, ``converged``, ``status``, ``reason``, ``iterations``, ``evaluations``,
     ``method``, ``at_bound``, ``starts`` and ``history`` are those of every optimiser's result
-    (as in :class:`~jaxswim.OptimizeResult`); ``design`` is a property here, the filament's
-    ``sp, mn, delta`` at the optimum.
+    (:data:`DesignResult.FIELDS <jaxswim.DesignResult>`, first and in that order, as in
+    :class:`~jaxswim.OptimizeResult`); ``design`` is the filament's ``sp, mn, delta`` at the
+    optimum (the profiles are ``k``, ``h``).
 
     **Fields:**
 
     - ``links``: ``N``, the number of links of the filament.
     - ``objective``: ``'V'``, ``'X'`` or ``'eta'``; ``model``: ``'leading-order'`` or
       ``'full'``.
+    - ``design``: the filament's ``sp, mn, delta`` at the optimum (also in ``constants``).
     - ``free``: the profiles optimised (in the order of :data:`PROFILES`), then the filament
       parameters freed with them.
     - ``constants``: the filament's ``sp, mn, delta`` (the optimum's, for those freed with
@@ -298,41 +300,19 @@ class ProfileResult(DesignResult):
     """
 
     links: int
-    objective: str
-    model: str
     free: tuple
     constants: dict
     bounds_ratio: tuple
     y: np.ndarray
     k: np.ndarray
     h: np.ndarray
-    value: float
-    V: float
-    X: float
-    P: float
-    eta: float
     uniform: dict
     gain: float
     grad_norm: float
-    iterations: int
-    evaluations: int
-    converged: bool
-    status: str
-    reason: str
-    at_bound: list
     residuals: dict
-    starts: dict
-    epsilon: float | None
     sign: float
-    history: dict | None = None
-    method: str = "lbfgs"
     family: Filament | None = None
     start: dict = dataclasses.field(default_factory=dict)
-
-    @property
-    def design(self) -> dict:
-        """The filament's ``sp, mn, delta`` at the optimum (the profiles are ``k``, ``h``)."""
-        return {k: self.constants[k] for k in UNIFORM}
 
     def chain(self) -> Chain:
         """The optimal swimmer as a :class:`~jaxswim.Chain` (the family's drag model; the
@@ -530,6 +510,7 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
                           if bfree[j]})
     result = ProfileResult(
         links=n_links, objective=objective, model=model, free=free + body,
+        design={k: constants_out[k] for k in UNIFORM},
         constants=constants_out, bounds_ratio=(lo, hi), y=y,
         k=prof["k"], h=prof["h"], value=float(fs[best]), V=m["V"], X=m["X"], P=m["P"],
         eta=m["eta"], uniform=uniform, gain=float(fs[best]) / u_value,

@@ -49,7 +49,7 @@ from ._drive import ACTUATIONS, Waveform, _check_harmonics, peak
 from ._metrics import RESULTS
 from ._model import CASES
 from ._params import optimize_params
-from ._problem import (DesignResult, check_model, check_names, family_chain,
+from ._problem import (SolvedDesign, check_model, check_names, family_chain,
                        family_constants, model_metrics, positive_finite, resolve_bounds,
                        swim_sign)
 from ._profiles import (DEFAULT_RATIO, _groups, apply_profiles, check_ratio, project,
@@ -112,13 +112,14 @@ def _build(family, model, n, K, sel_key, actuation, parity, groups=()):
 
 
 @dataclasses.dataclass(frozen=True)
-class WaveformResult(DesignResult):
+class WaveformResult(SolvedDesign):
     """Result of a waveform optimisation (:func:`optimize` with ``waveform=K``).
 
     The fields ``objective``, ``model``, ``epsilon``, ``design``, ``value``, ``V``, ``X``,
     ``P``, ``eta``, ``converged``, ``status``, ``reason``, ``iterations``, ``evaluations``,
     ``method``, ``at_bound``, ``starts`` and ``history`` are those of every optimiser's result
-    (as in :class:`~jaxswim.OptimizeResult`).
+    (:data:`DesignResult.FIELDS <jaxswim.DesignResult>`, first and in that order, as in
+    :class:`~jaxswim.OptimizeResult`); ``method`` is ``"slsqp"``.
 
     **Fields:**
 
@@ -165,41 +166,23 @@ class WaveformResult(DesignResult):
     - ``history``: ``None`` (not recorded by the waveform optimisation).
     """
 
-    objective: str
-    model: str
     family: object
     harmonics: int
     constraint: str
     actuation: str
     parity: str
-    design: dict
     fixed: dict
     a: np.ndarray
     b: np.ndarray
     peak: float
     rms: float
-    value: float
-    V: float
-    X: float
-    P: float
-    eta: float
     sinusoid: dict | None
     gain: float | None
-    converged: bool
-    status: str
-    reason: str
     message: str
-    iterations: int
-    evaluations: int
-    starts: dict
-    epsilon: float | None
     gamma: float
     sign: float
-    at_bound: list = dataclasses.field(default_factory=list)
-    method: str = "slsqp"
     profiles: dict | None = None
     free: tuple = ()
-    history: dict | None = None
 
     @property
     def waveform(self) -> Waveform:
@@ -603,7 +586,7 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         epsilon=epsilon, gamma=float(gamma), sign=sign, at_bound=at_bound,
         profiles=(_profile_lists(family, groups, best["x"][2 * msel + kb:], consts)
                   if groups else None),
-        free=() if held else tuple(g.name for g in groups))
+        free=() if held else tuple(g.name for g in groups), method="slsqp", history=None)
     if throw and not result.converged:
         err = RuntimeError(f"optimize did not converge: no start converged (best: SLSQP "
                            f"{result.message!r}, status {result.status}); pass throw=False "

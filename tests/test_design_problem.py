@@ -259,7 +259,7 @@ def test_one_owner_of_the_filament_rules(bad):
 
 
 def test_every_result_is_a_design_result(profile_optima):
-    """The three optimisers' results have one interface: ``DesignResult.FIELDS``,
+    """Every optimiser's result has one interface: ``DesignResult.FIELDS``,
     ``to_dict()`` and the design's parameters by name."""
     prof = profile_optima["rft"]
     params = js.optimize("V", "i")  # the Table I program, compiled by other tests too
@@ -272,8 +272,14 @@ def test_every_result_is_a_design_result(profile_optima):
         assert isinstance(res.to_dict(), dict)
         with pytest.raises(AttributeError):
             res.no_such_parameter
-    assert issubclass(js.WaveformResult, js.DesignResult)
-    assert {f.name for f in dataclasses.fields(js.WaveformResult)} >= set(js.DesignResult.FIELDS)
+    # one result type: every optimiser's result class is built on the same fields, first and
+    # in the same order (one declaration, jaxswim._problem.SolvedDesign)
+    n = len(js.DesignResult.FIELDS)
+    for cls in (js.OptimizeResult, js.ProfileResult, js.WaveformResult, js.HelixDesignResult,
+                js.SpaceDesignResult):
+        assert issubclass(cls, js.DesignResult)
+        names = tuple(f.name for f in dataclasses.fields(cls))
+        assert names[:n] == js.DesignResult.FIELDS, cls.__name__
 
 
 def test_profiles_of_a_filament_without_cargo(profile_optima):
