@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -100,4 +101,136 @@ def slender_log_factor(gamma, length, height):
     return jnp.where(far, gamma, gamma + jnp.log(2 * hh / (length + 2 * hh)))
 
 
-__all__ = ["wall_self_mobility", "sphere_wall_factors", "slender_log_factor", "math"]
+# ------------------------------------------------------- spheres in space: Rotne-Prager-Blake
+_MIRROR = np.array([1.0, 1.0, -1.0])
+_E3 = np.array([0.0, 0.0, 1.0])
+#: the Levi-Civita symbol, eps[i, j, k]
+_EPS = np.zeros((3, 3, 3))
+for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _EPS[_i, _j, _k], _EPS[_i, _k, _j] = 1.0, -1.0
+
+
+def _oseen(r):
+    """``8 pi mu`` times the Oseen tensor at separation ``r`` (3,): ``I/|r| + r r^T/|r|^3``."""
+    d = jnp.sqrt(r @ r)
+    return jnp.eye(3) / d + jnp.outer(r, r) / d**3
+
+
+def blake_image(x, y):
+    """``8 pi mu`` times the image part of Blake's tensor (Blake 1971): the velocity at ``x``
+    (3,) above the wall ``z = 0`` from a unit point force at ``y`` (3,, ``y[2] > 0``), less
+    the free-space Oseen tensor; regular for ``x, y`` above the wall, ``x = y`` included.
+    With ``R = x - y*``, ``y* = (y_1, y_2, -y_3)`` the mirror point and ``h = y_3``:
+    ``-O(R) + 2 h D(R) diag(1, 1, -1)``, ``D[i, k] = d/dR_k (h R_i/|R|^3 - (delta_i3/|R| +
+    R_i R_3/|R|^3))`` (``docs/theory/wall.md``, "Spheres in space")."""
+    h = y[2]
+    R = x - y * _MIRROR
+
+    def phi(R):
+        d = jnp.sqrt(R @ R)
+        return h * R / d**3 - (_E3 / d + R * R[2] / d**3)
+
+    return -_oseen(R) + 2 * h * jax.jacfwd(phi)(R) * _MIRROR[None, :]
+
+
+def _laplacian(f, argnum):
+    """``x, y -> sum_k d^2 f / d z_k^2`` (``z`` argument ``argnum``) of a (3, 3) field, by
+    forward mode over forward mode along each axis (a program several times smaller than
+    ``jax.hessian``'s reverse mode, nested as the Faxen operators nest it)."""
+    def g(x, y):
+        def along(e):
+            def line(t):
+                return f(x + t * e, y) if argnum == 0 else f(x, y + t * e)
+            first = lambda t: jax.jvp(line, (t,), (jnp.ones_like(t),))[1]  # noqa: E731
+            t0 = jnp.zeros((), x.dtype)
+            return jax.jvp(first, (t0,), (jnp.ones_like(t0),))[1]
+        return jnp.sum(jax.vmap(along)(jnp.eye(3, dtype=x.dtype)), axis=0)
+    return g
+
+
+def _faxen(f, ai, aj):
+    """``(1 + ai^2/6 lap_x)(1 + aj^2/6 lap_y) f``: the Faxen corrections of both spheres."""
+    fx, fy = _laplacian(f, 0), _laplacian(f, 1)
+    fxy = _laplacian(fy, 0)
+    return lambda x, y: (f(x, y) + ai**2 / 6 * fx(x, y) + aj**2 / 6 * fy(x, y)
+                         + ai**2 * aj**2 / 36 * fxy(x, y))
+
+
+def _curl_x(f):
+    """``(1/2) curl_x`` of a (3, 3) field ``f(x, y)`` column by column: the rotation at ``x``
+    from the unit forces at ``y``."""
+    def g(x, y):
+        J = jax.jacfwd(f, argnums=0)(x, y)  # J[l, j, k] = d f_lj / d x_k
+        return 0.5 * jnp.einsum("ikl,ljk->ij", _EPS, J)
+    return g
+
+
+def _curl_y(f):
+    """``f``'s rows curled in ``y``, halved: the velocity at ``x`` from unit torques at ``y``."""
+    def g(x, y):
+        J = jax.jacfwd(f, argnums=1)(x, y)  # J[i, l, k] = d f_il / d y_k
+        return 0.5 * jnp.einsum("jkl,ilk->ij", _EPS, J)
+    return g
+
+
+def rpb_blocks(kernel, x, y, ai, aj):
+    """The 6x6 mobility block ``[[tt, tr], [rt, rr]]`` (times ``8 pi mu``) of sphere ``i``
+    (centre ``x``, radius ``ai``) from the forces and torques on sphere ``j`` (``y``,
+    ``aj``) by the flow ``kernel(x, y)`` (3, 3): ``tt = F_i F_j G``, ``tr = F_i curl_y G / 2``,
+    ``rt = curl_x F_j G / 2``, ``rr = curl_x curl_y G / 4``, ``F`` the Faxen operators
+    ``1 + a^2/6 lap``. With ``kernel`` the Oseen tensor and spheres apart this is the
+    Rotne-Prager-Yamakawa tensor; with :func:`blake_image` it is the wall's part of the
+    Rotne-Prager-Blake mobility (Swan & Brady 2007), to be added to the free-space one."""
+    tt = _faxen(kernel, ai, aj)(x, y)
+    ty = _curl_y(kernel)
+    tr = ty(x, y) + ai**2 / 6 * _laplacian(ty, 0)(x, y)
+    fj = _faxen(kernel, 0.0, aj)
+    rt = _curl_x(fj)(x, y)
+    rr = _curl_x(ty)(x, y)
+    return jnp.block([[tt, tr], [rt, rr]])
+
+
+def _free_space(x, y):
+    return _oseen(x - y)
+
+
+def wall_grand_mobility(x, a, mu=1.0):
+    """The Rotne-Prager-Blake grand mobility ``M`` (6n, 6n) of ``n`` spheres above the
+    no-slip wall ``z = 0``: centres ``x`` (n, 3), all ``x[:, 2] > a``, radii ``a`` (n,),
+    viscosity ``mu``; order ``(u, omega)`` per sphere, ``(F, T)`` likewise. Pairs must not
+    overlap (``|x_i - x_j| >= a_i + a_j``; the free-space part is then the RPY tensor), and
+    no sphere the wall. Self terms: the free-space ``1/(6 pi mu a)``, ``1/(8 pi mu a^3)`` plus
+    the Faxen-corrected image, which is Swan & Brady's self-mobility exactly
+    (``tests/test_wall.py``)."""
+    if _is_concrete(x) and _is_concrete(a):
+        xc, ac = np.asarray(x, float), np.asarray(a, float)
+        if xc.ndim != 2 or xc.shape[1] != 3 or ac.shape != (xc.shape[0],):
+            raise ValueError(f"x must be (n, 3) and a (n,); got x of shape {xc.shape}, a of "
+                             f"shape {ac.shape}")
+        if not (np.all(ac > 0) and np.all(xc[:, 2] >= ac)):
+            raise ValueError("every sphere must lie above the wall (x[:, 2] >= a > 0); got "
+                             f"x[:, 2]={xc[:, 2].tolist()}, a={ac.tolist()}")
+        gap = np.linalg.norm(xc[:, None] - xc[None], axis=-1) - (ac[:, None] + ac[None])
+        if np.any(gap[~np.eye(len(ac), dtype=bool)] < 0):
+            raise ValueError("spheres must not overlap (|x_i - x_j| >= a_i + a_j); the "
+                             "overlapping branch of the free-space tensor is not built here")
+    x = jnp.asarray(x, jnp.float64)
+    a = jnp.asarray(a, jnp.float64)
+    n = x.shape[0]
+    image = jax.vmap(jax.vmap(lambda xi, xj, ai, aj: rpb_blocks(blake_image, xi, xj, ai, aj),
+                              (None, 0, None, 0)), (0, None, 0, None))(x, x, a, a)
+    eye = np.eye(n, dtype=bool)
+    # free space between distinct spheres; the diagonal gets a harmless stand-in separation
+    shift = jnp.where(eye[..., None], jnp.array([1.0, 0.0, 0.0]), 0.0)
+    pair = jax.vmap(jax.vmap(lambda xi, xj, s, ai, aj: rpb_blocks(_free_space, xi + s, xj,
+                                                                  ai, aj),
+                             (None, 0, 0, None, 0)), (0, None, 0, 0, None))(x, x, shift, a, a)
+    self6 = jax.vmap(lambda ai: jnp.diag(jnp.concatenate(
+        [jnp.full(3, 8 * math.pi / (6 * math.pi * ai)),
+         jnp.full(3, 8 * math.pi / (8 * math.pi * ai**3))])))(a)
+    blocks = image + jnp.where(eye[..., None, None], self6[:, None], pair)
+    return jnp.transpose(blocks, (0, 2, 1, 3)).reshape(6 * n, 6 * n) / (8 * math.pi * mu)
+
+
+__all__ = ["wall_self_mobility", "sphere_wall_factors", "slender_log_factor",
+           "wall_grand_mobility", "blake_image", "rpb_blocks", "math"]

@@ -251,3 +251,116 @@ def test_sweep_cli_wall(capsys, tmp_path, swimmer):
     assert bad.endswith(",invalid") and "tail's radius" in capsys.readouterr().out
     assert main(["sweep", "--helix", "--wall", "2", "--out", str(out)]) == 2
     assert "--wall applies to planar swimmers only" in capsys.readouterr().err
+
+
+# ------------------------------------------- spheres in space: the Rotne-Prager-Blake mobility
+def _rpy_free(xi, xj, ai, aj):
+    """The free-space RPY pair block (6, 6) of two spheres apart, written out (mu = 1)."""
+    r = xi - xj
+    d = np.linalg.norm(r)
+    rh = r / d
+    s2 = ai**2 + aj**2
+    tt = ((1 + s2 / (3 * d * d)) * np.eye(3) + (1 - s2 / (d * d)) * np.outer(rh, rh)) / (
+        8 * np.pi * d)
+    rr = -(np.eye(3) - 3 * np.outer(rh, rh)) / (16 * np.pi * d**3)
+    cross = np.array([[0, -rh[2], rh[1]], [rh[2], 0, -rh[0]], [-rh[1], rh[0], 0]])
+    rt = -cross / (8 * np.pi * d * d)  # omega_i from F_j: (F_j x r) / (8 pi |r|^3)
+    return np.block([[tt, rt], [rt, rr]])  # tr_ij = rt_ji^T = rt_ij (antisymmetric in r)
+
+
+def _configurations(seed=0, count=6, n=5):
+    """``count`` random clusters of ``n`` spheres (radii 0.3-1), none overlapping another or
+    the wall, each centre within half a radius of the wall; then one cluster lifted to the
+    heights 1e2, 1e3, 1e4 (the approach to free space)."""
+    rng = np.random.default_rng(seed)
+    xs, As = [], []
+    for _ in range(count):
+        a = rng.uniform(0.3, 1.0, n)
+        x = np.zeros((n, 3))
+        k = 0
+        while k < n:
+            p = np.array([rng.uniform(-2.5, 2.5), rng.uniform(-2.5, 2.5),
+                          a[k] * (1 + rng.uniform(0, 0.5))])
+            if all(np.linalg.norm(p - x[j]) >= a[k] + a[j] for j in range(k)):
+                x[k] = p
+                k += 1
+        xs.append(x)
+        As.append(a)
+    for h in (1e2, 1e3, 1e4):
+        xs.append(xs[0] + np.array([0.0, 0.0, h]))
+        As.append(As[0])
+    return np.array(xs), np.array(As)
+
+
+@pytest.fixture(scope="module")
+def rpb():
+    """Swan & Brady's self-mobility by the Rotne-Prager-Blake construction (one sphere at
+    four heights), and the grand mobility of the clusters of :func:`_configurations`: two
+    vmapped programs."""
+    from jaxswim._wall import wall_grand_mobility
+    heights = np.array([1.0, 1.5, 2.0, 5.0])
+    one = jax.jit(jax.vmap(lambda h: wall_grand_mobility(jnp.array([[0.3, -0.2, 0.0]])
+                                                         + jnp.array([0.0, 0.0, 1.0]) * h,
+                                                         jnp.array([1.0]))))(heights)
+    xs, As = _configurations()
+    many = jax.jit(jax.vmap(wall_grand_mobility))(xs, As)
+    return heights, np.asarray(one), xs, As, np.asarray(many)
+
+
+def test_blake_tensor_has_no_slip_and_is_reciprocal():
+    from jaxswim._wall import _oseen, blake_image
+    G = jax.jit(lambda x, y: _oseen(x - y) + blake_image(x, y))
+    y = jnp.array([0.3, -0.2, 1.7])
+    for x in ([1.0, 2.0, 0.0], [-3.0, 0.5, 0.0], [0.3, -0.2, 0.0]):
+        assert np.abs(np.asarray(G(jnp.array(x), y))).max() < 1e-15  # zero on the wall
+    x = jnp.array([1.0, 0.4, 2.3])
+    assert np.abs(np.asarray(G(x, y) - G(y, x).T)).max() < 1e-15  # G_ij(x, y) = G_ji(y, x)
+
+
+@pytest.mark.slow  # the fixture's two programs: 86 s
+def test_rotne_prager_blake_self_terms_are_swan_and_brady(rpb):
+    # the Faxen-corrected image of Blake's tensor at the sphere itself is Swan & Brady's
+    # closed form, every term of it (to round-off), from contact up
+    heights, one = rpb[0], rpb[1]
+    for h, M in zip(heights, one):
+        par, perp, rot_par, rot_perp, c = map(float, js.wall_self_mobility(h))
+        M = M * 6 * np.pi  # units 1/(6 pi mu a^k), a = 1
+        np.testing.assert_allclose(np.diag(M), [par, par, perp, rot_par, rot_par, rot_perp],
+                                   rtol=0, atol=1e-14)
+        # u_x from T_y and omega_y from F_x: the coupling, signed as a rolling sphere's
+        assert M[0, 4] == pytest.approx(c, abs=1e-15) and M[4, 0] == pytest.approx(c, abs=1e-15)
+        assert M[1, 3] == pytest.approx(-c, abs=1e-15)
+        off = M - np.diag(np.diag(M))
+        off[0, 4] = off[4, 0] = off[1, 3] = off[3, 1] = 0.0
+        assert np.abs(off).max() < 1e-15
+
+
+@pytest.mark.slow
+def test_rotne_prager_blake_is_symmetric_positive_definite_and_tends_to_rpy(rpb):
+    _, _, xs, As, many = rpb
+    for M in many:
+        assert np.abs(M - M.T).max() < 1e-13 * np.abs(M).max()
+        assert np.linalg.eigvalsh(M).min() > 0  # every cluster at the wall, within a/2 of it
+    # far from the wall: the free-space RPY tensor (written out, independently), the wall's
+    # part falling as 1/h (the image Stokeslet's)
+    n = xs.shape[1]
+    free = np.zeros((6 * n, 6 * n))
+    x, a = xs[-1], As[-1]
+    for i in range(n):
+        free[6 * i:6 * i + 3, 6 * i:6 * i + 3] = np.eye(3) / (6 * np.pi * a[i])
+        free[6 * i + 3:6 * i + 6, 6 * i + 3:6 * i + 6] = np.eye(3) / (8 * np.pi * a[i]**3)
+        for j in range(n):
+            if i != j:
+                free[6 * i:6 * i + 6, 6 * j:6 * j + 6] = _rpy_free(x[i], x[j], a[i], a[j])
+    gaps = [np.abs(M - free).max() / np.abs(free).max() for M in many[-3:]]
+    assert gaps[-1] < 1e-4
+    rate = np.polyfit(np.log([1e2, 1e3, 1e4]), np.log(gaps), 1)[0]
+    assert rate == pytest.approx(-1.0, abs=0.02)
+
+
+def test_rotne_prager_blake_refuses_overlaps():
+    from jaxswim._wall import wall_grand_mobility
+    with pytest.raises(ValueError, match="above the wall"):
+        wall_grand_mobility(np.array([[0.0, 0.0, 0.5]]), np.array([1.0]))
+    with pytest.raises(ValueError, match="must not overlap"):
+        wall_grand_mobility(np.array([[0.0, 0.0, 2.0], [1.5, 0.0, 2.0]]), np.array([1.0, 1.0]))
