@@ -61,6 +61,26 @@ def _check_number(name, value, *, positive=False, nonnegative=False, allow_inf=F
         raise ValueError(f"{name} must be non-negative; got {name}={_show(value)}")
 
 
+#: The bodies a wall must be above: ``(what, short name)`` of the cargo and the tail's radius.
+WALL_SIZES = (("r", "r"), ("the tail's radius L exp(-gamma)", "L exp(-gamma)"))
+
+
+def check_wall_drag(wall, hydrodynamics):
+    """The wall's rule on the drag model: resistive-force theory only (``ValueError``)."""
+    if hydrodynamics.kind != "rft":
+        raise ValueError("a wall is modelled with resistive-force theory only (the bead "
+                         f"models do not have it yet); got wall={_show(wall)} with "
+                         f"hydrodynamics={hydrodynamics.kind!r}")
+
+
+def wall_size_reason(which, wall, size) -> str:
+    """The message of a wall at or below a body: ``which`` one of :data:`WALL_SIZES`,
+    ``wall`` and ``size`` as shown."""
+    what, short = which
+    return (f"wall must be above {what} (no body may touch or overlap the wall); got "
+            f"wall={wall}, {short}={size}")
+
+
 class Chain(eqx.Module):
     """A cargo followed by ``N`` links: the geometry, drag, springs, moments and drive.
 
@@ -158,20 +178,16 @@ class Chain(eqx.Module):
         w = np.asarray(self.wall, float)
         if not np.any(np.isfinite(w)):
             return
-        if self.hydrodynamics.kind != "rft":
-            raise ValueError("a wall is modelled with resistive-force theory only (the bead "
-                             f"models do not have it yet); got wall={_show(w)} with "
-                             f"hydrodynamics={self.hydrodynamics.kind!r}")
+        check_wall_drag(w, self.hydrodynamics)
         sizes = []
         if _is_concrete(self.r):
-            sizes.append(("r", "r", np.asarray(self.r, float)))
+            sizes.append((WALL_SIZES[0], np.asarray(self.r, float)))
         if _is_concrete(self.l) and _is_concrete(self.gamma):
             a = np.sum(np.asarray(self.l, float), axis=-1) * np.exp(-np.asarray(self.gamma))
-            sizes.append(("the tail's radius L exp(-gamma)", "L exp(-gamma)", a))
-        for what, short, size in sizes:
+            sizes.append((WALL_SIZES[1], a))
+        for which, size in sizes:
             if np.any(np.isfinite(w) & (w <= size)):
-                raise ValueError(f"wall must be above {what} (no body may touch or overlap "
-                                 f"the wall); got wall={_show(w)}, {short}={_show(size)}")
+                raise ValueError(wall_size_reason(which, _show(w), _show(size)))
 
     def invalid(self) -> jax.Array:
         """The construction rules of :meth:`__check_init__` as a traced boolean (shape: the

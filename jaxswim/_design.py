@@ -21,9 +21,12 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-from ._chain import FILAMENT_RULES, Chain, check_links, filament_chain, filament_reasons
+from ._chain import (FILAMENT_RULES, WALL_SIZES, Chain, check_links, check_wall_drag,
+                     filament_chain, filament_reasons, wall_size_reason)
 from ._checks import rule_reasons
 from ._hydro import Hydrodynamics, as_hydrodynamics, hydro_label
 from ._model import (CASES, EPSILON_MAX, RANGES, canonical_case,
@@ -58,8 +61,6 @@ class Family:
     def angles(self) -> int:
         """The joint angles of one design (sizes a sweep's chunk to the free memory): from
         the shapes alone (no rule checked: the safe design may be invalid over a wall)."""
-        import jax
-
         return jax.eval_shape(self.chain, self.safe).links + 1
 
     @property
@@ -116,39 +117,33 @@ def check_family_wall(wall, hydrodynamics):
         raise ValueError(f"wall must be a positive height (or None: no wall); got wall={wall!r}")
     if math.isinf(h):
         return None
-    if hydrodynamics.kind != "rft":
-        raise ValueError("a wall is modelled with resistive-force theory only (the bead models "
-                         f"do not have it yet); got wall={h!r} with hydrodynamics="
-                         f"{hydrodynamics.kind!r}")
+    check_wall_drag(h, hydrodynamics)
     return h
 
 
-def _wall_sizes(family, arrays):
-    """``(r, a)``: the cargo's and the tail's radius of each design (the sizes the wall must
-    be above), from the family's own chain (traced, so that no rule raises)."""
-    import jax
-
-    ch = jax.jit(family.chain)({k: np.asarray(v, float) for k, v in arrays.items()})
-    a = np.sum(np.asarray(ch.l), axis=-1) * np.exp(-np.asarray(ch.gamma))
-    return np.asarray(ch.r), a
+def _sizes(family, arrays):
+    ch = family.chain(arrays)
+    return ch.r, jnp.sum(ch.l, axis=-1) * jnp.exp(-ch.gamma)
 
 
 def wall_reasons(family, arrays, reason, n):
-    """Add the wall's rule (as :class:`~jaxswim.Chain` states it: above the cargo and the
-    tail's radius) to the per-design ``reason`` of a family with a wall."""
+    """Add the wall's rule (:class:`~jaxswim.Chain`'s, the same message: above the cargo and
+    the tail's radius) to the per-design ``reason`` of a family with a wall; the sizes come
+    from the family's own chain, traced (so that no rule raises), one program per family."""
     if family.wall is None:
         return
     ok = reason == ""
     if not ok.any():
         return
-    r, a = (np.broadcast_to(v, (n,)) for v in _wall_sizes(family, arrays))
+    sizes = _sizes_jit(family, {k: np.asarray(v, float) for k, v in arrays.items()})
     h = family.wall
-    for i in np.flatnonzero(ok & (h <= r)):
-        reason[i] = (f"wall must be above r (no body may touch or overlap the wall); got "
-                     f"wall={h!r}, r={float(r[i])!r}")
-    for i in np.flatnonzero((reason == "") & (h <= a)):
-        reason[i] = (f"wall must be above the tail's radius L exp(-gamma) (no body may touch "
-                     f"or overlap the wall); got wall={h!r}, L exp(-gamma)={float(a[i])!r}")
+    for which, size in zip(WALL_SIZES, sizes):
+        size = np.broadcast_to(np.asarray(size), (n,))
+        for i in np.flatnonzero((reason == "") & (h <= size)):
+            reason[i] = wall_size_reason(which, repr(h), repr(float(size[i])))
+
+
+_sizes_jit = jax.jit(_sizes, static_argnums=0)
 
 
 def wall_label(wall) -> dict:
