@@ -364,3 +364,17 @@ def test_rotne_prager_blake_refuses_overlaps():
         wall_grand_mobility(np.array([[0.0, 0.0, 0.5]]), np.array([1.0]))
     with pytest.raises(ValueError, match="must not overlap"):
         wall_grand_mobility(np.array([[0.0, 0.0, 2.0], [1.5, 0.0, 2.0]]), np.array([1.0, 1.0]))
+
+
+@pytest.mark.slow  # 25 s: a profile optimiser's program over a wall
+def test_profiles_over_a_wall():
+    """The tail's profiles designed over a wall: the optimum is evaluated over it (its chain
+    keeps the wall, and its V is the leading order of that chain, 1e-10), beats the uniform
+    tail over the same wall, and the JSON names the wall."""
+    res = js.optimize("V", js.Filament(4, wall=0.5), free="stiffness")
+    ch = res.chain()
+    assert res.converged and float(ch.wall) == 0.5 and res.to_dict()["wall"] == 0.5
+    assert res.V == pytest.approx(float(js.leading_order(ch).V), rel=1e-10)
+    uniform = js.Chain.filament(4, res.sp, res.mn, res.delta, wall=0.5)
+    assert res.uniform["V"] == pytest.approx(float(js.leading_order(uniform).V), rel=1e-10)
+    assert res.gain > 1
