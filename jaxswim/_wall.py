@@ -148,14 +148,6 @@ def _laplacian(f, argnum):
     return g
 
 
-def _faxen(f, ai, aj):
-    """``(1 + ai^2/6 lap_x)(1 + aj^2/6 lap_y) f``: the Faxen corrections of both spheres."""
-    fx, fy = _laplacian(f, 0), _laplacian(f, 1)
-    fxy = _laplacian(fy, 0)
-    return lambda x, y: (f(x, y) + ai**2 / 6 * fx(x, y) + aj**2 / 6 * fy(x, y)
-                         + ai**2 * aj**2 / 36 * fxy(x, y))
-
-
 def _curl_x(f):
     """``(1/2) curl_x`` of a (3, 3) field ``f(x, y)`` column by column: the rotation at ``x``
     from the unit forces at ``y``."""
@@ -181,10 +173,11 @@ def rpb_blocks(kernel, x, y, ai, aj):
     ``1 + a^2/6 lap``. With ``kernel`` the Oseen tensor and spheres apart this is the
     Rotne-Prager-Yamakawa tensor; with :func:`blake_image` it is the wall's part of the
     Rotne-Prager-Blake mobility (Swan & Brady 2007), to be added to the free-space one."""
-    tt = _faxen(kernel, ai, aj)(x, y)
+    fy = _laplacian(kernel, 1)
+    fj = lambda x, y: kernel(x, y) + aj**2 / 6 * fy(x, y)  # noqa: E731  (F_j G)
+    tt = fj(x, y) + ai**2 / 6 * _laplacian(fj, 0)(x, y)
     ty = _curl_y(kernel)
     tr = ty(x, y) + ai**2 / 6 * _laplacian(ty, 0)(x, y)
-    fj = _faxen(kernel, 0.0, aj)
     rt = _curl_x(fj)(x, y)
     rr = _curl_x(ty)(x, y)
     return jnp.block([[tt, tr], [rt, rr]])

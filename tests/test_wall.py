@@ -317,7 +317,7 @@ def test_blake_tensor_has_no_slip_and_is_reciprocal():
     assert np.abs(np.asarray(G(x, y) - G(y, x).T)).max() < 1e-15  # G_ij(x, y) = G_ji(y, x)
 
 
-@pytest.mark.slow  # the fixture's two programs: 86 s
+@pytest.mark.slow  # the fixture's two programs: 40 s
 def test_rotne_prager_blake_self_terms_are_swan_and_brady(rpb):
     # the Faxen-corrected image of Blake's tensor at the sphere itself is Swan & Brady's
     # closed form, every term of it (to round-off), from contact up
