@@ -103,8 +103,32 @@ if _EVENTS:
 _MAPS_LIMIT = int(os.environ.get("JAXSWIM_TEST_MAPS_LIMIT", "25000"))
 
 
+#: how the session compiles (``JAXSWIM_TEST_OPTIMIZE``, above)
+_SESSION_LITTLE = jax.config.read("jax_disable_most_optimizations")
+
+
+def _compile_with_little_optimisation(little: bool):
+    """Switch how XLA compiles. JAX's in-memory caches do not key on the switch, so the
+    programs compiled the other way are dropped first (the persistent cache does key each
+    entry on its compile options: the two kinds never mix there)."""
+    if jax.config.read("jax_disable_most_optimizations") != little:
+        jax.clear_caches()
+        jax.config.update("jax_disable_most_optimizations", little)
+
+
 @pytest.fixture(autouse=True)
 def _release_compiled_programs(request):
+    # ``@pytest.mark.full_optimisation``: XLA compiles fully optimised within the test, as
+    # users' programs are compiled; the next test without the mark switches back, so marked
+    # tests that follow one another share their programs in memory. For two kinds of test:
+    # a result at the limit of float64 that depends on how XLA rounds (the stiff corner of
+    # tests/test_results.py: at little optimisation its tight shooting solve runs out of
+    # steps, fully optimised it finishes), and a test whose time is mostly running, not
+    # compiling (long integrations, many repeated solves), where programs compiled at little
+    # optimisation cost more in running than full optimisation costs in compiling
+    # (docs/validation.md, "The suite's time").
+    _compile_with_little_optimisation(
+        _SESSION_LITTLE and request.node.get_closest_marker("full_optimisation") is None)
     yield
     before = _mappings()  # about 5 ms
     if before > _MAPS_LIMIT:
@@ -114,25 +138,6 @@ def _release_compiled_programs(request):
     if log:
         with open(log, "a") as f:
             f.write(f"{os.getpid()} {request.node.nodeid} {before} {_mappings()}\n")
-
-
-@pytest.fixture
-def full_optimisation():
-    """XLA compiles fully optimised within the test, as users' programs are compiled.
-
-    For a result at the limit of float64 that depends on how XLA rounds (the stiff corner
-    of ``tests/test_results.py``: at little optimisation its tight shooting solve runs out
-    of steps, fully optimised it finishes). The programs compiled before are dropped first,
-    and those compiled in the test after it (JAX's persistent cache keys each entry on its
-    compile options, so the two kinds never mix)."""
-    before = jax.config.read("jax_disable_most_optimizations")
-    jax.clear_caches()
-    jax.config.update("jax_disable_most_optimizations", False)
-    try:
-        yield
-    finally:
-        jax.clear_caches()
-        jax.config.update("jax_disable_most_optimizations", before)
 
 
 #: Tests moved to the slow tier for their cost: each took 14 s or more on this project's

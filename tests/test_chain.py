@@ -214,6 +214,7 @@ def test_collocation_matches_shooting(eps):
 @pytest.mark.slow
 @pytest.mark.parametrize("n", [4, 12])
 @pytest.mark.parametrize("eps", [0.3, 0.8])
+@pytest.mark.full_optimisation  # mostly running (tests/conftest.py)
 def test_collocation_matches_shooting_default_solver(n, eps):
     ch = js.Chain.filament(n, *FIL, epsilon=eps)
     start = "leading-order"

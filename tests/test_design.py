@@ -183,6 +183,7 @@ def test_filament_reports_an_unstable_orbit(capsys):
 
 
 @pytest.mark.slow
+@pytest.mark.full_optimisation  # mostly running (tests/conftest.py)
 def test_filament_reports_the_attractor_from_rest(capsys):
     """Without ``--no-attractor`` the unstable orbit of eps = 3 is replaced by the attractor
     from rest (the issue's 8-link example), as ``attracting_steady_state`` finds it; the

@@ -10,7 +10,9 @@ A page's fenced blocks run in order, in one namespace, in a fresh working folder
   any other command fails the test (a guide shows only what this runner can check);
 * ``text`` blocks (output, file formats, diagrams) are not run.
 
-A page whose first line is ``<!-- docs-test: slow ... -->`` runs in the slow tier.
+A page whose first line is ``<!-- docs-test: slow ... -->`` runs in the slow tier; one whose
+first line starts ``<!-- docs-test: slow, fully optimised`` also compiles fully optimised
+(``@pytest.mark.full_optimisation``, tests/conftest.py: its examples spend their time running).
 """
 
 from __future__ import annotations
@@ -66,7 +68,10 @@ def _is_slow(page: pathlib.Path) -> bool:
 
 def _param(page):
     name = str(page.relative_to(ROOT))
-    return pytest.param(page, id=name, marks=[pytest.mark.slow] if _is_slow(page) else [])
+    marks = [pytest.mark.slow] if _is_slow(page) else []
+    if page.read_text().startswith("<!-- docs-test: slow, fully optimised"):
+        marks.append(pytest.mark.full_optimisation)
+    return pytest.param(page, id=name, marks=marks)
 
 
 def test_the_docs_home_page_is_the_readme():

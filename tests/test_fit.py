@@ -257,6 +257,7 @@ def test_filament_length_and_stiffness_from_one_frequency():
 
 
 @pytest.mark.slow
+@pytest.mark.full_optimisation  # mostly running (tests/conftest.py)
 def test_calibration_of_the_error_bars():
     # 200 synthetic data sets of the case (i) swimmer, 2% noise: the estimates are unbiased
     # within their standard error, the standardised errors are N(0, 1), and the 95% profile

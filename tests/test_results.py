@@ -168,7 +168,8 @@ def test_batches_and_sweeps_count_imprecise(tmp_path):
 
 
 @pytest.mark.slow
-def test_stiff_corner_against_shooting(full_optimisation):
+@pytest.mark.full_optimisation  # rounding at the limit of float64 (tests/conftest.py)
+def test_stiff_corner_against_shooting():
     # 21-34 s in CI (2026-12-24): shooting in the stiff corner is also round-off, and says
     # so; the two engines' values lie within their combined error estimates. Fully optimised, as users run it:
     # at little optimisation the tight shooting solve runs out of steps (200000, its step
