@@ -212,9 +212,9 @@ def test_collocation_matches_shooting(eps):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("n", [4, 12])
+# 12 links: mostly running, so fully optimised (tests/conftest.py); 4 links: compiling
+@pytest.mark.parametrize("n", [4, pytest.param(12, marks=pytest.mark.full_optimisation)])
 @pytest.mark.parametrize("eps", [0.3, 0.8])
-@pytest.mark.full_optimisation  # mostly running (tests/conftest.py)
 def test_collocation_matches_shooting_default_solver(n, eps):
     ch = js.Chain.filament(n, *FIL, epsilon=eps)
     start = "leading-order"
