@@ -126,7 +126,7 @@ def _release_compiled_programs(request):
     # steps, fully optimised it finishes), and a test whose time is mostly running, not
     # compiling (long integrations, many repeated solves), where programs compiled at little
     # optimisation cost more in running than full optimisation costs in compiling
-    # (docs/validation.md, "The suite's time").
+    # (docs/validation.md, "Fully optimised where a test mostly runs").
     _compile_with_little_optimisation(
         _SESSION_LITTLE and request.node.get_closest_marker("full_optimisation") is None)
     yield
