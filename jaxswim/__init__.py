@@ -61,6 +61,7 @@ from ._simulate import attracting_steady_state as attracting_steady_state
 from ._optimize import OptimizeResult as OptimizeResult
 from ._problem import DesignResult as DesignResult
 from ._optimize import optimize as optimize
+from ._optimize import Problem as Problem
 from ._profiles import ProfileResult as ProfileResult
 from ._waveforms import WaveformResult as WaveformResult
 from ._waveforms import optimize_waveform as optimize_waveform
@@ -99,6 +100,8 @@ from ._chain3d import simulate3d as simulate_in_space
 from ._chain3d import TWIST_RATIO as TWIST_RATIO
 from ._chain_space import ChainSpaceState as ChainSpaceState
 from ._chain_space import steady_state_in_space as steady_state_in_space
+from ._chain_space import SpaceMean as SpaceMean
+from ._chain_space import mean_in_space as mean_in_space
 from ._helix_design import HelixDesignResult as HelixDesignResult
 from ._helix_design import optimize_helix as optimize_helix
 from ._space_design import SpaceDesignResult as SpaceDesignResult
@@ -168,6 +171,7 @@ __all__ = [
     "DesignResult",
     "OptimizeResult",
     "optimize",
+    "Problem",
     "ProfileResult",
     "WaveformResult",
     "optimize_waveform",
@@ -204,6 +208,8 @@ __all__ = [
     "stability_in_space",
     "simulate_in_space",
     "steady_state_in_space",
+    "SpaceMean",
+    "mean_in_space",
     "ChainSpaceState",
     "TWIST_RATIO",
     "HelixDesignResult",

@@ -207,12 +207,10 @@ def _twists_jvp(primals, tangents):
     return u, -jnp.linalg.solve(A, r_dot)
 
 
-@eqx.filter_jit  # traced once per model structure, however often diffrax calls it
-def vector_field3d(t, y, args):
-    """diffrax vector field of ``y = (x (3), quaternions (N + 1, 4) flattened)``; ``args``:
-    ``(chain, field, twist, axial_drag)`` (``field``: ``None`` for the chain's own planar
-    drive, or a :class:`~jaxswim.RotatingField`). The quaternions carry the pull
-    ``lam (1 - |q|^2) q`` back onto the unit sphere (``lam``: the drive's ``omega``)."""
+def rates3d(t, y, args):
+    """``(dy, (Qs, u, B))``: the rates of :func:`vector_field3d` with the orientations
+    ``Qs`` (N + 1, 3, 3), the twists ``u`` (3 N + 6,) and the field ``B`` (3,) they came
+    from (for quantities of the motion along a trajectory, such as the power)."""
     ch, field, twist, axial_drag = args
     N = ch.l.shape[0]
     q = y[3:].reshape(N + 1, 4)
@@ -222,7 +220,16 @@ def vector_field3d(t, y, args):
     W = u[3:].reshape(N + 1, 3)
     lam = ch.omega if field is None else field.omega
     dq = jax.vmap(quat_rate)(q, W) + lam * (1 - jnp.sum(q * q, axis=1, keepdims=True)) * q
-    return jnp.concatenate([u[:3], dq.ravel()])
+    return jnp.concatenate([u[:3], dq.ravel()]), (Qs, u, B)
+
+
+@eqx.filter_jit  # traced once per model structure, however often diffrax calls it
+def vector_field3d(t, y, args):
+    """diffrax vector field of ``y = (x (3), quaternions (N + 1, 4) flattened)``; ``args``:
+    ``(chain, field, twist, axial_drag)`` (``field``: ``None`` for the chain's own planar
+    drive, or a :class:`~jaxswim.RotatingField`). The quaternions carry the pull
+    ``lam (1 - |q|^2) q`` back onto the unit sphere (``lam``: the drive's ``omega``)."""
+    return rates3d(t, y, args)[0]
 
 
 def planar_state(ch: Chain, q):

@@ -457,3 +457,207 @@ def steady_state_in_space(model, field: RotatingField, *, start="rest",
     if throw and not traced:
         raise_failures(out.status, "steady_state_in_space")
     return out
+
+
+# ------------------------------------------------------------------ the mean of any motion
+#: Defaults of :func:`mean_in_space`: the first window's length in field turns, the
+#: relative agreement of two successive windows' means, and the number of windows.
+MEAN_PERIODS = 10.0
+MEAN_TOL = 1e-8
+MEAN_WINDOWS = 12
+
+
+class SpaceMean(StatusNames, eqx.Module):
+    """The mean motion of a chain in space, synchronous or not
+    (:func:`jaxswim.mean_in_space`): the means over the last of the doubling windows.
+
+    **Fields:**
+
+    - ``V``: the Hann-windowed mean speed along the field's axis ``e_z`` [length / time];
+      ``velocity`` (3,): the Hann-windowed mean velocity of joint 0.
+    - ``P``: the Hann-windowed mean power of the field on the moments [power]; ``eta``:
+      ``V^2 / P``.
+    - ``V_error``: ``|V - V_previous|``, the change from the previous window's mean (half
+      as long, and earlier): an estimate of ``V``'s error that errs high.
+    - ``V_plain``: the plain mean over the last window, for comparison (it converges only
+      as ``1 / T``, the windowed one far faster).
+    - ``speed``: the Hann-windowed mean of joint 0's speed ``|U_0|``, oscillation
+      included [length / time]: the scale of the settling test where ``V`` is small.
+    - ``periods``: the last window's length in field turns; ``windows``: the windows
+      integrated; ``turns``: the field turns integrated in all; ``steps``: the integrator's
+      steps.
+    - ``state`` (3 + 4 (N + 1),): the state at the end (joint 0's position, the bodies'
+      quaternions): the ``start`` of a call that goes on from there.
+    - ``status``: a :class:`~jaxswim.RESULTS` code: ``successful`` (two successive means
+      agree to ``tol``), ``max_iterations`` (the windows were spent first: the numbers are
+      the last window's, ``V_error`` says how far from settled), ``integrator_failed``
+      (the step limit was reached; the means are NaN) or ``nonfinite`` (NaN too).
+
+    A batch adds its leading dimensions to every array.
+    """
+
+    V: jax.Array
+    velocity: jax.Array
+    P: jax.Array
+    eta: jax.Array
+    V_error: jax.Array
+    V_plain: jax.Array
+    speed: jax.Array
+    periods: jax.Array
+    windows: jax.Array
+    turns: jax.Array
+    steps: jax.Array
+    state: jax.Array
+    status: jax.Array
+
+
+def _hann(s):
+    """The Hann window on ``[0, 1]`` (zero outside), ``sin^2(pi s)``: mean 1/2, and its
+    value and slope vanish at both ends."""
+    return jnp.where((s > 0) & (s < 1), jnp.sin(jnp.pi * jnp.clip(s, 0.0, 1.0)) ** 2, 0.0)
+
+
+@eqx.filter_jit
+def _mean(ch, field, y0, periods, tol, twist, axial_drag, rtol, atol, max_steps,
+          max_windows):
+    import diffrax
+
+    from ._chain3d import rates3d
+
+    args = (ch, field, twist, axial_drag)
+    turn = 2 * jnp.pi / field.omega
+    ctrl = diffrax.PIDController(rtol=rtol, atol=atol)
+
+    def windowed(t, z, a):
+        t0, T = a[4], a[5]
+        dy, (Qs, u, B) = rates3d(t, z[:-6], a[:4])
+        P = power3d(ch, Qs, u, B, axial_drag=axial_drag)[0]
+        w = _hann((t - t0) / T)
+        speed = jnp.sqrt(jnp.sum(u[:3] ** 2))
+        return jnp.concatenate([dy, w * u[:3], jnp.stack([w * P, u[2], w * speed])])
+
+    def window(y, t0, T):
+        sol = diffrax.diffeqsolve(diffrax.ODETerm(windowed), diffrax.Tsit5(), t0, t0 + T,
+                                  None, jnp.concatenate([y, jnp.zeros(6)]),
+                                  args=args + (t0, T), stepsize_controller=ctrl,
+                                  max_steps=max_steps, throw=False)
+        z = sol.ys[-1]
+        acc = z[-6:]
+        means = jnp.concatenate([acc[:3] / (T / 2), acc[3:4] / (T / 2), acc[4:5] / T,
+                                 acc[5:6] / (T / 2)])  # velocity, P, plain V_z, speed
+        ok = (sol.result == diffrax.RESULTS.successful) & jnp.all(jnp.isfinite(z))
+        return z[:-6], means, ok, sol.stats["num_steps"]
+
+    def cond(c):
+        k, done, ok = c[2], c[6], c[7]
+        return (k < max_windows) & ~done & ok
+
+    def body(c):
+        y, t, k, T, prev, _, _, _, steps = c
+        y, means, ok, n = window(y, t, T)
+        dV = jnp.abs(means[2] - prev[2])
+        # settled where two successive windows agree: relative to |V|, or to a thousandth
+        # of the mean speed where the swimmer hardly advances
+        done = (k >= 1) & (dV <= tol * jnp.maximum(jnp.abs(means[2]), 1e-3 * means[5]))
+        return (y, t + T, k + 1, 2 * T, means, prev, done, ok, steps + n)
+
+    zero = jnp.zeros(6)
+    init = (y0, jnp.zeros(()), jnp.zeros((), jnp.int32), periods * turn, zero, zero,
+            jnp.zeros((), bool), jnp.ones((), bool), jnp.zeros((), jnp.int32))
+    y, t, k, T, means, prev, done, ok, steps = jax.lax.while_loop(cond, body, init)
+    status = jnp.where(~ok, RESULTS.integrator_failed,
+                       jnp.where(done, RESULTS.successful, RESULTS.max_iterations))
+    nan = jnp.where(ok, 0.0, jnp.nan)  # no number from a failed integration
+    velocity, P = means[:3] + nan, means[3] + nan
+    V = velocity[2]
+    return SpaceMean(V=V, velocity=velocity, P=P, eta=V**2 / P,
+                     V_error=jnp.abs(V - prev[2]), V_plain=means[4] + nan,
+                     speed=means[5] + nan,
+                     periods=T / 2 / turn, windows=k, turns=t / turn, steps=steps,
+                     state=y, status=status.astype(jnp.int32))
+
+
+def mean_in_space(model, field: RotatingField, *, periods: float = MEAN_PERIODS,
+                  tol: float = MEAN_TOL, max_windows: int = MEAN_WINDOWS, start=None,
+                  twist: float = TWIST_RATIO, axial_drag: float = 1.0, rtol: float = 1e-10,
+                  atol: float = 1e-13, max_steps: int = 4_000_000,
+                  throw: bool = False) -> SpaceMean:
+    """The mean motion of a chain under a rotating or conical field, whatever it is: the
+    synchronous motion, or the slipping motion of a swimmer that has stepped out (where
+    :func:`jaxswim.steady_state_in_space` finds no equilibrium and gives no number).
+
+    The chain is integrated in the lab frame (Tsit5, as :func:`jaxswim.simulate_in_space`)
+    from ``start`` through windows of doubling length, the first ``periods`` turns of the
+    field long, back to back. Over each window its velocity and the field's power are
+    averaged with the Hann weight ``sin^2(pi s)`` (``s`` from 0 to 1 across the window),
+    integrated with the motion (``docs/theory/helix.md``, "The mean of any motion in
+    space"). The mean of a periodic or quasi-periodic motion converges far faster with the
+    window's weight, whose value and slope vanish at both ends, than plainly
+    (``V_plain``). The mean is settled where two successive windows' means of ``V`` agree
+    to ``tol``; as each window is twice as long as the one before and starts where it
+    ended, a transient that has not decayed makes them differ. Where the swimmer is
+    synchronous, the mean is the relative equilibrium's speed.
+
+    Traceable (``jit``, ``vmap`` over the chain's and the field's arrays: a batch runs
+    until its slowest design has settled); a derivative through it is that of the
+    integration, not of the limit.
+
+    **Arguments:**
+
+    - ``model``: a :class:`~jaxswim.Chain` (or :class:`~jaxswim.Swimmer`) with RFT drag and
+      no wall, unbatched.
+    - ``field``: the :class:`~jaxswim.RotatingField` (``B0`` [T], ``omega`` [rad / time],
+      ``cone`` [rad]), unbatched.
+    - ``periods``: the first window's length in turns of the field, ``> 0``; default 10.
+    - ``tol``: the relative agreement of two successive windows' ``V`` (or a thousandth of
+      the mean speed, where that is larger) that ends the integration, ``> 0``; default
+      1e-8.
+    - ``max_windows``: the windows at most (``1 <= max_windows <= 30``), default 12: at most
+      ``periods (2^max_windows - 1)`` turns.
+    - ``start``: the initial state, shape ``(3 + 4 (N + 1),)`` (joint 0's position and the
+      bodies' unit quaternions, body to lab), or ``None`` (default: rest, every body along
+      ``+x``).
+    - ``twist``: twist over bending stiffness (default ``TWIST_RATIO = 2/3``);
+      ``axial_drag``: a link's spin drag in units of its bending drag (default 1), as in
+      :func:`jaxswim.steady_state_in_space`.
+    - ``rtol``, ``atol``: the integration's tolerances (defaults 1e-10, 1e-13);
+      ``max_steps``: the step limit of each window (default 4 000 000).
+    - ``throw``: raise ``RuntimeError`` where the status is not ``converged`` (default
+      False; not under ``jit``/``vmap``).
+
+    **Returns:** a :class:`SpaceMean`.
+    """
+    from ._chain3d import planar_state
+
+    _config.ensure_x64()
+    ch = _check_model(model, field, "mean_in_space")
+    if _batch_shape(ch, field) != ():
+        raise ValueError("mean_in_space takes one design: give an unbatched chain and field "
+                         "(jax.vmap it for a batch)")
+    N = ch.l.shape[-1]
+    for name, v in (("periods", periods), ("tol", tol), ("twist", twist),
+                    ("axial_drag", axial_drag), ("rtol", rtol), ("atol", atol)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+            raise ValueError(f"{name} must be a number; got {name}={v!r}")
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be positive and finite; got {name}={v!r}")
+    for name, v, top in (("max_steps", max_steps, None), ("max_windows", max_windows, 30)):
+        if not (isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 1
+                and (top is None or v <= top)):
+            rule = "a positive integer" if top is None else f"an integer from 1 to {top}"
+            raise ValueError(f"{name} must be {rule}; got {name}={v!r}")
+    if start is None:
+        y0 = planar_state(ch, jnp.zeros(N + 3))
+    else:
+        y0 = jnp.asarray(start, jnp.float64)
+        if y0.shape != (3 + 4 * (N + 1),) or not bool(jnp.all(jnp.isfinite(y0))):
+            raise ValueError(f"start must be {3 + 4 * (N + 1)} finite numbers (joint 0's "
+                             f"position and {N + 1} quaternions); got start.shape={y0.shape}")
+    out = _mean(ch, field, y0, jnp.float64(periods), jnp.float64(tol), jnp.float64(twist),
+                jnp.float64(axial_drag), float(rtol), float(atol), int(max_steps),
+                int(max_windows))
+    traced = any(isinstance(x, jax.core.Tracer)
+                 for x in jax.tree_util.tree_leaves((ch, field, out.status)))
+    if throw and not traced:
+        raise_failures(out.status, "mean_in_space")
+    return out

@@ -330,6 +330,10 @@ def _build_parser():
                     help="also dV/d(sp, mn, mh, cone, omega) (exact, implicit function)")
     cn.add_argument("--shape", action="store_true",
                     help="also the joints' positions in the turning frame (JSON key joints)")
+    cn.add_argument("--mean", action="store_true",
+                    help="also the mean motion from rest, synchronous or stepped out "
+                    "(js.mean_in_space: Hann-windowed means over doubling windows; JSON key "
+                    "mean)")
     cn.add_argument("--throw", action="store_true", help="exit with code 1 and the reason "
                     "when the result failed (default: report its status and reason, exit 0)")
     cn.add_argument("--json", action="store_true", help="print JSON")
@@ -1457,11 +1461,33 @@ def _conical(args):
         g = np.asarray(r["grad"])
         out["grad"] = ({"V": {k: float(v) for k, v in zip(_CONICAL_GRAD, g)}}
                        if status == 0 else None)
+    if args.mean:
+        from ._chain import Chain
+        from ._chain_space import mean_in_space
+        from ._helix import RotatingField
+
+        ch = Chain.filament(links, p["sp"], p["mn"], p["delta"], mh=p["mh"],
+                            kappa0=p["kappa0"], gamma=p["gamma"])
+        m = mean_in_space(ch, RotatingField(1.0, args.omega, args.cone), twist=twist)
+        ms = int(m.status)
+        out["mean"] = {k: float(getattr(m, k)) for k in ("V", "V_error", "V_plain", "P",
+                                                         "eta", "speed", "turns")}
+        out["mean"].update(velocity=[float(v) for v in np.asarray(m.velocity)],
+                           windows=int(m.windows), status=RESULTS.name(ms),
+                           reason=RESULTS.message(ms))
+        if args.throw and ms != 0:
+            raise RuntimeError(f"the mean motion: {RESULTS.name(ms)}: {RESULTS.message(ms)}")
     _report_status(out, args.throw, f"residual {out['residual']:.1e} after "
-                   f"{out['steps']} steps")
+                   f"{out['steps']} steps" + ("; the mean motion is under 'mean'"
+                                             if args.mean else ""))
     if args.json:
         print(_dumps(out))
         return 0
+    if args.mean:
+        mo = out["mean"]
+        print(f"mean motion from rest: V={mo['V']:.10g} (+- {mo['V_error']:.1e}), "
+              f"P={mo['P']:.6g}, {mo['windows']} windows, {mo['turns']:.0f} turns; status "
+              f"{mo['status']}")
     print(f"{links}-link tail in space: Sp={p['sp']:g} Mn={p['mn']:g} delta={p['delta']:g} "
           f"Mh={p['mh']:g} kappa0={p['kappa0']:g} gamma={p['gamma']:g} twist={twist:.4g}")
     print(f"conical field: cone={args.cone:g} rad, omega={args.omega:g}; status "
@@ -1588,10 +1614,20 @@ def _report_attractor(first, why):
             "stable": why == "multistable", "floquet_radius": mu}
 
 
+def _finite_or_null(v):
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: _finite_or_null(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_finite_or_null(x) for x in v]
+    return v
+
+
 def _dumps(out):
-    """Strict JSON: the non-finite values of a failed result (its status says why) as null."""
-    return json.dumps({k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                       for k, v in out.items()}, allow_nan=False)
+    """Strict JSON: the non-finite values of a failed result (its status says why) as null,
+    in nested objects and lists too."""
+    return json.dumps(_finite_or_null(out), allow_nan=False)
 
 
 def _check_finite(out):

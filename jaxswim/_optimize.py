@@ -1,7 +1,10 @@
-"""``optimize``: one entry point for every design problem, and the paper's Table I.
+"""``Problem`` and ``optimize``: one way to pose a planar design problem, one entry point
+to solve it, and the paper's Table I.
 
-:func:`optimize` poses the problem from its arguments and hands it to the solver that owns
-it: the model parameters (:mod:`jaxswim._params`), the tail profiles with any filament
+A :class:`Problem` is the problem as data, checked when it is made by the owners of its
+rules (``pose_params``, ``pose_profiles``, ``pose_waveform``); :func:`optimize` solves it
+(and builds it from its arguments when it is given none), handing it to the solver that
+owns it: the model parameters (:mod:`jaxswim._params`), the tail profiles with any filament
 parameters (:mod:`jaxswim._profiles`), the field waveform with any body parameters or
 profiles (:mod:`jaxswim._waveforms`). All of them build the swimmer from the family's
 chain with :meth:`Chain.replace <jaxswim.Chain.replace>` (so no model field, the drag
@@ -13,6 +16,7 @@ model included, is lost), and the projected problems share one loop
 from __future__ import annotations
 
 import csv
+import dataclasses
 import os
 from typing import Callable
 
@@ -22,8 +26,139 @@ from ._design import Filament
 from ._params import (DEFAULT_BOUNDS, START_BOX, OptimizeResult,  # noqa: F401  (re-exported)
                       optimize_params)
 from ._problem import family_constants, swim_sign as _sign  # noqa: F401  (re-exported)
-from ._profiles import optimize_profiles
-from ._waveforms import optimize_waveform
+from ._batch import planar_family
+from ._problem import family_of
+from ._profiles import DEFAULT_RATIO, check_ratio, optimize_profiles, pose_profiles
+from ._params import pose_params
+from ._waveforms import optimize_waveform, pose_waveform
+
+
+#: the arguments of :func:`optimize` that pose the problem, with their defaults (the
+#: fields of :class:`Problem`, ``case`` and ``links`` giving its ``family``)
+_POSING = dict(case="i", links=None, model="leading-order", epsilon=None, gamma=3.0,
+               fix=None, bounds=None, constants=None, free=None, bounds_ratio=None,
+               waveform=None, constraint=None, actuation=None, parity=None, profiles=None)
+
+
+def _is_default(value, default):
+    if default is None or value is None:
+        return value is default
+    return type(value) in (int, float, str) and value == default
+
+
+@dataclasses.dataclass(frozen=True)
+class Problem:
+    """A planar design problem, as data: what is optimised, over what, within what, and
+    with which model. Checked when it is made (``ValueError`` naming the field and value),
+    by the rules' owners (the family's ranges, the optimisers' ``pose_*`` checks), so a
+    problem that exists can be solved; :func:`optimize` (``optimize(problem, **options)``)
+    or :meth:`solve` solves it; :meth:`replace` makes a changed one (checked again).
+
+    The design variables follow from the fields (``kind``): the family's parameters not in
+    ``fix`` (``"parameters"``); with ``free`` naming profiles, those profiles and the
+    parameters ``free`` names (``"profiles"``); with ``waveform=K``, the ``2K`` Fourier
+    coefficients of the field's shape, with the body parameters not in ``fix`` or the
+    profiles ``free`` names (``"waveform"``). Every model field of the family (the drag
+    model, the wall) is carried into the model evaluated: the swimmer of a design is the
+    family's chain changed by :meth:`Chain.replace <jaxswim.Chain.replace>`.
+
+    **Fields:** (the arguments of :func:`optimize` of the same names, which documents each)
+
+    - ``objective``: ``'V'`` (default), ``'X'``, ``'eta'``, or a callable of the metrics
+      (the parameter problem only); maximised, ``V`` and ``X`` in the swimming direction.
+    - ``family``: ``'i'`` (default), ``'ii'``, ``'iii'``, a :class:`~jaxswim.PaperCase` or a
+      :class:`~jaxswim.Filament` (with its drag model and wall); stored as the family.
+    - ``model``: ``'leading-order'`` (default; ``epsilon`` None) or ``'full'`` (``epsilon``,
+      the amplitude [rad], required); ``gamma``: the tail's slenderness (default 3).
+    - ``fix``, ``bounds``, ``constants``: ``{name: value}``, ``{name: (lo, hi)}`` (natural
+      units) and the family's constants (a filament's ``mh``, ``kappa0``); copied.
+    - ``free``, ``bounds_ratio``: the profiles (and filament parameters) optimised, and the
+      ratio bounds (default ``(0.1, 10)``).
+    - ``waveform``, ``constraint``, ``actuation``, ``parity``, ``profiles``: the waveform
+      problem's harmonics ``K``, its bound (``'peak'`` or ``'rms'``), its actuation, its
+      harmonics' parity, and profiles held while the waveform is optimised.
+
+    The designs in space have their own problems (:func:`~jaxswim.optimize_helix`,
+    :func:`~jaxswim.optimize_in_space`); a family in space is refused here.
+
+    Example: the profiles and the drive of a 16-link tail together, under the bead model::
+
+        problem = js.Problem("V", js.Filament(16, "beads"),
+                             free="stiffness,magnetisation", waveform=5)
+        res = js.optimize(problem)        # or problem.solve()
+        res.chain()                       # the optimal swimmer, a Chain
+    """
+
+    objective: object = "V"
+    family: object = "i"
+    model: str = "leading-order"
+    epsilon: float | None = None
+    gamma: float = 3.0
+    fix: dict | None = None
+    bounds: dict | None = None
+    constants: dict | None = None
+    free: object = None
+    bounds_ratio: tuple | None = None
+    waveform: int | None = None
+    constraint: str | None = None
+    actuation: str | None = None
+    parity: str | None = None
+    profiles: object = None
+
+    def __post_init__(self):
+        family = planar_family(self.family)
+        object.__setattr__(self, "family", family)
+        kind = self.kind
+        common = dict(model=self.model, epsilon=self.epsilon, gamma=self.gamma, fix=self.fix,
+                      bounds=self.bounds, constants=self.constants)
+        if kind == "waveform":
+            if callable(self.objective):
+                raise ValueError("a waveform optimisation takes objective 'V', 'X' or 'eta'; "
+                                 "got a callable")
+            given = dict(constraint=self.constraint, actuation=self.actuation,
+                         parity=self.parity, free=self.free, bounds_ratio=self.bounds_ratio,
+                         profiles=self.profiles)
+            pose_waveform(self.objective, family, harmonics=self.waveform, **common,
+                          **{k: v for k, v in given.items() if v is not None})
+        else:
+            for name in ("constraint", "actuation", "parity", "profiles"):
+                if getattr(self, name) is not None:
+                    raise ValueError(f"{name} applies to a waveform optimisation only (pass "
+                                     f"waveform=K); got {name}={getattr(self, name)!r}")
+            if kind == "profiles":
+                if self.free is None:
+                    raise ValueError("bounds_ratio applies to profile optimisation only: pass "
+                                     f"free=; got bounds_ratio={self.bounds_ratio!r}")
+                if not isinstance(family, Filament):
+                    raise ValueError("a profile optimisation needs a filament: pass "
+                                     "js.Filament(N) (or links=N, and no case); got "
+                                     f"{family.describe()}")
+                check_ratio(DEFAULT_RATIO if self.bounds_ratio is None else self.bounds_ratio)
+                pose_profiles(self.objective, family, self.free, self.fix, self.constants,
+                              self.gamma, self.model, self.epsilon, self.bounds)
+            else:
+                pose_params(self.objective, family, **common)
+        for name in ("fix", "bounds", "constants"):  # the problem's own copies
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, dict(getattr(self, name)))
+
+    @property
+    def kind(self) -> str:
+        """``"parameters"``, ``"profiles"`` or ``"waveform"``: the design variables."""
+        if self.waveform is not None:
+            return "waveform"
+        if self.free is not None or self.bounds_ratio is not None:
+            return "profiles"
+        return "parameters"
+
+    def replace(self, **changes) -> "Problem":
+        """A copy with some fields changed (checked again)."""
+        return dataclasses.replace(self, **changes)
+
+    def solve(self, **options):
+        """``optimize(self, **options)``: the solver's options (``n_starts``, ``gtol``,
+        ``method``, ``progress``, ``throw``, ...), as :func:`optimize` documents."""
+        return optimize(self, **options)
 
 
 def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, gamma=3.0,
@@ -34,6 +169,13 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
              throw: bool = True, free=None, bounds_ratio=None, waveform=None,
              constraint=None, actuation=None, parity=None, profiles=None):
     """Maximise a performance measure over the design of a model family.
+
+    ``optimize(problem, **options)`` solves a :class:`Problem` (the design problem as data,
+    checked when it is made); ``optimize(objective, case, **arguments)`` poses the problem
+    from the arguments that are :class:`Problem`'s fields (``case`` and ``links`` give its
+    ``family``) and solves it with the others (``start``, ``n_starts``, ``seed``,
+    ``learning_rate``, ``max_iterations``, ``gtol``, ``memory_size``, ``log_objective``,
+    ``progress``, ``tolerance``, ``method``, ``throw``): the two are the same call.
 
     The paper's swimmer (``case`` ``'i'``, ``'ii'``, ``'iii'``) has the design
     ``(omega, alpha, delta)``; the ``links``-link filament (``links=N``, or
@@ -123,6 +265,23 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
     interior maximum: it rises as ``omega, alpha -> 0`` at a fixed ratio).
     """
     _config.ensure_x64()
+    posing = dict(model=model, epsilon=epsilon, gamma=gamma, fix=fix, bounds=bounds,
+                  constants=constants, free=free, bounds_ratio=bounds_ratio,
+                  waveform=waveform, constraint=constraint, actuation=actuation,
+                  parity=parity, profiles=profiles)
+    if isinstance(objective, Problem):
+        given = [k for k, v in dict(posing, case=case, links=links).items()
+                 if not _is_default(v, _POSING[k])]
+        if given:
+            raise ValueError(f"{given[0]} is part of the problem: give it to the Problem, not "
+                             f"to optimize (or use problem.replace({given[0]}=...)); got "
+                             f"{given[0]}={dict(posing, case=case, links=links)[given[0]]!r}")
+        problem = objective
+    else:
+        problem = Problem(objective, family_of(case, links), **posing)
+    objective, case, links = problem.objective, problem.family, None
+    (model, epsilon, gamma, fix, bounds, constants, free, bounds_ratio, waveform, constraint,
+     actuation, parity, profiles) = (getattr(problem, k) for k in posing)
     common = dict(model=model, epsilon=epsilon, gamma=gamma, fix=fix, constants=constants,
                   seed=seed, progress=progress, throw=throw)
     if waveform is not None:
@@ -134,24 +293,13 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
             if value != default:
                 raise ValueError(f"{name} does not apply to a waveform optimisation; got "
                                  f"{name}={value!r}")
-        if callable(objective):
-            raise ValueError("a waveform optimisation takes objective 'V', 'X' or 'eta'; "
-                             "got a callable")
         given = dict(constraint=constraint, actuation=actuation, parity=parity,
                      n_starts=n_starts, max_iterations=max_iterations, free=free,
                      bounds_ratio=bounds_ratio, profiles=profiles)
         return optimize_waveform(objective, case, links=links, harmonics=waveform,
                                  bounds=bounds, start=start, **common,
                                  **{k: v for k, v in given.items() if v is not None})
-    for name, value in (("constraint", constraint), ("actuation", actuation),
-                        ("parity", parity), ("profiles", profiles)):
-        if value is not None:
-            raise ValueError(f"{name} applies to a waveform optimisation only (pass "
-                             f"waveform=K); got {name}={value!r}")
-    if free is not None or bounds_ratio is not None:
-        if free is None:
-            raise ValueError("bounds_ratio applies to profile optimisation only: pass free=; "
-                             f"got bounds_ratio={bounds_ratio!r}")
+    if problem.kind == "profiles":
         for name, value, default in (("start", start, None),
                                      ("learning_rate", learning_rate, None),
                                      ("log_objective", log_objective, None),
@@ -161,7 +309,7 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
                                  f"bounds_ratio for the ratio bounds); got {name}={value!r}")
         given = dict(bounds_ratio=bounds_ratio, n_starts=n_starts,
                      max_iterations=max_iterations, memory_size=memory_size)
-        return optimize_profiles(objective, profile_family(case, links), free=free,
+        return optimize_profiles(objective, case, free=free,
                                  bounds=bounds, gtol=gtol, method=method, **common,
                                  **{k: v for k, v in given.items() if v is not None})
     return optimize_params(objective, case, links=links, bounds=bounds, start=start,
@@ -169,22 +317,6 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
                            max_iterations=max_iterations, gtol=gtol, memory_size=memory_size,
                            log_objective=log_objective, tolerance=tolerance, method=method,
                            **common)
-
-
-def profile_family(case, links):
-    """The :class:`~jaxswim.Filament` of a profile problem (``links=N`` or
-    ``case=Filament(...)``), or ``ValueError``."""
-    if isinstance(case, Filament):
-        if links is not None and links != case.links:
-            raise ValueError(f"give either links or a Filament, not both; got links={links!r}, "
-                             f"case={case!r}")
-        return case
-    if links is None or not (isinstance(case, str) and case == "i"):
-        raise ValueError("a profile optimisation needs a filament: pass links=N (and no "
-                         f"case); got links={links!r}, case={case!r}")
-    return Filament(links)
-
-
 
 
 # ------------------------------------------------------------------------------- Table I

@@ -36,11 +36,10 @@ import numpy as np
 
 from . import _config
 from . import _solver
-from ._batch import planar_family
 from ._design import Family, Filament, PaperCase, drag_json
 from ._metrics import RESULTS
 from ._model import CASES
-from ._problem import (MODELS, OBJECTIVES, SolvedDesign, check_model, check_objective,
+from ._problem import (family_of, MODELS, OBJECTIVES, SolvedDesign, check_model, check_objective,
                        draw_starts, family_chain, family_constants, model_metrics,
                        objective_value, positive_finite, resolve_bounds, swim_sign)
 from ._solver import METHODS, REPORT_AT_BOUND, pick_start, progress_fn, raise_unconverged, solve
@@ -121,6 +120,9 @@ class OptimizeResult(SolvedDesign):
     - ``method``: ``"lbfgs"`` (default) or ``"newton"``.
     - ``history``: ``None`` (not recorded by the parameter problem; the field is shared with
       the other results).
+
+    ``chain()`` is the optimal swimmer, a :class:`~jaxswim.Chain` (as
+    :meth:`ProfileResult.chain <jaxswim.ProfileResult>` and ``WaveformResult.chain()``).
     """
 
     case: str | None
@@ -138,6 +140,14 @@ class OptimizeResult(SolvedDesign):
     hessian: list | None = None
     tolerance: dict | None = None
     principal: list | None = None
+
+    def chain(self):
+        """The optimal swimmer as a :class:`~jaxswim.Chain`: the family's chain (its drag
+        model and wall) at ``design`` and ``constants`` (``epsilon``, 0 for a leading-order
+        result)."""
+        q = dict(self.design, **self.constants, gamma=self.gamma,
+                 epsilon=0.0 if self.epsilon is None else self.epsilon)
+        return family_chain(self.family, q)
 
     def to_dict(self) -> dict:
         """The CLI's JSON object (stable keys first, extras after)."""
@@ -200,6 +210,38 @@ def _build(objective, family, model, n, use_log, memory_size, method="lbfgs"):
     return init, run, vg
 
 
+def pose_params(objective, case="i", *, model="leading-order", epsilon=None, gamma=3.0,
+                fix=None, bounds=None, constants=None, links=None) -> dict:
+    """Check a parameter problem (the owner of its rules; :class:`jaxswim.Problem` calls it
+    at construction, :func:`optimize_params` before it compiles anything): a dict with the
+    ``family``, the paper's ``case`` (``None`` for a filament), the objective's ``name``,
+    ``gamma``, ``epsilon`` and the collocation's node count ``n``, the ``fixed`` values, the
+    bounds ``lo``, ``hi`` (natural units) and whether the caller set them (``user``), the
+    ``free`` mask and the constants (``consts``, ``cvec``); ``ValueError`` naming what is
+    wrong."""
+    family = family_of(case, links)
+    PARAMS = family.design
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {', '.join(MODELS)}; got model={model!r}")
+    name = check_objective(objective)
+    gamma = positive_finite("gamma", gamma)
+    epsilon, n = check_model(model, epsilon)
+    for k, v in (("fix", fix), ("bounds", bounds), ("constants", constants)):
+        if v is not None and not isinstance(v, dict):
+            raise ValueError(f"{k} must be a dict; got {k}={v!r}")
+    fixed, lo, hi, user = resolve_bounds(dict(fix or {}), dict(bounds or {}), family)
+    free = np.array([p not in fixed for p in PARAMS])
+    if not free.any():  # said at once, before anything is traced or compiled
+        raise ValueError(f"nothing to optimise: every parameter is fixed "
+                         f"({', '.join(f'{p}={fixed[p]:g}' for p in PARAMS)}); free one, or "
+                         "use 'jaxswim simulate' / js.steady_state for a single design")
+    consts, cvec = family_constants(family, constants, gamma, epsilon)
+    return dict(family=family, case=family.case if isinstance(family, PaperCase) else None,
+                name=name, gamma=gamma, epsilon=epsilon, n=n, fixed=fixed, lo=lo, hi=hi,
+                user=user, free=free, consts=consts, cvec=cvec)
+
+
+
 def optimize_params(objective="V", case="i", *, model="leading-order", epsilon=None,
                     gamma=3.0, fix=None, bounds=None, start=None, n_starts=None, seed=0,
                     learning_rate=None, max_iterations=None, gtol=1e-8, memory_size=None,
@@ -212,44 +254,27 @@ def optimize_params(objective="V", case="i", *, model="leading-order", epsilon=N
     n_starts = 8 if n_starts is None else n_starts
     max_iterations = 300 if max_iterations is None else max_iterations
     memory_size = 10 if memory_size is None else memory_size
-    if links is not None:
-        if not (isinstance(case, str) and case == "i"):
-            raise ValueError(f"give either links or case, not both; got links={links!r}, "
-                             f"case={case!r}")
-        family = Filament(links)
-    else:
-        family = planar_family(case)
+    posed = pose_params(objective, case, model=model, epsilon=epsilon, gamma=gamma,
+                        fix=fix, bounds=bounds, constants=constants, links=links)
+    family, case, name, gamma, epsilon, n = (posed[k] for k in (
+        "family", "case", "name", "gamma", "epsilon", "n"))
+    fixed, lo, hi, user, free, consts, cvec = (posed[k] for k in (
+        "fixed", "lo", "hi", "user", "free", "consts", "cvec"))
     PARAMS = family.design
-    case = family.case if isinstance(family, PaperCase) else None
-    if model not in MODELS:
-        raise ValueError(f"model must be one of {', '.join(MODELS)}; got model={model!r}")
-    name = check_objective(objective)
-    gamma = positive_finite("gamma", gamma)
-    epsilon, n = check_model(model, epsilon)
     for k, v in (("max_iterations", max_iterations), ("memory_size", memory_size)):
         if int(v) != v or int(v) < 1:
             raise ValueError(f"{k} must be a positive integer; got {k}={v!r}")
     gtol = positive_finite("gtol", gtol)
     if learning_rate is not None:
         learning_rate = positive_finite("learning_rate", learning_rate)
-    for k, v in (("fix", fix), ("bounds", bounds), ("constants", constants)):
-        if v is not None and not isinstance(v, dict):
-            raise ValueError(f"{k} must be a dict; got {k}={v!r}")
-    fixed, lo, hi, user = resolve_bounds(dict(fix or {}), dict(bounds or {}), family)
     for k, v in (("tolerance", tolerance), ("throw", throw)):
         if not isinstance(v, bool):
             raise ValueError(f"{k} must be True or False; got {k}={v!r}")
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}; got method={method!r}")
     use_log = (not callable(objective)) if log_objective is None else bool(log_objective)
-    free = np.array([p not in fixed for p in PARAMS])
-    if not free.any():  # said at once, before anything is traced or compiled
-        raise ValueError(f"nothing to optimise: every parameter is fixed "
-                         f"({', '.join(f'{p}={fixed[p]:g}' for p in PARAMS)}); free one, or "
-                         "use 'jaxswim simulate' / js.steady_state for a single design")
     x0 = draw_starts(start, n_starts, seed, lo, hi, fixed, family)
     llo, lhi = np.log(lo), np.log(hi)
-    consts, cvec = family_constants(family, constants, gamma, epsilon)
     sign = swim_sign(family, cvec)
 
     # one compilation for the built-in objectives and for the paper's three cases

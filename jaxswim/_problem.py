@@ -17,9 +17,9 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from ._batch import design_leading_order
+from ._batch import design_leading_order, planar_family
 from ._collocation import Collocation, collocation_steady_state, default_nodes
-from ._design import PaperCase
+from ._design import Filament, PaperCase
 from ._hydro import Hydrodynamics
 from ._leading_order import leading_order
 from ._metrics import RESULTS
@@ -92,6 +92,24 @@ def family_chain(family, q, case_id=None):
         cid = CASES.index(family.case) if case_id is None else case_id
         return PaperCase.chain_of_case(cid, q, family.hydrodynamics, family.wall)
     return family.chain(q)
+
+
+def family_of(case, links=None):
+    """The planar family that ``case`` (``'i'``, ``'ii'``, ``'iii'``, a
+    :class:`~jaxswim.PaperCase` or a :class:`~jaxswim.Filament`) and ``links`` (``N``: the
+    ``N``-link filament, with ``case`` left at ``'i'`` or the same filament) name, or
+    ``ValueError``."""
+    if links is None:
+        return planar_family(case)
+    if isinstance(case, Filament):
+        if links != case.links:
+            raise ValueError(f"give either links or a Filament, not both; got links={links!r}, "
+                             f"case={case!r}")
+        return case
+    if not (isinstance(case, str) and case == "i"):
+        raise ValueError(f"give either links or case, not both; got links={links!r}, "
+                         f"case={case!r}")
+    return Filament(links)
 
 
 def model_metrics(ch, model, n):

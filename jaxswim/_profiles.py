@@ -341,12 +341,14 @@ class ProfileResult(SolvedDesign):
         return out
 
 
-def _problem(objective, links, free, fix, constants, gamma, model, epsilon, bounds=None):
-    """Check a profile problem: ``(family, free, body, groups, epsilon, n, p, lo, hi)``:
-    the :class:`~jaxswim.Filament`, the profiles and the freed filament parameters, the
-    groups, the amplitude and the collocation's node count (0: leading order), the uniform
-    filament's checked parameters and the log bounds of ``(sp, mn, delta)`` (equal for the
-    fixed ones); ``ValueError`` naming what is wrong."""
+def pose_profiles(objective, links, free, fix, constants, gamma, model, epsilon, bounds=None):
+    """Check a profile problem (the owner of its rules; :class:`jaxswim.Problem` calls it at
+    construction, :func:`optimize_profiles` before it compiles anything): ``(family, free,
+    body, groups, epsilon, n, p, lo, hi)``: the :class:`~jaxswim.Filament`, the profiles
+    and the freed filament parameters, the groups, the amplitude and the collocation's node
+    count (0: leading order), the uniform filament's checked parameters and the log bounds
+    of ``(sp, mn, delta)`` (equal for the fixed ones); ``ValueError`` naming what is
+    wrong."""
     family = links if isinstance(links, Filament) else Filament(check_links(links))
     n_links = family.links
     free, body = split_free(free, n_links)
@@ -438,7 +440,7 @@ def optimize_profiles(objective="V", links=16, *, free=("stiffness", "magnetisat
     """
     _config.ensure_x64()
     lo, hi = check_ratio(bounds_ratio)
-    family, free, body, groups, epsilon, n, p, blo, bhi = _problem(
+    family, free, body, groups, epsilon, n, p, blo, bhi = pose_profiles(
         objective, links, free, fix, constants, gamma, model, epsilon, bounds)
     n_links = family.links
     for k, v in (("max_iterations", max_iterations), ("memory_size", memory_size),
@@ -533,7 +535,7 @@ def objective_fn(objective="V", links=16, *, free=("stiffness", "magnetisation")
     where the steady state fails) of a profile problem (profiles only), for other optimisers
     (the CMA-ES and random-search baselines of ``benchmarks/profiles.py``); ``f`` vmaps
     over ``y``."""
-    family, free, body, groups, epsilon, n, p, _, _ = _problem(
+    family, free, body, groups, epsilon, n, p, _, _ = pose_profiles(
         objective, links, free, fix, constants, gamma, model, epsilon)
     if body:
         raise ValueError(f"objective_fn takes profiles only; got free={free + body!r}")

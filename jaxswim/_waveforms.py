@@ -41,7 +41,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _config
-from ._batch import planar_family
 from ._chain import Chain
 from ._collocation import waveform_nodes
 from ._design import Filament, PaperCase, drag_json
@@ -49,7 +48,7 @@ from ._drive import ACTUATIONS, Waveform, _check_harmonics, peak
 from ._metrics import RESULTS
 from ._model import CASES
 from ._params import optimize_params
-from ._problem import (SolvedDesign, check_model, check_names, family_chain,
+from ._problem import (family_of, SolvedDesign, check_model, check_names, family_chain,
                        family_constants, model_metrics, positive_finite, resolve_bounds,
                        swim_sign)
 from ._profiles import (DEFAULT_RATIO, _groups, apply_profiles, check_ratio, project,
@@ -163,7 +162,11 @@ class WaveformResult(SolvedDesign):
       filament units as in :class:`~jaxswim.ProfileResult`) and the design vector ``y``;
       ``None`` (the default) otherwise.
     - ``free``: the profile names optimised (default ``()``: none).
+    - ``constants``: the family's constants other than ``gamma`` and ``epsilon`` (a
+      filament's ``mh``, ``kappa0``; empty for the paper's cases; default ``{}``).
     - ``history``: ``None`` (not recorded by the waveform optimisation).
+
+    ``chain()`` is the optimal swimmer, a :class:`~jaxswim.Chain`.
     """
 
     family: object
@@ -183,6 +186,21 @@ class WaveformResult(SolvedDesign):
     sign: float
     profiles: dict | None = None
     free: tuple = ()
+    constants: dict = dataclasses.field(default_factory=dict)
+
+    def chain(self) -> Chain:
+        """The optimal swimmer as a :class:`~jaxswim.Chain`: the family's chain at
+        ``design`` and ``constants`` (its drag model and wall; ``epsilon``, 0 for a
+        leading-order result), with the profiles (if any), driven by :attr:`waveform`."""
+        q = dict(self.design, **self.constants, gamma=self.gamma,
+                 epsilon=0.0 if self.epsilon is None else self.epsilon)
+        ch = family_chain(self.family, q)
+        if self.profiles is not None:
+            names = self.free or (("magnetisation", "attachment") if self.family.links == 1
+                                  else ("magnetisation", "stiffness", "attachment"))
+            ch = apply_profiles(ch, _groups(self.family.links, names),
+                                jnp.asarray(self.profiles["y"]))
+        return ch.replace(waveform=self.waveform)
 
     @property
     def waveform(self) -> Waveform:
@@ -321,6 +339,61 @@ def _run_slsqp(vg, args, x0, K, sel, constraint, llo, lhi, max_iterations, ftol,
                  max_iterations=max_iterations, ftol=ftol, failed=_FAILED)
 
 
+def pose_waveform(objective="V", case="i", *, links=None, harmonics=7, constraint="peak",
+                  actuation="direction", parity="all", model="leading-order", epsilon=None,
+                  gamma=3.0, fix=None, bounds=None, constants=None, free=None,
+                  bounds_ratio=DEFAULT_RATIO, profiles=None) -> dict:
+    """Check a waveform problem (the owner of its rules; :class:`jaxswim.Problem` calls it at
+    construction, :func:`optimize_waveform` before it compiles anything): a dict with ``K``,
+    the ``family``, ``epsilon`` and the collocation's node count ``n``, the profile
+    ``groups`` and ``ratio`` bounds, whether profiles are ``held`` (and their ``held_k``,
+    ``held_h``), the body's ``fix``, ``fixed`` values and bounds ``lo``, ``hi``, and the
+    constants (``consts``, ``cvec``); ``ValueError`` naming what is wrong."""
+    K = _check_harmonics(harmonics)
+    _check_choice("constraint", constraint, CONSTRAINTS)
+    _check_choice("actuation", actuation, ACTUATIONS)
+    _check_choice("parity", parity, PARITIES)
+    _check_choice("objective", objective, OBJECTIVES)
+    family = family_of(case, links)
+    PARAMS = family.design
+    epsilon, n = check_model(model, epsilon)
+    if model == "full":
+        n = waveform_nodes(epsilon, K, actuation)  # the drive's peak is at most epsilon
+    for k, v in (("fix", fix), ("bounds", bounds), ("constants", constants)):
+        if v is not None and not isinstance(v, dict):
+            raise ValueError(f"{k} must be a dict; got {k}={v!r}")
+    groups, ratio = (), check_ratio(bounds_ratio)
+    held = profiles is not None  # before free= names its profiles
+    held_k = held_h = None
+    if free is not None:  # profiles with the waveform: the body is what free names
+        if not isinstance(family, Filament):
+            raise ValueError("profiles (free=) need a filament: pass links=N; got "
+                             f"free={free!r} with {family.describe()}")
+        names, body_free = split_free(free, family.links)
+        groups = _groups(family.links, names)
+        check_names("fix", dict(fix or {}), PARAMS)
+        fix = {k: (fix or {}).get(k, family.reference[k]) for k in PARAMS
+               if k not in body_free}
+    elif bounds_ratio != DEFAULT_RATIO:
+        raise ValueError(f"bounds_ratio applies with profiles only (free=); got "
+                         f"bounds_ratio={bounds_ratio!r}")
+    if held:
+        if free is not None:
+            raise ValueError("give free= (profiles optimised with the waveform) or profiles= "
+                             f"(profiles held), not both; got free={free!r}")
+        if not isinstance(family, Filament):
+            raise ValueError("profiles= needs a filament: pass links=N; got "
+                             f"{family.describe()}")
+        held_k, held_h = _held_profiles(profiles, family.links)
+        groups = _groups(family.links, ("magnetisation", "attachment") if family.links == 1
+                         else ("magnetisation", "stiffness", "attachment"))
+    fixed, lo, hi, _ = resolve_bounds(dict(fix or {}), dict(bounds or {}), family)
+    consts, cvec = family_constants(family, constants, float(gamma), epsilon)
+    return dict(K=K, family=family, epsilon=epsilon, n=n, groups=groups, ratio=ratio,
+                held=held, held_k=held_k, held_h=held_h, fix=fix, fixed=fixed, lo=lo, hi=hi,
+                consts=consts, cvec=cvec)
+
+
 def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, constraint="peak",
                       actuation="direction", parity="all", model="leading-order",
                       epsilon=None, gamma=3.0, fix=None, bounds=None, constants=None,
@@ -383,11 +456,6 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
     none converged and ``throw=False``).
     """
     _config.ensure_x64()
-    K = _check_harmonics(harmonics)
-    _check_choice("constraint", constraint, CONSTRAINTS)
-    _check_choice("actuation", actuation, ACTUATIONS)
-    _check_choice("parity", parity, PARITIES)
-    _check_choice("objective", objective, OBJECTIVES)
     for k, v in (("n_starts", n_starts), ("max_iterations", max_iterations)):
         if k == "max_iterations" and v is None:
             continue
@@ -396,49 +464,15 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
     for k, v in (("sinusoid", sinusoid), ("throw", throw)):
         if not isinstance(v, bool):
             raise ValueError(f"{k} must be True or False; got {k}={v!r}")
-    if links is not None:
-        if isinstance(case, Filament) and case.links == links:
-            family = case
-        elif not (isinstance(case, str) and case == "i"):
-            raise ValueError(f"give either links or case, not both; got links={links!r}, "
-                             f"case={case!r}")
-        else:
-            family = Filament(links)
-    else:
-        family = planar_family(case)
+    posed = pose_waveform(objective, case, links=links, harmonics=harmonics,
+                          constraint=constraint, actuation=actuation, parity=parity,
+                          model=model, epsilon=epsilon, gamma=gamma, fix=fix, bounds=bounds,
+                          constants=constants, free=free, bounds_ratio=bounds_ratio,
+                          profiles=profiles)
+    K, family, epsilon, n, groups, ratio, held, held_k, held_h, fix = (posed[k] for k in (
+        "K", "family", "epsilon", "n", "groups", "ratio", "held", "held_k", "held_h", "fix"))
+    fixed, lo, hi, consts, cvec = (posed[k] for k in ("fixed", "lo", "hi", "consts", "cvec"))
     PARAMS = family.design
-    epsilon, n = check_model(model, epsilon)
-    if model == "full":
-        n = waveform_nodes(epsilon, K, actuation)  # the drive's peak is at most epsilon
-    for k, v in (("fix", fix), ("bounds", bounds), ("constants", constants)):
-        if v is not None and not isinstance(v, dict):
-            raise ValueError(f"{k} must be a dict; got {k}={v!r}")
-    groups, ratio = (), check_ratio(bounds_ratio)
-    held = profiles is not None  # before free= names its profiles
-    if free is not None:  # profiles with the waveform: the body is what free names
-        if not isinstance(family, Filament):
-            raise ValueError("profiles (free=) need a filament: pass links=N; got "
-                             f"free={free!r} with {family.describe()}")
-        names, body_free = split_free(free, family.links)
-        groups = _groups(family.links, names)
-        check_names("fix", dict(fix or {}), PARAMS)
-        fix = {k: (fix or {}).get(k, family.reference[k]) for k in PARAMS
-               if k not in body_free}
-    elif bounds_ratio != DEFAULT_RATIO:
-        raise ValueError(f"bounds_ratio applies with profiles only (free=); got "
-                         f"bounds_ratio={bounds_ratio!r}")
-    if held:
-        if free is not None:
-            raise ValueError("give free= (profiles optimised with the waveform) or profiles= "
-                             f"(profiles held), not both; got free={free!r}")
-        if not isinstance(family, Filament):
-            raise ValueError("profiles= needs a filament: pass links=N; got "
-                             f"{family.describe()}")
-        held_k, held_h = _held_profiles(profiles, family.links)
-        groups = _groups(family.links, ("magnetisation", "attachment") if family.links == 1
-                         else ("magnetisation", "stiffness", "attachment"))
-    fixed, lo, hi, _ = resolve_bounds(dict(fix or {}), dict(bounds or {}), family)
-    consts, cvec = family_constants(family, constants, float(gamma), epsilon)
     sign = swim_sign(family, cvec)
     free_body = np.array([p not in fixed for p in PARAMS])
     pfix = np.array([fixed.get(k, 1.0) for k in PARAMS])
@@ -586,7 +620,8 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         epsilon=epsilon, gamma=float(gamma), sign=sign, at_bound=at_bound,
         profiles=(_profile_lists(family, groups, best["x"][2 * msel + kb:], consts)
                   if groups else None),
-        free=() if held else tuple(g.name for g in groups), method="slsqp", history=None)
+        free=() if held else tuple(g.name for g in groups), method="slsqp", history=None,
+        constants={k: v for k, v in consts.items() if k not in ("gamma", "epsilon")})
     if throw and not result.converged:
         err = RuntimeError(f"optimize did not converge: no start converged (best: SLSQP "
                            f"{result.message!r}, status {result.status}); pass throw=False "

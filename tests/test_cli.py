@@ -255,3 +255,21 @@ def test_grad_methods_agree_through_the_cli(capsys):
             a, b = grads["implicit"][k][p], grads["fd"][k][p]
             assert abs(a - b) <= 1e-6 * abs(b), (k, p, a, b)
     assert main(["simulate", "--grad", "--grad-method", "bogus"]) == 2
+
+
+def test_every_planar_command_takes_the_same_drag_model_flags():
+    """``filament``, ``simulate``, ``leading-order``, ``sweep`` and ``optimize`` take the same
+    drag-model flags, with the same defaults (one definition in the parser)."""
+    import argparse
+
+    from jaxswim._cli import _build_parser
+
+    sub = next(a for a in _build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    flags = ("--hydrodynamics", "--beads", "--table", "--extrapolate")
+    seen = {}
+    for name in ("filament", "simulate", "leading-order", "sweep", "optimize"):
+        opts = {s: a for a in sub.choices[name]._actions for s in a.option_strings}
+        assert set(flags) <= set(opts), name
+        seen[name] = tuple((f, opts[f].default, opts[f].help) for f in flags)
+    assert len(set(seen.values())) == 1, seen
+    assert seen["optimize"][0][1] == "rft"

@@ -159,6 +159,36 @@ def test_dependencies_point_one_way():
         assert "spec_from_file_location" not in f.read()  # loads no script by path
 
 
+def test_the_package_has_no_import_circle():
+    """Every relative import of every module (those inside functions too: a deferred import
+    is a circle in disguise) points one way: the graph of ``jaxswim/*.py`` has no cycle."""
+    graph = {}
+    for f in os.listdir(os.path.join(ROOT, "jaxswim")):
+        if f.endswith(".py"):
+            with open(os.path.join(ROOT, "jaxswim", f)) as fh:
+                tree = ast.parse(fh.read())
+            deps = set()
+            for node in ast.walk(tree):
+                if isinstance(node, ast.ImportFrom) and node.level == 1:
+                    deps.update([node.module.split(".")[0]] if node.module
+                                else [a.name for a in node.names])
+            graph[f[:-3]] = deps
+    assert {"_optimize", "_params", "_profiles", "_waveforms", "_solver"} <= set(graph)
+    state = {}
+
+    def visit(m, path):
+        state[m] = "open"
+        for d in sorted(graph[m] & set(graph)):
+            assert state.get(d) != "open", " -> ".join(path + [d])
+            if d not in state:
+                visit(d, path + [d])
+        state[m] = "done"
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+
+
 def test_filament_reports_an_unstable_orbit(capsys):
     """``filament`` checks the orbit's stability as ``simulate`` does (the second adversarial
     pass: eps = 3 gave an unstable orbit reported ``converged``). With ``--no-attractor``:

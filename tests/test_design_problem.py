@@ -128,6 +128,7 @@ def test_parameter_optimum_is_its_drag_models(kind):
     assert res.converged
     q = {**res.design, **res.constants, "gamma": res.gamma, "epsilon": 0.0}
     assert _rel(res.V, _lo_V(fam.chain(q))) < 1e-10
+    assert _same(res.chain(), fam.chain(q))  # the result's own swimmer is that chain
 
 
 @pytest.mark.slow
@@ -140,6 +141,7 @@ def test_waveform_optimum_is_its_drag_models(kind):
     q = {**res.design, "mh": 0.0, "kappa0": 2.0, "gamma": 3.0, "epsilon": 0.0}
     ch = fam.chain(q).replace(waveform=res.waveform)
     assert _rel(res.V, _lo_V(ch)) < 1e-10
+    assert _same(res.chain(), ch)  # the result's own swimmer is that chain
     assert res.to_dict()["hydrodynamics"] == {"kind": kind, "beads": None if kind == "rft" else 3}
     if kind != "rft":
         assert _rel(res.V, _lo_V(ch.replace(hydrodynamics="rft"))) > 1e-3
@@ -187,6 +189,7 @@ def test_profiles_with_the_waveform():
                                   np.asarray(res.profiles["y"]))
     ch = ch.replace(waveform=res.waveform)
     assert _rel(res.V, _lo_V(ch)) < 1e-10
+    assert _same(res.chain(), ch)  # the result's own swimmer is that chain
     assert res.gain >= 1 - 1e-9
     # one after the other: the profiles at the sinusoid, then the waveform with them held.
     # Its sinusoid reference is then the profile problem itself, and the joint optimum is at
@@ -197,7 +200,26 @@ def test_profiles_with_the_waveform():
     np.testing.assert_allclose(seq.profiles["k"], prof.k, rtol=1e-14)
     np.testing.assert_allclose(seq.profiles["h"], prof.h, rtol=1e-14)
     assert _rel(seq.sinusoid["V"], prof.V) < 1e-10
+    assert _rel(seq.V, _lo_V(seq.chain())) < 1e-10  # the held profiles are in its swimmer
+    np.testing.assert_allclose(seq.chain().h, prof.chain().h, rtol=1e-14)
     assert res.value >= seq.value * (1 - 1e-9)
+
+
+@pytest.mark.slow
+def test_profiles_with_the_waveform_under_the_bead_model():
+    """A mixed problem on a drag model other than RFT, posed as a ``Problem``: the profiles
+    and a 2-harmonic drive of a 3-link bead-model tail. Its swimmer keeps the bead model,
+    its V is that swimmer's (1e-10), the budgets hold, and it is not the RFT number."""
+    fam = _family("beads")
+    prob = js.Problem("V", fam, free="stiffness,magnetisation", waveform=2)
+    res = prob.solve(n_starts=1)
+    assert res.converged and res.family.hydrodynamics == fam.hydrodynamics
+    ch = res.chain()
+    assert ch.hydrodynamics == fam.hydrodynamics and _rel(res.V, _lo_V(ch)) < 1e-10
+    h = np.asarray(res.profiles["h"])
+    assert abs(h.sum() / LINKS - 1) < 1e-12 and res.peak <= 1 + 1e-12
+    assert _rel(res.V, _lo_V(ch.replace(hydrodynamics="rft"))) > 1e-3
+    assert res.gain >= 1 - 1e-9
 
 
 @pytest.mark.parametrize("kw,match", [
@@ -291,3 +313,70 @@ def test_profiles_of_a_filament_without_cargo(profile_optima):
     assert free.converged and free.constants["delta"] == float("inf")
     assert np.isfinite(free.V) and _rel(free.V, with_cargo.V) > 1e-3
     assert _rel(free.V, _lo_V(free.chain())) < 1e-10
+
+
+# --------------------------------------------------------------------- the problem as data
+@pytest.mark.parametrize("kw,match", [
+    (dict(objective="Q"), "objective must be one of"),
+    (dict(model="full"), "needs an amplitude"),
+    (dict(epsilon=0.3), "epsilon-free"),
+    (dict(fix={"zz": 1.0}), r"fix names must be among omega, alpha, delta; got fix\['zz'\]"),
+    (dict(fix={"omega": 1.0, "alpha": 1.0, "delta": 1.0}), "nothing to optimise"),
+    (dict(bounds={"omega": (2.0, 1.0)}), "lo < hi"),
+    (dict(gamma=-1.0), "gamma must be positive"),
+    (dict(family=js.ConicalFilament(3)), "optimize_in_space"),
+    (dict(free="stiffness"), "a profile optimisation needs a filament"),
+    (dict(family=js.Filament(4), free="stiffness", fix={"omega": 1.0}), r"fix\['omega'\]"),
+    (dict(family=js.Filament(4), bounds_ratio=(0.5, 2.0)), "pass free="),
+    (dict(constraint="rms"), "applies to a waveform optimisation only"),
+    (dict(waveform=0), "harmonics K must be an integer >= 1"),
+    (dict(waveform=2, constraint="box"), "constraint must be one of"),
+    (dict(waveform=2, objective=lambda m: m["V"]), "takes objective 'V', 'X' or 'eta'"),
+    (dict(waveform=2, profiles={"k": [1.0], "h": [1.0]}), "profiles= needs a filament"),
+])
+def test_a_problem_is_checked_when_it_is_made(kw, match):
+    """Every rule of a problem is checked by ``Problem`` itself, before anything is traced:
+    a problem that exists can be solved."""
+    with pytest.raises(ValueError, match=match):
+        js.Problem(**kw)
+
+
+def test_a_problem_owns_its_data():
+    fix = {"alpha": 10.0}
+    prob = js.Problem("X", "ii", fix=fix)
+    fix["alpha"] = 1.0  # the caller's dict changes; the problem does not
+    assert prob.fix == {"alpha": 10.0} and prob.family == js.PaperCase("ii")
+    assert prob.kind == "parameters"
+    assert js.Problem(family=js.Filament(4), free="stiffness").kind == "profiles"
+    assert js.Problem(waveform=3).kind == "waveform"
+    full = prob.replace(model="full", epsilon=0.4)  # checked again
+    assert (full.model, full.epsilon, full.fix) == ("full", 0.4, {"alpha": 10.0})
+    with pytest.raises(ValueError, match="needs an amplitude"):
+        prob.replace(model="full")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        prob.model = "full"
+    with pytest.raises(ValueError, match=r"gamma is part of the problem.*got gamma=4.0"):
+        js.optimize(prob, gamma=4.0)
+    with pytest.raises(ValueError, match="links is part of the problem"):
+        js.optimize(prob, links=4)
+
+
+def test_a_problem_is_the_same_call_and_gives_its_swimmer():
+    """``optimize(Problem(...), **options)`` is ``optimize(..., **options)`` (the same
+    numbers, bit for bit), and the result's ``chain()`` is the swimmer whose leading order
+    is the reported optimum (1e-10), with the family's wall kept."""
+    case = js.PaperCase("i", wall=3.0)
+    prob = js.Problem("V", case, fix={"alpha": 10.0})
+    res = prob.solve(n_starts=2)
+    again = js.optimize("V", case, fix={"alpha": 10.0}, n_starts=2)
+    assert res.value == again.value and res.design == again.design
+    ch = res.chain()
+    assert ch.wall == 3.0 and _rel(res.V, _lo_V(ch)) < 1e-10
+    assert _same(ch, case.chain({**res.design, "gamma": 3.0, "epsilon": 0.0}))
+
+
+def test_a_profile_problem_is_the_same_call(profile_optima):
+    res = profile_optima["rft"]
+    prob = js.Problem("V", _family("rft", PROFILE_LINKS), free="stiffness,magnetisation")
+    again = js.optimize(prob)
+    assert again.value == res.value and np.array_equal(again.y, res.y)
