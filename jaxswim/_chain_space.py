@@ -478,7 +478,8 @@ class SpaceMean(StatusNames, eqx.Module):
     - ``P``: the Hann-windowed mean power of the field on the moments [power]; ``eta``:
       ``V^2 / P``.
     - ``V_error``: ``|V - V_previous|``, the change from the previous window's mean (half
-      as long, and earlier): an estimate of ``V``'s error that errs high.
+      as long, and earlier): an estimate of ``V``'s error that errs high (``|V|`` itself
+      after a single window, which has nothing to compare with).
     - ``V_plain``: the plain mean over the last window, for comparison (it converges only
       as ``1 / T``, the windowed one far faster).
     - ``speed``: the Hann-windowed mean of joint 0's speed ``|U_0|``, oscillation
