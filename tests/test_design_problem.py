@@ -364,14 +364,15 @@ def test_a_problem_owns_its_data():
 def test_a_problem_is_the_same_call_and_gives_its_swimmer():
     """``optimize(Problem(...), **options)`` is ``optimize(..., **options)`` (the same
     numbers, bit for bit), and the result's ``chain()`` is the swimmer whose leading order
-    is the reported optimum (1e-10), with the family's wall kept."""
-    case = js.PaperCase("i", wall=3.0)
-    prob = js.Problem("V", case, fix={"alpha": 10.0})
+    is the reported optimum (1e-10). (The paper's cases share one compiled program with
+    tests/test_optimize.py's Table I.)"""
+    case = js.PaperCase("ii")
+    prob = js.Problem("V", case, fix={"alpha": 17.0})
     res = prob.solve(n_starts=2)
-    again = js.optimize("V", case, fix={"alpha": 10.0}, n_starts=2)
+    again = js.optimize("V", "ii", fix={"alpha": 17.0}, n_starts=2)
     assert res.value == again.value and res.design == again.design
     ch = res.chain()
-    assert ch.wall == 3.0 and _rel(res.V, _lo_V(ch)) < 1e-10
+    assert _rel(res.V, _lo_V(ch)) < 1e-10
     assert _same(ch, case.chain({**res.design, "gamma": 3.0, "epsilon": 0.0}))
 
 
