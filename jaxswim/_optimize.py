@@ -284,7 +284,7 @@ def optimize(objective="V", case="i", *, model="leading-order", epsilon=None, ga
      actuation, parity, profiles) = (getattr(problem, k) for k in posing)
     common = dict(model=model, epsilon=epsilon, gamma=gamma, fix=fix, constants=constants,
                   seed=seed, progress=progress, throw=throw)
-    if waveform is not None:
+    if problem.kind == "waveform":
         for name, value, default in (("learning_rate", learning_rate, None),
                                      ("memory_size", memory_size, None),
                                      ("log_objective", log_objective, None),

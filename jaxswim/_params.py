@@ -39,9 +39,10 @@ from . import _solver
 from ._design import Family, Filament, PaperCase, drag_json
 from ._metrics import RESULTS
 from ._model import CASES
-from ._problem import (family_of, MODELS, OBJECTIVES, SolvedDesign, check_model, check_objective,
-                       draw_starts, family_chain, family_constants, model_metrics,
-                       objective_value, positive_finite, resolve_bounds, swim_sign)
+from ._problem import (design_chain, family_of, MODELS, OBJECTIVES, SolvedDesign, check_model,
+                       check_objective, draw_starts, family_chain, family_constants,
+                       model_metrics, objective_value, positive_finite, resolve_bounds,
+                       swim_sign)
 from ._solver import METHODS, REPORT_AT_BOUND, pick_start, progress_fn, raise_unconverged, solve
 
 PARAMS = PaperCase.design
@@ -145,9 +146,8 @@ class OptimizeResult(SolvedDesign):
         """The optimal swimmer as a :class:`~jaxswim.Chain`: the family's chain (its drag
         model and wall) at ``design`` and ``constants`` (``epsilon``, 0 for a leading-order
         result)."""
-        q = dict(self.design, **self.constants, gamma=self.gamma,
-                 epsilon=0.0 if self.epsilon is None else self.epsilon)
-        return family_chain(self.family, q)
+        return design_chain(self.family, self.design, self.constants, self.gamma,
+                            self.epsilon)
 
     def to_dict(self) -> dict:
         """The CLI's JSON object (stable keys first, extras after)."""
@@ -239,7 +239,6 @@ def pose_params(objective, case="i", *, model="leading-order", epsilon=None, gam
     return dict(family=family, case=family.case if isinstance(family, PaperCase) else None,
                 name=name, gamma=gamma, epsilon=epsilon, n=n, fixed=fixed, lo=lo, hi=hi,
                 user=user, free=free, consts=consts, cvec=cvec)
-
 
 
 def optimize_params(objective="V", case="i", *, model="leading-order", epsilon=None,

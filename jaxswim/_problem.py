@@ -94,6 +94,14 @@ def family_chain(family, q, case_id=None):
     return family.chain(q)
 
 
+def design_chain(family, design, constants, gamma, epsilon):
+    """The family's chain at a result's ``design`` and ``constants`` (the family's constants
+    other than ``gamma`` and ``epsilon``), with ``epsilon`` 0 for a leading-order result
+    (``None``): the swimmer an optimiser evaluated, before profiles and drive."""
+    q = dict(design, **constants, gamma=gamma, epsilon=0.0 if epsilon is None else epsilon)
+    return family_chain(family, q)
+
+
 def family_of(case, links=None):
     """The planar family that ``case`` (``'i'``, ``'ii'``, ``'iii'``, a
     :class:`~jaxswim.PaperCase` or a :class:`~jaxswim.Filament`) and ``links`` (``N``: the

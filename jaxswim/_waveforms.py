@@ -48,9 +48,9 @@ from ._drive import ACTUATIONS, Waveform, _check_harmonics, peak
 from ._metrics import RESULTS
 from ._model import CASES
 from ._params import optimize_params
-from ._problem import (family_of, SolvedDesign, check_model, check_names, family_chain,
-                       family_constants, model_metrics, positive_finite, resolve_bounds,
-                       swim_sign)
+from ._problem import (design_chain, family_of, SolvedDesign, check_model, check_names,
+                       family_chain, family_constants, model_metrics, positive_finite,
+                       resolve_bounds, swim_sign)
 from ._profiles import (DEFAULT_RATIO, _groups, apply_profiles, check_ratio, project,
                         split_free, y_of)
 from ._solver import REPORT_AT_BOUND, slsqp
@@ -192,12 +192,9 @@ class WaveformResult(SolvedDesign):
         """The optimal swimmer as a :class:`~jaxswim.Chain`: the family's chain at
         ``design`` and ``constants`` (its drag model and wall; ``epsilon``, 0 for a
         leading-order result), with the profiles (if any), driven by :attr:`waveform`."""
-        q = dict(self.design, **self.constants, gamma=self.gamma,
-                 epsilon=0.0 if self.epsilon is None else self.epsilon)
-        ch = family_chain(self.family, q)
+        ch = design_chain(self.family, self.design, self.constants, self.gamma, self.epsilon)
         if self.profiles is not None:
-            names = self.free or (("magnetisation", "attachment") if self.family.links == 1
-                                  else ("magnetisation", "stiffness", "attachment"))
+            names = self.free or _held_names(self.family.links)
             ch = apply_profiles(ch, _groups(self.family.links, names),
                                 jnp.asarray(self.profiles["y"]))
         return ch.replace(waveform=self.waveform)
@@ -385,8 +382,7 @@ def pose_waveform(objective="V", case="i", *, links=None, harmonics=7, constrain
             raise ValueError("profiles= needs a filament: pass links=N; got "
                              f"{family.describe()}")
         held_k, held_h = _held_profiles(profiles, family.links)
-        groups = _groups(family.links, ("magnetisation", "attachment") if family.links == 1
-                         else ("magnetisation", "stiffness", "attachment"))
+        groups = _groups(family.links, _held_names(family.links))
     fixed, lo, hi, _ = resolve_bounds(dict(fix or {}), dict(bounds or {}), family)
     consts, cvec = family_constants(family, constants, float(gamma), epsilon)
     return dict(K=K, family=family, epsilon=epsilon, n=n, groups=groups, ratio=ratio,
@@ -629,6 +625,13 @@ def optimize_waveform(objective="V", case="i", *, links=None, harmonics=7, const
         err.result = result
         raise err
     return result
+
+
+def _held_names(links: int) -> tuple:
+    """The profiles that held ``k``, ``h`` set: every one a ``links``-link tail has (a
+    single link has no interior joint, so no stiffness profile)."""
+    return (("magnetisation", "attachment") if links == 1
+            else ("magnetisation", "stiffness", "attachment"))
 
 
 def _held_profiles(profiles, links: int):
