@@ -102,6 +102,11 @@ from ._chain_space import ChainSpaceState as ChainSpaceState
 from ._chain_space import steady_state_in_space as steady_state_in_space
 from ._chain_space import SpaceMean as SpaceMean
 from ._chain_space import mean_in_space as mean_in_space
+from ._space_drive import SpaceDrive as SpaceDrive
+from ._space_drive import SpaceOrbit as SpaceOrbit
+from ._space_drive import SpaceDriveResult as SpaceDriveResult
+from ._space_drive import periodic_orbit_in_space as periodic_orbit_in_space
+from ._space_drive import optimize_drive_in_space as optimize_drive_in_space
 from ._helix_design import HelixDesignResult as HelixDesignResult
 from ._helix_design import optimize_helix as optimize_helix
 from ._space_design import SpaceDesignResult as SpaceDesignResult
@@ -210,6 +215,11 @@ __all__ = [
     "steady_state_in_space",
     "SpaceMean",
     "mean_in_space",
+    "SpaceDrive",
+    "SpaceOrbit",
+    "SpaceDriveResult",
+    "periodic_orbit_in_space",
+    "optimize_drive_in_space",
     "ChainSpaceState",
     "TWIST_RATIO",
     "HelixDesignResult",

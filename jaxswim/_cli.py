@@ -232,6 +232,12 @@ def _build_parser():
     op.add_argument("--waveform", type=int, default=None, metavar="K",
                     help="also optimise the field's waveform: K harmonics (2K Fourier "
                     "coefficients; JSON keys waveform, sinusoid, gain)")
+    op.add_argument("--space", action="store_true",
+                    help="with --waveform K and --links N: optimise a drive in space instead, "
+                    "a bias B0 along x and two transverse coils of K harmonics each under "
+                    "|B_perp| <= --epsilon B0 (default 1), for the filament (--sp, --mn, "
+                    "--delta: defaults 3, 2, 10); reports the gains over the best planar "
+                    "drive and the planar sinusoid (js.optimize_drive_in_space)")
     op.add_argument("--constraint", default=None, metavar="peak|rms",
                     help="--waveform only: bound max|psi| (peak, default) or the RMS of psi by "
                     "the sinusoid's")
@@ -884,15 +890,67 @@ def _parse_assignments(flag, items, split_range, names=("omega", "alpha", "delta
 
 
 def _checked_output(args, res, why):
-    """``res.to_dict()`` of a profile or waveform optimisation, after the ``--throw`` and
-    finite-value checks."""
+    """``res.to_dict()`` of a profile, waveform or drive-in-space optimisation, after the
+    ``--throw`` and finite-value checks (of the keys it has)."""
     out = res.to_dict()
     if args.throw and not res.converged:
         raise RuntimeError(f"optimize did not converge: {why}")
-    for k in ("value", "V", "X", "P", "eta", "gain"):
-        if not math.isfinite(out[k]):
+    for k in ("value", "V", "X", "P", "eta", "gain", "gain_planar", "gain_sinusoid"):
+        if k in out and not math.isfinite(out[k]):
             raise RuntimeError(f"optimizer produced non-finite {k}")
     return out
+
+
+def _optimize_space_drive(args):
+    import jaxswim as js
+
+    if args.waveform is None:
+        raise ValueError("--space needs --waveform K (the harmonics of each transverse coil)")
+    if args.links is None:
+        raise ValueError("--space needs --links N (the filament in space)")
+    for flag in ("case", "free", "constraint", "actuation", "parity", "bounds_ratio", "fix",
+                 "bounds", "tolerance"):
+        if getattr(args, flag, None):
+            raise ValueError(f"--{flag.replace('_', '-')} does not apply with --space; got "
+                             f"--{flag.replace('_', '-')}={getattr(args, flag)!r}")
+    if args.objective not in ("V", "eta") or args.model != "leading-order":
+        raise ValueError("--space maximises |V| or eta of the periodic orbit in space "
+                         "(--objective V or eta, no --model)")
+    if args.hydrodynamics != "rft":
+        raise ValueError(f"--space uses RFT only; got --hydrodynamics={args.hydrodynamics}")
+    eps = 1.0 if args.epsilon is None else args.epsilon
+    if not (math.isfinite(eps) and eps > 0):
+        raise ValueError(f"--epsilon must be positive and finite; got --epsilon={eps!r}")
+    p = dict(sp=3.0 if args.sp is None else args.sp, mn=2.0 if args.mn is None else args.mn,
+             delta=10.0 if args.delta is None else args.delta)
+    tail = js.Chain.filament(args.links, p["sp"], p["mn"], p["delta"], gamma=args.gamma,
+                             **{k: getattr(args, k) for k in ("mh", "kappa0")
+                                if getattr(args, k) is not None})
+    res = js.optimize_drive_in_space(tail, args.waveform, epsilon=eps,
+                                     objective=args.objective,
+                                     n_starts=4 if args.starts is None else args.starts,
+                                     seed=args.seed,
+                                     progress=sys.stderr.isatty() and not args.json)
+    out = _checked_output(args, res, f"{res.status}: {res.message}")
+    out.update(links=args.links, gamma=args.gamma, **p)
+    if args.json:
+        print(_dumps(out))
+        return 0
+    print(f"{args.links}-link filament (Sp={p['sp']:g}, Mn={p['mn']:g}, delta={p['delta']:g}) "
+          f"in space, maximise {'|V|' if res.objective == 'V' else 'eta'} over B = B0 (1, "
+          f"eps w_y, eps w_z), {res.harmonics} harmonics, |w| <= 1, eps = {eps:g}:")
+    print(f"  {'':<6}{'space':>13}{'planar':>13}{'sinusoid':>13}")
+    for k in ("V", "P", "eta"):
+        print(f"  {k:<6}{_fmt(out[k])}{_fmt(res.planar[k])}{_fmt(res.sinusoid[k])}")
+    print(f"  gain over the best planar drive {res.gain_planar:.6g}, over the planar sinusoid "
+          f"{res.gain_sinusoid:.6g}")
+    print("  drive (rows k = 1..K; columns y, z; coefficients of B / B0):")
+    for k in range(res.harmonics):
+        a, b = out["drive"]["a"][k], out["drive"]["b"][k]
+        print(f"    k={k + 1}  sin {a[1]:9.4f}{a[2]:9.4f}   cos {b[1]:9.4f}{b[2]:9.4f}")
+    print(f"  status {res.status} (SLSQP: {res.message}; {res.iterations} iterations, "
+          f"{res.evaluations} evaluations; {res.seconds:.0f} s)")
+    return 0
 
 
 def _optimize_waveform(args):
@@ -1159,6 +1217,8 @@ def _optimize(args):
         if getattr(args, flag) is not None:
             raise ValueError(f"--{flag} applies only with --helix; got --{flag}="
                              f"{getattr(args, flag)!r}")
+    if args.space:
+        return _optimize_space_drive(args)
     if args.waveform is not None:
         return _optimize_waveform(args)
     for flag in ("constraint", "actuation", "parity"):
