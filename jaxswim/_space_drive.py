@@ -1,5 +1,5 @@
 """Drives in space: a periodic field with three components, the chain's periodic orbit under
-it, and the drive that swims fastest under the coil limit ``|B(t)| <= B0``
+it, and the transverse drive that swims fastest under the coil limit
 (``docs/theory/helix.md``, "Drives in space").
 
 **The drive.** :class:`SpaceDrive`: ``B(t) = B0 b(omega t)`` with the ``K``-harmonic vector
@@ -12,22 +12,23 @@ about their own axes by one angle changes nothing (the gauge of the relative equ
 :func:`jaxswim.steady_state_in_space`); the orbit therefore returns up to such a turn
 ``phi``. :func:`periodic_orbit_in_space` finds it by shooting: the unknowns are the bodies'
 rotation vectors ``z`` (lab frame) at ``t = 0`` and ``phi``; the equations are
-``vee(Q_i(T) R_x(-phi) Q_i(0)^T) = 0`` for every body and the gauge ``z_1 . t_1 = 0``; Newton's
-method with the Jacobian by forward-mode differentiation through the integration (diffrax
-Tsit5, ``ForwardMode``), started from the state reached after ``settle`` periods from rest.
-The mean velocity is the displacement over the period; the power is integrated with the
-motion. The Floquet multipliers are those of the return map on the shapes (the gauge's
-multiplier, 1, taken out).
+``vee(Q_i(T) R_x(-phi) Q_i(0)^T) = 0`` for every body and the gauge ``z_1 . t_1 = 0``;
+Newton's method with the Jacobian by forward-mode differentiation through the integration
+(diffrax Tsit5, ``ForwardMode``, at least ``MIN_STEPS`` steps per period), started from the
+state reached after ``settle`` periods from rest. The mean velocity is the displacement over
+the period; the power is integrated with the motion. The Floquet multipliers are those of
+the return map on the shapes (the gauge's multiplier, 1, taken out).
 
 **The design.** :func:`optimize_drive_in_space` maximises the speed ``|V|`` (or ``eta =
-|V|^2 / P``) over the ``3 (2 K + 1)`` coefficients by SLSQP (:func:`jaxswim._solver.slsqp`)
-under ``|b(tau_g)|^2 <= 1`` at ``G = max(256, 64 K)`` phases; the gradient is exact (the
+|V|^2 / P``) over ``B = B0 (1, epsilon w_y, epsilon w_z)``: the bias along ``x`` held, the
+``4 K`` coefficients of the transverse coils free, by SLSQP (:func:`jaxswim._solver.slsqp`)
+under ``|w(tau_g)|^2 <= 1`` at ``G = max(256, 64 K)`` phases; the gradient is exact (the
 implicit-function theorem on the shooting equations, one forward-mode pass). The returned
-drive is divided by ``max(1, max_tau |b|)`` (the peak polished by Newton's method), so the
-bound holds on the drive applied, not only at the phases. An orbit that is not stable has no
-value (SLSQP backs away from it). Three nested problems are solved, each from the optimum of
-the one before: the planar coil sinusoid ``b = (c_x, a sin tau, 0)``, the best planar drive
-(every ``z`` coefficient held at zero), and the drive in space.
+drive's transverse part is divided by ``max(1, max_tau |w|)`` (the peak polished by
+Newton's method), so the bound holds on the drive applied, not only at the phases. An orbit
+that is not stable has no value (SLSQP backs away from it). The planar coil sinusoid ``w =
+(sin tau, 0)`` is the scale; the best planar drive (``w_z = 0``) is solved first, then the
+drive in space from the planar optimum, the circular drives and random shapes.
 """
 
 from __future__ import annotations
@@ -90,8 +91,8 @@ class SpaceDrive(eqx.Module):
     - ``B0``: the field unit (> 0) [T]; default 1 (the filament preset's).
     - ``omega``: the angular frequency of the fundamental (> 0) [rad / time]; default 1.
 
-    Concrete values are checked here. The coil limit is ``max_tau |b(tau)| <= 1``
-    (:meth:`peak`).
+    Concrete values are checked here. :meth:`peak` is the field's peak ``max_tau |b(tau)|``
+    in units of ``B0`` (what a coil limit bounds).
     """
 
     c: jax.Array

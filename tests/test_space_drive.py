@@ -16,7 +16,7 @@ What it holds, against which oracle:
   order between 1.8 and 2.2);
 - the gradient in the drive's coefficients against central differences (1e-6);
 - the optimiser: the planar problem is at least the sinusoid, the drive in space at least
-  the planar optimum, and the returned drive keeps its bound on 100001 phases;
+  the planar optimum, and the returned drive keeps its bound on 1001 phases;
 - bad input: one clear error naming the argument.
 """
 
