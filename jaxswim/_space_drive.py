@@ -156,13 +156,6 @@ class SpaceDrive(eqx.Module):
         return cls(x[:3], x[3:3 + 3 * K].reshape(K, 3), x[3 + 3 * K:].reshape(K, 3), B0,
                    omega)
 
-    @classmethod
-    def planar_sinusoid(cls, bx, by, harmonics: int = 1, B0=1.0, omega=1.0) -> "SpaceDrive":
-        """The planar coil sinusoid ``b = (bx, by sin tau, 0)`` as a ``K``-harmonic drive."""
-        a = np.zeros((int(harmonics), 3))
-        a[0, 1] = by
-        return cls(np.array([bx, 0.0, 0.0]), a, None, B0, omega)
-
 
 def _basis(K, tau):
     """``(G, 2K + 1)``: the columns ``1, sin(k tau), cos(k tau)`` at the phases ``tau``."""
