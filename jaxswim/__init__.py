@@ -106,6 +106,8 @@ from ._space_drive import SpaceDrive as SpaceDrive
 from ._space_drive import SpaceOrbit as SpaceOrbit
 from ._space_drive import SpaceDriveResult as SpaceDriveResult
 from ._space_drive import periodic_orbit_in_space as periodic_orbit_in_space
+from ._wall_space import WallDrift as WallDrift
+from ._wall_space import wall_drift_in_space as wall_drift_in_space
 from ._space_drive import optimize_drive_in_space as optimize_drive_in_space
 from ._helix_design import HelixDesignResult as HelixDesignResult
 from ._helix_design import optimize_helix as optimize_helix
@@ -219,6 +221,8 @@ __all__ = [
     "SpaceOrbit",
     "SpaceDriveResult",
     "periodic_orbit_in_space",
+    "WallDrift",
+    "wall_drift_in_space",
     "optimize_drive_in_space",
     "ChainSpaceState",
     "TWIST_RATIO",

@@ -35,11 +35,12 @@ from ._so3 import quat_rate, quat_to_matrix
 
 
 def _no_wall(ch):
-    """The chain in space has no wall yet: a finite ``Chain.wall`` is refused."""
+    """The functions of the chain in space without a wall refuse a finite ``Chain.wall``."""
     w = getattr(ch, "wall", None)
     if w is not None and not isinstance(w, jax.core.Tracer) and np.any(np.isfinite(
             np.asarray(w))):
-        raise ValueError("the chain in space has no wall model yet (the planar engines "
+        raise ValueError("this function of the chain in space has no wall yet "
+                         "(simulate_in_space, periodic_orbit_in_space and wall_drift_in_space "
                          f"have it); got wall={float(np.max(np.asarray(w)))!r}")
 
 
@@ -97,13 +98,15 @@ def _before(x):
     return jnp.tril(jnp.ones((n, n), x.dtype), -1) @ x
 
 
-def _motion3d(ch: Chain, Qs, twist_rates, B, axial_drag):
+def _motion3d(ch: Chain, Qs, twist_rates, B, axial_drag, z0=0.0):
     """Every body's velocity, drag and magnetic torque at orientations ``Qs`` (N + 1, 3, 3)
     for the unknowns ``(U_0, W_c, W_1..W_N)``: a dict of the links' axes ``t`` (N, 3),
     joint positions ``start`` and centres ``centre`` from joint 0, centre velocities ``v``,
     drag forces ``f`` and drag torques ``M`` about their centres, magnetic torques ``T``;
     the cargo's centre ``r_c`` (from joint 0), ``v_c``, ``f_c``, ``M_c``, ``T_c``; and the
-    angular velocities ``W`` (N + 1, 3), cargo first."""
+    angular velocities ``W`` (N + 1, 3), cargo first. Over a wall (``ch.wall`` not
+    ``None``) joint 0 is at the height ``ch.wall + z0`` and the drag is the wall's
+    (:func:`_wall_drag`)."""
     N = ch.l.shape[0]
     U0 = twist_rates[:3]
     W = twist_rates[3:].reshape(N + 1, 3)
@@ -114,27 +117,93 @@ def _motion3d(ch: Chain, Qs, twist_rates, B, axial_drag):
     centre = start + 0.5 * seg
     dseg = ch.l[:, None] * jnp.cross(W[1:], t_hat)
     v = U0 + _before(dseg) + 0.5 * dseg
-    c_t = 2 * math.pi * ch.mu / ch.gamma
-    c_n = 2 * c_t
-    vt = jnp.sum(v * t_hat, axis=-1, keepdims=True)
-    f = -ch.l[:, None] * (c_t * vt * t_hat + c_n * (v - vt * t_hat))
-    Wt = jnp.sum(W[1:] * t_hat, axis=-1, keepdims=True)
-    spin_drag = axial_drag * c_n * ch.l**3 / 12  # a stand-in: RFT has no axial torque
-    M = -(c_n * ch.l**3 / 12)[:, None] * (W[1:] - Wt * t_hat) - spin_drag[:, None] * Wt * t_hat
     r_c = -ch.r * Qc[:, 0]
     v_c = U0 + jnp.cross(W[0], r_c)
+    Wt = jnp.sum(W[1:] * t_hat, axis=-1, keepdims=True)
+    if getattr(ch, "wall", None) is None:
+        c_t = 2 * math.pi * ch.mu / ch.gamma
+        c_n = 2 * c_t
+        vt = jnp.sum(v * t_hat, axis=-1, keepdims=True)
+        f = -ch.l[:, None] * (c_t * vt * t_hat + c_n * (v - vt * t_hat))
+        M = -(c_n * ch.l**3 / 12)[:, None] * (W[1:] - Wt * t_hat)
+        c_spin = c_n
+        f_c = -6 * math.pi * ch.mu * ch.r * v_c
+        M_c = -8 * math.pi * ch.mu * ch.r**3 * W[0]
+    else:
+        f, M, c_spin, f_c, M_c = _wall_drag(ch, t_hat, centre, v, W, r_c, v_c, z0)
+    spin_drag = axial_drag * c_spin * ch.l**3 / 12  # a stand-in: RFT has no axial torque
+    M = M - spin_drag[:, None] * Wt * t_hat
     return dict(t=t_hat, start=start, centre=centre, v=v, f=f, M=M,
                 T=ch.h[:, None] * jnp.cross(t_hat, B), r_c=r_c, v_c=v_c,
-                f_c=-6 * math.pi * ch.mu * ch.r * v_c,
-                M_c=-8 * math.pi * ch.mu * ch.r**3 * W[0],
-                T_c=ch.h_head * jnp.cross(Qc[:, 0], B), W=W)
+                f_c=f_c, M_c=M_c, T_c=ch.h_head * jnp.cross(Qc[:, 0], B), W=W)
 
 
-def power3d(ch: Chain, Qs, twist_rates, B, *, axial_drag=1.0):
+#: Gauss-Legendre points on ``[-1/2, 1/2]`` and weights (summing to 1) for a link's drag
+#: over a wall, where the drag per length varies with the height along the link.
+_GAUSS_S, _GAUSS_W = (0.5 * p for p in np.polynomial.legendre.leggauss(8))
+
+
+def _wall_drag(ch, t_hat, centre, v, W, r_c, v_c, z0):
+    """The drag over the wall, with joint 0 at the height ``ch.wall + z0`` over it
+    (``docs/theory/wall.md``, "The chain in space over the wall"): ``(f, M, each link's
+    mean c_n (N,), f_c, M_c)``.
+
+    A link's drag per length is resistive-force theory's, ``c_t (t t^T + 2 (I - t t^T))``,
+    with the log factor of :func:`jaxswim._wall.slender_log_factor` at the local height
+    ``h(s)`` (Gauss-Legendre along the link; exact, with the bulk's closed forms, for a link
+    parallel to the wall). The cargo's resistance is the inverse of Swan & Brady's 6 x 6
+    self-mobility at its centre's height, translation-rotation coupling included."""
+    from ._wall import _swan_brady, slender_log_factor
+
+    wall = jnp.asarray(ch.wall, jnp.float64)
+    far = jnp.isinf(wall)
+    base = jnp.where(far, 1.0, wall + z0)  # joint 0's height (no inf reaches an expression)
+    L = jnp.sum(ch.l)
+    l = ch.l[:, None]
+    s = jnp.asarray(_GAUSS_S)[None, :] * l  # (N, G) [length]
+    h = base + centre[:, 2:3] + s * t_hat[:, 2:3]
+    ct = 2 * math.pi * ch.mu / slender_log_factor(ch.gamma, L, jnp.where(far, jnp.inf, h))
+    wts = jnp.asarray(_GAUSS_W)[None, :] * l
+    C0, C1, C2 = (jnp.sum(wts * ct * s**k, axis=1, keepdims=True) for k in range(3))
+    wt = jnp.cross(W[1:], t_hat)  # the velocity along the link per unit s
+
+    def resist(u):  # (t t^T + 2 (I - t t^T)) u, row by row
+        return 2 * u - jnp.sum(u * t_hat, axis=-1, keepdims=True) * t_hat
+
+    f = -resist(C0 * v + C1 * wt)
+    # torque about the centre: int s t x f ds, and t x resist(u) = 2 t x u
+    M = -2 * jnp.cross(t_hat, C1 * v + C2 * wt)
+    c_n_mean = 2 * jnp.sum(ct * jnp.asarray(_GAUSS_W)[None, :], axis=1)
+    # the cargo: Swan & Brady's mobility at x = h_c / r, inverted
+    r = ch.r
+    hc = base + r_c[2]
+    x = jnp.where(far | (r <= 0), 2.0, hc / jnp.where(r > 0, r, 1.0))
+    par, perp, rpar, rperp, cc = _swan_brady(x)
+    zero = jnp.zeros_like(par)
+    one = jnp.ones_like(par)
+    par, perp, rpar, rperp, cc = (jnp.where(far, b, w) for w, b in zip(
+        (par, perp, rpar, rperp, cc), (one, one, 0.75 * one, 0.75 * one, zero)))
+    # dimensionless blocks: u = Mtt F + Mtr T (units 1 / (6 pi mu r), 1 / (6 pi mu r^2)), ...
+    ez = jnp.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # [e_z]_x
+    Mtt = jnp.diag(jnp.stack([par, par, perp]))
+    Mrr = jnp.diag(jnp.stack([rpar, rpar, rperp]))
+    Mrt = cc * ez  # omega = c e_z x F
+    Mn = jnp.block([[Mtt, Mrt.T], [Mrt, Mrr]])
+    Rn = jnp.linalg.inv(Mn)
+    rs = jnp.where(r > 0, r, 1.0)
+    scale = jnp.concatenate([jnp.ones(3), jnp.full(3, rs)])  # (u, r omega)
+    FT = -6 * math.pi * ch.mu * rs * scale * (Rn @ (scale * jnp.concatenate([v_c, W[0]])))
+    has = r > 0
+    f_c = jnp.where(has, FT[:3], 0.0)
+    M_c = jnp.where(has, FT[3:], 0.0)
+    return f, M, c_n_mean, f_c, M_c
+
+
+def power3d(ch: Chain, Qs, twist_rates, B, *, axial_drag=1.0, z0=0.0):
     """``(P, P_dissipation)``: the power of the field on the moments, ``sum T . W``, and the
     power the fluid dissipates, ``-sum (f . v + M . W)`` over the links and the cargo
     (exact for RFT on a rigid link: its force density is linear along it)."""
-    m = _motion3d(ch, Qs, twist_rates, B, axial_drag)
+    m = _motion3d(ch, Qs, twist_rates, B, axial_drag, z0)
     W = m["W"]
     P = jnp.sum(m["T"] * W[1:]) + m["T_c"] @ W[0]
     P_diss = -(jnp.sum(m["f"] * m["v"]) + jnp.sum(m["M"] * W[1:]) + m["f_c"] @ m["v_c"]
@@ -142,12 +211,13 @@ def power3d(ch: Chain, Qs, twist_rates, B, *, axial_drag=1.0):
     return P, P_diss
 
 
-def balance3d(ch: Chain, Qs, twist_rates, B, *, twist=TWIST_RATIO, axial_drag=1.0):
+def balance3d(ch: Chain, Qs, twist_rates, B, *, twist=TWIST_RATIO, axial_drag=1.0, z0=0.0):
     """Residual (3N + 6,) of the balance at orientations ``Qs`` (N + 1, 3, 3) (cargo first)
     and unknowns ``twist_rates = (U_0, W_c, W_1..W_N)`` (3N + 6,) in the field ``B`` (3,):
     linear in the unknowns (the rows of :func:`jaxswim._dynamics.balance`, as 3-vectors,
-    same scaling)."""
-    m = _motion3d(ch, Qs, twist_rates, B, axial_drag)
+    same scaling); ``z0``: joint 0's height over the reference plane ``z = 0`` (the wall,
+    if any, is ``ch.wall`` below that plane)."""
+    m = _motion3d(ch, Qs, twist_rates, B, axial_drag, z0)
     W, f, f_c, r_c, start = m["W"], m["f"], m["f_c"], m["r_c"], m["start"]
     link_torque = m["M"] + m["T"] + jnp.cross(m["centre"], f)
     cargo_torque = m["M_c"] + m["T_c"] + jnp.cross(r_c, f_c)
@@ -171,56 +241,67 @@ def balance3d(ch: Chain, Qs, twist_rates, B, *, twist=TWIST_RATIO, axial_drag=1.
     return scale * jnp.concatenate([-force, -total, joints.ravel()])
 
 
-def twists3d(ch: Chain, Qs, B, *, twist=TWIST_RATIO, axial_drag=1.0):
+def twists3d(ch: Chain, Qs, B, *, twist=TWIST_RATIO, axial_drag=1.0, z0=0.0):
     """The unknowns ``(U_0, W_c, W_1..W_N)`` (3N + 6,) at orientations ``Qs`` (N+1, 3, 3) in
     the field ``B`` (3,): the balance is linear in them (its matrix by autodiff).
 
     Differentiated by the implicit-function theorem (``jax.custom_jvp``): a tangent costs
     one pass of the balance and a solve, not a derivative of its matrix; the rule is itself
-    differentiable, so every order is exact."""
-    return _twists(ch, Qs, B, twist, axial_drag)
+    differentiable, so every order is exact. ``z0``: as in :func:`balance3d`."""
+    return _twists(ch, Qs, B, twist, axial_drag, z0)
 
 
-def _balance_matrix(ch, Qs, B, twist, axial_drag):
+def _balance_matrix(ch, Qs, B, twist, axial_drag, z0):
     n = 3 * ch.l.shape[0] + 6
     zero = jnp.zeros(n, dtype=jnp.result_type(Qs.dtype, B.dtype, float))
 
     def bal(u):
-        return balance3d(ch, Qs, u, B, twist=twist, axial_drag=axial_drag)
+        return balance3d(ch, Qs, u, B, twist=twist, axial_drag=axial_drag, z0=z0)
 
     return jax.jacfwd(bal)(zero), bal(zero)
 
 
 @jax.custom_jvp
-def _twists(ch, Qs, B, twist, axial_drag):
-    A, b0 = _balance_matrix(ch, Qs, B, twist, axial_drag)
+def _twists(ch, Qs, B, twist, axial_drag, z0):
+    A, b0 = _balance_matrix(ch, Qs, B, twist, axial_drag, z0)
     return jnp.linalg.solve(A, -b0)
 
 
 @_twists.defjvp
 def _twists_jvp(primals, tangents):
-    ch, Qs, B, twist, axial_drag = primals
-    u = _twists(ch, Qs, B, twist, axial_drag)
-    A, _ = _balance_matrix(ch, Qs, B, twist, axial_drag)
-    _, r_dot = jax.jvp(lambda c, Q, b, tw, ad: balance3d(c, Q, u, b, twist=tw,
-                                                          axial_drag=ad), primals, tangents)
+    ch, Qs, B, twist, axial_drag, z0 = primals
+    u = _twists(ch, Qs, B, twist, axial_drag, z0)
+    A, _ = _balance_matrix(ch, Qs, B, twist, axial_drag, z0)
+    _, r_dot = jax.jvp(lambda c, Q, b, tw, ad, z: balance3d(c, Q, u, b, twist=tw,
+                                                             axial_drag=ad, z0=z),
+                       primals, tangents)
     return u, -jnp.linalg.solve(A, r_dot)
 
 
 def rates3d(t, y, args):
     """``(dy, (Qs, u, B))``: the rates of :func:`vector_field3d` with the orientations
     ``Qs`` (N + 1, 3, 3), the twists ``u`` (3 N + 6,) and the field ``B`` (3,) they came
-    from (for quantities of the motion along a trajectory, such as the power)."""
-    ch, field, twist, axial_drag = args
+    from (for quantities of the motion along a trajectory, such as the power). ``args``:
+    ``(chain, field, twist, axial_drag)``, or with a fifth entry, a drift rate ``d``
+    [length / time] subtracted from joint 0's height (:func:`height_offset`)."""
+    ch, field, twist, axial_drag = args[:4]
     N = ch.l.shape[0]
     q = y[3:].reshape(N + 1, 4)
     Qs = jax.vmap(quat_to_matrix)(q)
     B = field_in_space(ch, t) if field is None else field.at(t)
-    u = twists3d(ch, Qs, B, twist=twist, axial_drag=axial_drag)
+    u = twists3d(ch, Qs, B, twist=twist, axial_drag=axial_drag, z0=height_offset(t, y, args))
     W = u[3:].reshape(N + 1, 3)
     lam = ch.omega if field is None else field.omega
     dq = jax.vmap(quat_rate)(q, W) + lam * (1 - jnp.sum(q * q, axis=1, keepdims=True)) * q
     return jnp.concatenate([u[:3], dq.ravel()]), (Qs, u, B)
+
+
+def height_offset(t, y, args):
+    """Joint 0's height over the reference plane that the drag sees: its ``z``, ``y[2]``,
+    less ``d t`` when ``args`` has a fifth entry ``d`` (a drift subtracted, so that a
+    swimmer drifting at ``d`` towards or away from a wall sees a periodic height: the
+    orbits of :func:`jaxswim.periodic_orbit_in_space` over a wall)."""
+    return y[2] - args[4] * t if len(args) > 4 else y[2]
 
 
 @eqx.filter_jit  # traced once per model structure, however often diffrax calls it
@@ -255,7 +336,10 @@ def simulate3d(model, t1, *, field=None, y0=None, ts=None, twist=TWIST_RATIO,
     **Arguments:**
 
     - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` with RFT drag (its
-      drive included).
+      drive included); with ``Chain.wall = h``, over a no-slip wall with joint 0 at the
+      height ``h + z`` (``docs/theory/wall.md``, "The chain in space over the wall"; the drag
+      holds for bodies above the wall by more than their radius, which ``Chain`` checks at
+      ``t = 0`` only).
     - ``t1``: the final time [time]; the integration starts at ``t = 0``.
     - ``field``: ``None`` (default: the chain's own drive, ``B0``, ``omega``, ``epsilon``,
       its waveform) or a :class:`~jaxswim.RotatingField`, which replaces it.
@@ -276,7 +360,6 @@ def simulate3d(model, t1, *, field=None, y0=None, ts=None, twist=TWIST_RATIO,
 
     _config.ensure_x64()
     ch = as_chain(model)
-    _no_wall(ch)
     if ch.hydrodynamics.kind != "rft":
         raise ValueError("the chain in space has RFT drag only; got hydrodynamics="
                          f"{ch.hydrodynamics.kind!r}")

@@ -59,6 +59,19 @@ def _build_parser():
                         help=f"height of the stroke plane over a no-slip wall, in {unit} "
                         "(default: no wall; resistive-force theory only)")
 
+    def tail_in_space(sp):  # the filament preset's parameters (conical, near-wall)
+        sp.add_argument("--links", type=int, required=True, help="number of links N >= 1")
+        sp.add_argument("--sp", type=float, required=True,
+                        help="sperm number L (zeta_n omega_0/A)^1/4 at the unit frequency")
+        sp.add_argument("--mn", type=float, required=True, help="magnetoelastic number m B0 "
+                        "L^2/A (the tail's moment per length, along it)")
+        sp.add_argument("--delta", type=float, required=True, help="L / r (inf: no cargo)")
+        sp.add_argument("--mh", type=float, default=0.0,
+                        help="head moment h_head B0 L/A, along the cargo's axis (default 0)")
+        sp.add_argument("--kappa0", type=float, default=2.0,
+                        help="base spring k_0 = kappa0 A/l (default 2)")
+        sp.add_argument("--gamma", type=float, default=3.0, help="slenderness (default 3)")
+
     def design(sp, need_eps):
         sp.add_argument("--case", default=FIG2A["case"], help="i, ii or iii (default i)")
         sp.add_argument("--omega", type=float, default=FIG2A["omega"],
@@ -313,17 +326,7 @@ def _build_parser():
     hx.add_argument("--json", action="store_true", help="print JSON")
     cn = sub.add_parser("conical", help="a flexible magnetic tail of N links in space under "
                         "a rotating or conical field (its synchronous relative equilibrium)")
-    cn.add_argument("--links", type=int, required=True, help="number of links N >= 1")
-    cn.add_argument("--sp", type=float, required=True,
-                    help="sperm number L (zeta_n omega_0/A)^1/4 at the unit frequency")
-    cn.add_argument("--mn", type=float, required=True, help="magnetoelastic number m B0 L^2/A "
-                    "(the tail's moment per length, along it)")
-    cn.add_argument("--delta", type=float, required=True, help="L / r (inf: no cargo)")
-    cn.add_argument("--mh", type=float, default=0.0,
-                    help="head moment h_head B0 L/A, along the cargo's axis (default 0)")
-    cn.add_argument("--kappa0", type=float, default=2.0,
-                    help="base spring k_0 = kappa0 A/l (default 2)")
-    cn.add_argument("--gamma", type=float, default=3.0, help="slenderness (default 3)")
+    tail_in_space(cn)
     cn.add_argument("--cone", type=float, required=True,
                     help="cone angle [rad] in [0, pi] (pi/2: the field rotates in the x-y "
                     "plane; 0: a constant field)")
@@ -343,6 +346,22 @@ def _build_parser():
     cn.add_argument("--throw", action="store_true", help="exit with code 1 and the reason "
                     "when the result failed (default: report its status and reason, exit 0)")
     cn.add_argument("--json", action="store_true", help="print JSON")
+    nw = sub.add_parser("near-wall", help="a flexible magnetic tail of N links in space over "
+                        "a no-slip wall: its normal drift, tilt and trapping height")
+    tail_in_space(nw)
+    nw.add_argument("--epsilon", type=float, default=1.0,
+                    help="transverse field over the bias, B_perp / B0 (default 1)")
+    nw.add_argument("--heights", required=True, metavar="H1,H2,...",
+                    help="joint 0's heights over the wall in units of L, comma-separated, "
+                    "visited in this order (far to near follows one branch)")
+    nw.add_argument("--drive", default="planar", metavar="planar|circular|circular-reversed",
+                    help="planar: B0 (1, eps sin t, 0), the stroke parallel to the wall "
+                    "(default); circular: B0 (1, eps sin t, eps cos t), a conical field "
+                    "about the bias; circular-reversed: B0 (1, eps sin t, -eps cos t)")
+    nw.add_argument("--tilt", type=float, default=0.0,
+                    help="the bias's elevation over the wall's plane [rad] (a misaligned "
+                    "coil; default 0)")
+    nw.add_argument("--json", action="store_true", help="print JSON")
     ft = sub.add_parser("fit", help="fit a model's unknown parameters to measured speeds "
                         "(SI units), with standard errors and profile-likelihood intervals")
     ft.add_argument("data", metavar="DATA.csv",
@@ -950,6 +969,60 @@ def _optimize_space_drive(args):
         print(f"    k={k + 1}  sin {a[1]:9.4f}{a[2]:9.4f}   cos {b[1]:9.4f}{b[2]:9.4f}")
     print(f"  status {res.status} (SLSQP: {res.message}; {res.iterations} iterations, "
           f"{res.evaluations} evaluations; {res.seconds:.0f} s)")
+    return 0
+
+
+NEAR_WALL_DRIVES = ("planar", "circular", "circular-reversed")
+
+
+def _near_wall(args):
+    import jaxswim as js
+
+    try:
+        heights = [float(v) for v in args.heights.split(",")]
+    except ValueError:
+        raise ValueError("--heights must be comma-separated numbers; got "
+                         f"--heights={args.heights!r}") from None
+    if args.drive not in NEAR_WALL_DRIVES:
+        raise ValueError(f"--drive must be one of {', '.join(NEAR_WALL_DRIVES)}; got "
+                         f"--drive={args.drive!r}")
+    for flag in ("epsilon", "tilt"):
+        v = getattr(args, flag)
+        if not math.isfinite(v) or (flag == "epsilon" and v <= 0):
+            rule = "positive and finite" if flag == "epsilon" else "finite"
+            raise ValueError(f"--{flag} must be {rule}; got --{flag}={v!r}")
+    tail = js.Chain.filament(args.links, args.sp, args.mn, args.delta, mh=args.mh,
+                             kappa0=args.kappa0, gamma=args.gamma, epsilon=args.epsilon)
+    for h in heights:  # each height's rule, before anything is computed
+        tail.replace(wall=h)
+    eps = args.epsilon
+    tilt = args.tilt
+    c = [math.cos(tilt), 0.0, math.sin(tilt)]
+    z = {"planar": 0.0, "circular": eps, "circular-reversed": -eps}[args.drive]
+    field = js.SpaceDrive(c=c, a=[[0.0, eps, 0.0]], b=[[0.0, 0.0, z]], B0=tail.B0,
+                          omega=tail.omega)
+    res = js.wall_drift_in_space(tail, field, heights=heights,
+                                 progress=sys.stderr.isatty() and not args.json)
+    out = res.to_dict()
+    out.update(links=args.links, sp=args.sp, mn=args.mn, delta=args.delta, mh=args.mh,
+               kappa0=args.kappa0, gamma=args.gamma, epsilon=eps, drive=args.drive,
+               tilt_of_bias=tilt)
+    if args.json:
+        for z_ in out["zeros"]:
+            z_.pop("state")
+        print(_dumps(out))
+        return 0
+    print(f"{args.links}-link filament (Sp={args.sp:g}, Mn={args.mn:g}, delta={args.delta:g}) "
+          f"in space over a wall, {args.drive} drive, eps = {eps:g}, bias elevation "
+          f"{tilt:g} rad:")
+    print(f"  {'h / L':>9}{'V_z':>14}{'V':>14}{'tilt [rad]':>13}{'max |mu|':>10}  status")
+    for i, h in enumerate(res.heights):
+        print(f"  {h:9.4g}{res.drift[i]:14.6e}{res.V[i]:14.6e}{res.tilt[i]:13.4e}"
+              f"{res.largest_multiplier[i]:10.4f}  {res.status_name()[i]}")
+    for z_ in res.zeros:
+        print(f"  zero of V_z at h = {z_['height']:.8g} L: dV_z/dh = {z_['slope']:.4e}, "
+              f"{'stable (traps)' if z_['stable'] else 'unstable (repels)'}")
+    print(f"  verdict: {res.verdict} ({res.seconds:.0f} s)")
     return 0
 
 
@@ -1727,7 +1800,7 @@ def _main(argv) -> int:
                "filament": _filament,
                "optimize": _optimize, "reproduce": _reproduce,
                "swimmer": _swimmer, "helix": _helix, "fit": _fit,
-               "conical": _conical}[args.command]
+               "conical": _conical, "near-wall": _near_wall}[args.command]
         if args.command == "sweep":  # its chunks run under their own watchdogs
             return run(args)
         from ._watchdog import watchdog

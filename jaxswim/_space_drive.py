@@ -45,8 +45,8 @@ import numpy as np
 
 from . import _config
 from ._chain import as_chain
-from ._chain3d import (TWIST_RATIO, _no_wall, _perturbed_start, planar_state, power3d,
-                       rates3d)
+from ._chain3d import (TWIST_RATIO, _no_wall, _perturbed_start, height_offset, planar_state,
+                       power3d, rates3d)
 from ._checks import _is_concrete, _real_array, _show
 from ._metrics import RESULTS, StatusNames
 from ._so3 import quat_to_matrix, vee_asym
@@ -216,6 +216,8 @@ class SpaceOrbit(StatusNames, eqx.Module):
     - ``P``: the mean power of the field on the moments [power]; ``P_dissipation``: the mean
       power the fluid dissipates (equal to ``P`` over a period: a check); ``eta``:
       ``V^2 / P``.
+    - ``tilt``: the mean elevation of the cargo's axis (from its centre towards joint 0)
+      over the plane ``z = 0`` [rad]: over a wall, positive is the tail raised.
     - ``multipliers`` (3 N + 2,): the Floquet multipliers of the shapes (complex; the gauge's
       multiplier 1 taken out); ``stable``: every ``|mu| < 1``.
     - ``spin``: the turn ``phi`` [rad] of every body about its own axis over a period (the
@@ -233,6 +235,7 @@ class SpaceOrbit(StatusNames, eqx.Module):
     P: jax.Array
     P_dissipation: jax.Array
     eta: jax.Array
+    tilt: jax.Array
     multipliers: jax.Array
     stable: jax.Array
     spin: jax.Array
@@ -248,22 +251,36 @@ def _rx(phi):
     return jnp.stack([jnp.stack([o, z, z]), jnp.stack([z, c, -s]), jnp.stack([z, s, c])])
 
 
+#: The extra components integrated with the motion: the field's power, the power
+#: dissipated and the cargo axis's elevation (for their means over the period).
+_EXTRA = 3
+
+
 def _augmented(t, y, args):
-    """The chain's rates and, as two extra components, the field's power and the power
-    dissipated."""
-    ch, field, twist, axial_drag = args
-    dy, (Qs, u, B) = rates3d(t, y[:-2], args)
-    P, Pd = power3d(ch, Qs, u, B, axial_drag=axial_drag)
-    return jnp.concatenate([dy, jnp.stack([P, Pd])])
+    """The chain's rates and, as :data:`_EXTRA` extra components, the field's power, the
+    power dissipated and the elevation ``asin(e_z . e_c)`` of the cargo's axis ``e_c``
+    (from its centre towards joint 0) [rad]."""
+    ch, field, twist, axial_drag = args[:4]
+    dy, (Qs, u, B) = rates3d(t, y[:-_EXTRA], args)
+    P, Pd = power3d(ch, Qs, u, B, axial_drag=axial_drag, z0=height_offset(t, y, args))
+    tilt = jnp.arcsin(jnp.clip(Qs[0, 2, 0], -1.0, 1.0))
+    return jnp.concatenate([dy, jnp.stack([P, Pd, tilt])])
 
 
 def _period_of(ch, field):
     return 2 * math.pi / (ch.omega if field is None else field.omega)
 
 
+def _walled(ch) -> bool:
+    """Whether the chain has a wall (static: ``Chain.wall`` is ``None`` or an array)."""
+    return getattr(ch, "wall", None) is not None
+
+
 def _map(x, ch, field, y_ref, twist, axial_drag, rtol, max_steps):
-    """The shooting equations at ``x = (z, phi)`` from the reference state ``y_ref``:
-    ``(residual (3 N + 4,), (displacement (3,), energy, dissipated, integrator ok))``."""
+    """The shooting equations at ``x = (z, phi)`` (over a wall ``x = (z, phi, d)``, ``d``
+    the drift rate of joint 0's height) from the reference state ``y_ref``: ``(residual
+    (3 N + 4,) (over a wall, with ``displacement_z / T - d`` last), (displacement (3,),
+    energy, dissipated, integrator ok, integrated elevation))``."""
     import diffrax
 
     N = ch.l.shape[0]
@@ -271,9 +288,10 @@ def _map(x, ch, field, y_ref, twist, axial_drag, rtol, max_steps):
     z, phi = x[:n], x[n]
     y0 = _perturbed_start(y_ref, z, N).at[:3].set(0.0)
     T = _period_of(ch, field)
+    args = (ch, field, twist, axial_drag) + ((x[n + 1],) if _walled(ch) else ())
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(_augmented), diffrax.Tsit5(), 0.0, T, dt0=None,
-        y0=jnp.concatenate([y0, jnp.zeros(2)]), args=(ch, field, twist, axial_drag),
+        y0=jnp.concatenate([y0, jnp.zeros(_EXTRA)]), args=args,
         # the step is bounded: the controller sees the state, not its tangents, and a state
         # at rest (a constant field along the straight chain) would take one step over the
         # period, outside the explicit method's stability region for the perturbations
@@ -282,12 +300,14 @@ def _map(x, ch, field, y_ref, twist, axial_drag, rtol, max_steps):
         adjoint=diffrax.ForwardMode(), max_steps=max_steps, throw=False)
     yT = sol.ys[-1]
     Q0 = jax.vmap(quat_to_matrix)(y0[3:].reshape(N + 1, 4))
-    QT = jax.vmap(quat_to_matrix)(yT[3:n + N + 4].reshape(N + 1, 4))
+    QT = jax.vmap(quat_to_matrix)(yT[3:3 + 4 * (N + 1)].reshape(N + 1, 4))
     back = _rx(-phi)
     r = jax.vmap(lambda qt, q0: vee_asym(qt @ back @ q0.T))(QT, Q0).ravel()
     gauge = z[3:6] @ jax.vmap(quat_to_matrix)(y_ref[3:].reshape(N + 1, 4))[1, :, 0]
     ok = sol.result == diffrax.RESULTS.successful
-    return jnp.concatenate([r, gauge[None]]), (yT[:3], yT[-2], yT[-1], ok)
+    eqs = [r, gauge[None]] + ([(yT[2] / T - x[n + 1])[None]] if _walled(ch) else [])
+    E, Ed, tilt = yT[-3], yT[-2], yT[-1]
+    return jnp.concatenate(eqs), (yT[:3], E, Ed, ok, tilt)
 
 
 def _reduced_multipliers(J, y_ref, N):
@@ -316,6 +336,8 @@ def _shoot(ch, field, y_ref, twist, axial_drag, rtol, tol, max_steps):
     def evaluate(x):
         J, (r, aux) = jax.jacfwd(f, has_aux=True)(x)
         err = jnp.max(jnp.abs(r[:n]))
+        if _walled(ch):  # the drift equation, in length per period
+            err = jnp.maximum(err, jnp.abs(r[n + 1]) * _period_of(ch, field))
         err = jnp.where(jnp.isfinite(err) & aux[3], err, jnp.inf)
         return J, r, aux, err
 
@@ -331,7 +353,7 @@ def _shoot(ch, field, y_ref, twist, axial_drag, rtol, tol, max_steps):
         Jn, rn, auxn, errn = evaluate(xn)
         return xn, Jn, rn, auxn, errn, k + 1
 
-    x0 = jnp.zeros(n + 1)
+    x0 = jnp.zeros(n + 2 if _walled(ch) else n + 1)
     J0, r0, aux0, err0 = evaluate(x0)
     x, J, r, aux, err, k = jax.lax.while_loop(cond, step, (x0, J0, r0, aux0, err0, 0))
     y0 = _perturbed_start(y_ref, x[:n], N).at[:3].set(0.0)
@@ -347,7 +369,15 @@ def _settled(ch, field, start, settle, twist, axial_drag, rtol, max_steps):
     y0 = planar_state(ch, jnp.zeros(N + 3)) if start is None else jnp.asarray(start)
     if settle == 0:
         return y0.at[:3].set(0.0)
-    _, ys = simulate3d(ch, settle * _period_of(ch, field), field=field, y0=y0, twist=twist,
+    T = _period_of(ch, field)
+    if _walled(ch):  # one period at a time from the height itself: the height held
+        for _ in range(settle):
+            _, ys = simulate3d(ch, T, field=field, y0=y0.at[:3].set(0.0), twist=twist,
+                               axial_drag=axial_drag, rtol=max(rtol, 1e-9), atol=1e-11,
+                               max_steps=max_steps)
+            y0 = ys[-1]
+        return y0.at[:3].set(0.0)
+    _, ys = simulate3d(ch, settle * T, field=field, y0=y0, twist=twist,
                        axial_drag=axial_drag, rtol=max(rtol, 1e-9), atol=1e-11,
                        max_steps=max_steps)
     return ys[-1].at[:3].set(0.0)
@@ -357,7 +387,7 @@ def _orbit(ch, field, y_ref, twist, axial_drag, rtol, tol, max_steps) -> SpaceOr
     N = ch.l.shape[0]
     x, J, aux, err, k, y0 = _shoot(ch, field, y_ref, twist, axial_drag, rtol, tol, max_steps)
     T = _period_of(ch, field)
-    disp, E, Ed, ok = aux
+    disp, E, Ed, ok, tilt = aux
     mu = _reduced_multipliers(J, y0, N)
     stable = jnp.all(jnp.abs(mu) < 1 - STABLE_MARGIN)
     status = jnp.where(~ok, RESULTS.integrator_failed,
@@ -367,16 +397,21 @@ def _orbit(ch, field, y_ref, twist, axial_drag, rtol, tol, max_steps) -> SpaceOr
     V = jnp.linalg.norm(vel)
     P = E / T
     return SpaceOrbit(velocity=vel, V=V, P=P, P_dissipation=Ed / T, eta=V**2 / P,
-                      multipliers=mu, stable=stable, spin=x[-1], residual=err,
+                      tilt=tilt / T, multipliers=mu, stable=stable, spin=x[N * 3 + 3],
+                      residual=err,
                       iterations=jnp.asarray(k), state=y0, status=jnp.asarray(status))
 
 
-def _check_chain(model, fn):
+def _check_chain(model, fn, wall=False):
     ch = as_chain(model)
     if ch.l.ndim != 1 or np.ndim(ch.r) != 0:
         raise ValueError(f"{fn} takes one design at a time; got link lengths of shape "
                          f"{tuple(ch.l.shape)}")
-    _no_wall(ch)
+    if not wall:
+        _no_wall(ch)
+    elif ch.wall is not None and np.ndim(ch.wall):
+        raise ValueError(f"{fn} takes one design at a time; got wall of shape "
+                         f"{tuple(np.shape(ch.wall))}")
     if ch.hydrodynamics.kind != "rft":
         raise ValueError(f"{fn}: the chain in space has RFT drag only; got hydrodynamics="
                          f"{ch.hydrodynamics.kind!r}")
@@ -405,7 +440,10 @@ def periodic_orbit_in_space(model, field=None, *, start=None, settle: int = SETT
     **Arguments:**
 
     - ``model``: a :class:`~jaxswim.Chain` or :class:`~jaxswim.Swimmer` with RFT drag and a
-      cargo (``r > 0``), no wall.
+      cargo (``r > 0``). With a wall (``Chain.wall = h``: joint 0's height over it at ``t =
+      0``) the orbit is the drift-subtracted one (``docs/theory/wall.md``, "The chain in
+      space over the wall"): ``velocity[2]`` is the drift along the wall's normal, an
+      unknown of the shooting, and the heights the drag sees repeat every period.
     - ``field``: a :class:`SpaceDrive`, or ``None`` (default: the chain's own planar drive,
       ``B0``, ``omega``, ``epsilon``, its waveform).
     - ``start``: the state ``(3 + 4 (N + 1),)`` to settle from (default: rest, every body
@@ -425,7 +463,7 @@ def periodic_orbit_in_space(model, field=None, *, start=None, settle: int = SETT
     """
     _config.ensure_x64()
     fn = "periodic_orbit_in_space"
-    ch = _check_chain(model, fn)
+    ch = _check_chain(model, fn, wall=True)
     field = check_drive(field, fn)
     _check_positive("settle", settle, integer=True, allow_zero=True)
     _check_positive("rtol", rtol)
@@ -461,7 +499,7 @@ def _orbit_gradient(ch, x, K, y0, spin, twist, axial_drag, rtol, max_steps):
 
     def g(w):
         field = SpaceDrive.from_vector(w[n + 1:], K, ch.B0, ch.omega)
-        r, (disp, E, _, _) = _map(w[:n + 1], ch, field, y0, twist, axial_drag, rtol,
+        r, (disp, E, *_) = _map(w[:n + 1], ch, field, y0, twist, axial_drag, rtol,
                                   max_steps)
         out = jnp.concatenate([disp / T, (E / T)[None]])
         return jnp.concatenate([r, out]), out

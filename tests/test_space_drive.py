@@ -81,13 +81,13 @@ def test_bad_orbit_arguments_are_refused(kw, match):
         js.periodic_orbit_in_space(_tail(), **kw)
 
 
-def test_the_orbit_needs_rft_a_cargo_and_no_wall():
+def test_the_orbit_needs_rft_a_cargo_and_the_optimiser_no_wall():
     with pytest.raises(ValueError, match="RFT drag only"):
         js.periodic_orbit_in_space(_tail().replace(hydrodynamics="beads"))
     with pytest.raises(ValueError, match=r"needs a cargo \(r > 0\)"):
         js.periodic_orbit_in_space(js.Chain.filament(3, 3.0, 2.0, math.inf))
-    with pytest.raises(ValueError, match="no wall model yet"):
-        js.periodic_orbit_in_space(_tail(wall=0.5))
+    with pytest.raises(ValueError, match="has no wall yet"):
+        js.optimize_drive_in_space(_tail(wall=0.5), 1)
     with pytest.raises(ValueError, match="takes one design at a time"):
         js.periodic_orbit_in_space(js.Chain.filament(3, np.array([3.0, 4.0]), 2.0, 10.0))
 

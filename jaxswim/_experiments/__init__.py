@@ -11,6 +11,7 @@ PNG and CSV files there. Plotting needs matplotlib (``pip install 'jaxswim[plot]
   the bead model's results (long runs: minutes to an hour on 2 cores);
 - ``fit``: fitting a filament to measured speeds, and the calibration of the error bars;
 - ``wall``: V(h) / V(infinity) near a no-slip wall;
+- ``wall_space``: swimmers in space over the wall: their normal drift, tilt and trapping;
 - ``conical``: Gao's flexible swimmer in space under a conical field;
 - ``stability3d``: the planar stroke's stability in space over (Sp, Mn, epsilon).
 """
@@ -24,7 +25,7 @@ import sys
 
 #: what ``jaxswim reproduce`` can draw besides ``table1``
 NAMES = ("fig2a", "fig2b", "table2", "stroke", "filament", "profiles", "waveforms",
-         "hydrodynamics", "fit", "wall", "conical", "stability3d")
+         "hydrodynamics", "fit", "wall", "wall_space", "conical", "stability3d")
 
 
 def load(name: str):
