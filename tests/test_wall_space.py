@@ -165,7 +165,7 @@ def test_drift_subtracted_orbit_against_time_integration():
     assert np.max(np.abs(per[0, :2] - vel[:2])) <= 1e-4 * float(o.V)
     # the drift: within 1% (the drift itself moves the heights the stroke sees, an effect
     # of relative size T |dv_z/dh| that the height-periodic orbit leaves out; measured
-    # 0.9% in the first period, 0.45% after it: docs/theory/wall.md)
+    # 0.89% in the first period, 0.43% in the tenth: docs/theory/wall.md)
     np.testing.assert_allclose(per[:, 2], vel[2], rtol=1e-2)
 
 
