@@ -66,6 +66,7 @@ def test_the_cargo_rolls_out_of_the_plane_over_a_wall():
     assert float(jnp.max(jnp.abs(u[3:].reshape(N + 1, 3)[:, :2]))) > 1e-4
 
 
+@pytest.mark.slow  # 46 s on CI: the Blake mobility's derivatives (tests/test_wall.py's rpb)
 def test_cargo_resistance_is_the_inverse_rotne_prager_blake_self_mobility():
     from jaxswim._wall import wall_grand_mobility
 
