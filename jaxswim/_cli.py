@@ -993,8 +993,6 @@ def _near_wall(args):
             raise ValueError(f"--{flag} must be {rule}; got --{flag}={v!r}")
     tail = js.Chain.filament(args.links, args.sp, args.mn, args.delta, mh=args.mh,
                              kappa0=args.kappa0, gamma=args.gamma, epsilon=args.epsilon)
-    for h in heights:  # each height's rule, before anything is computed
-        tail.replace(wall=h)
     eps = args.epsilon
     tilt = args.tilt
     c = [math.cos(tilt), 0.0, math.sin(tilt)]

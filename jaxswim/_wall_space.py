@@ -26,8 +26,6 @@ from ._metrics import RESULTS
 from ._space_drive import (SETTLE, TOL, TWIST_RATIO, _check_chain, _check_positive,
                            check_drive, periodic_orbit_in_space)
 
-#: The verdicts of :class:`WallDrift`.
-VERDICTS = ("trapped", "attracted", "repelled", "repelled from a height", "undecided")
 #: Illinois iterations on a sign change of ``V_z(h)``, and their stopping rule on the height.
 MAX_POLISH = 30
 POLISH_TOL = 1e-9
@@ -195,8 +193,6 @@ def _polish(ch, field, a, b, fa, fb, start, kw):
     """The zero of ``V_z(h)`` between heights ``a`` and ``b`` (``fa fb < 0``) by the
     Illinois method, each orbit started from the last; a dict (:class:`WallDrift`)."""
     points = [(a, fa), (b, fb)]  # every height evaluated, for the slope
-    o = None
-    c = 0.5 * (a + b)
     for _ in range(MAX_POLISH):
         c = (a * fb - b * fa) / (fb - fa)
         o = periodic_orbit_in_space(ch.replace(wall=float(c)), field, start=start, settle=0,
