@@ -8,7 +8,12 @@ corrections, ``docs/theory/wall.md``) and once without, in one run, after compil
   log-uniform in [0.05, 2], alpha log-uniform in [1, 30], delta uniform in [0.5, 5], the
   wall at ``h = 3`` (three cargo radii; every design clears it);
 - the 16-link filament, epsilon 0.6: ``N_FILAMENT`` designs with sp uniform in [2, 6], mn
-  in [1, 4], delta in [5, 20], the wall at ``h = 0.5`` tail lengths.
+  in [1, 4], delta in [5, 20], the wall at ``h = 0.5`` tail lengths;
+- the paper's swimmer with the interacting bead model (12 spheres per link, the drag
+  tabulated at 16 bends; over the wall the Rotne-Prager-Blake mobility held in the plane,
+  ``docs/theory/wall.md``, "Bead models over the wall"): ``N_PAPER`` designs drawn as for
+  the first, the wall at ``h = 3``. The issue's target: at least 1000 designs/s over the
+  wall.
 
 Reported: designs/s (median of ``REPS`` calls), the ratio wall / no wall, the statuses, and
 the median V over the wall relative to the bulk. Results go to
@@ -78,7 +83,10 @@ def main(quick=False):
     rows = [measure("paper's swimmer, case (i)", js.PaperCase("i"), 3.0,
                     designs("paper", n_paper, rng), REPS),
             measure("16-link filament", js.Filament(16), 0.5,
-                    designs("filament", n_fil, rng), REPS)]
+                    designs("filament", n_fil, rng), REPS),
+            measure("paper's swimmer, case (i), interacting beads (12 per link, table 16)",
+                    js.PaperCase("i", hydrodynamics=js.Hydrodynamics("interacting", table=16)),
+                    3.0, designs("paper", n_paper, rng), REPS)]
     out = dict(machine=dict(platform=platform.platform(), cpus=os.cpu_count(),
                             load_average=os.getloadavg()),
                source=source_info(HERE.parent / "jaxswim"), quick=quick, rows=rows)

@@ -108,6 +108,8 @@ from ._space_drive import SpaceDriveResult as SpaceDriveResult
 from ._space_drive import periodic_orbit_in_space as periodic_orbit_in_space
 from ._wall_space import WallDrift as WallDrift
 from ._wall_space import wall_drift_in_space as wall_drift_in_space
+from ._wall_reaction import WallReaction as WallReaction
+from ._wall_reaction import wall_reaction as wall_reaction
 from ._space_drive import optimize_drive_in_space as optimize_drive_in_space
 from ._helix_design import HelixDesignResult as HelixDesignResult
 from ._helix_design import optimize_helix as optimize_helix
@@ -223,6 +225,8 @@ __all__ = [
     "periodic_orbit_in_space",
     "WallDrift",
     "wall_drift_in_space",
+    "WallReaction",
+    "wall_reaction",
     "optimize_drive_in_space",
     "ChainSpaceState",
     "TWIST_RATIO",

@@ -65,14 +65,6 @@ def _check_number(name, value, *, positive=False, nonnegative=False, allow_inf=F
 WALL_SIZES = (("r", "r"), ("the tail's radius L exp(-gamma)", "L exp(-gamma)"))
 
 
-def check_wall_drag(wall, hydrodynamics):
-    """The wall's rule on the drag model: resistive-force theory only (``ValueError``)."""
-    if hydrodynamics.kind != "rft":
-        raise ValueError("a wall is modelled with resistive-force theory only (the bead "
-                         f"models do not have it yet); got wall={_show(wall)} with "
-                         f"hydrodynamics={hydrodynamics.kind!r}")
-
-
 def wall_size_reason(which, wall, size) -> str:
     """The message of a wall at or below a body: ``which`` one of :data:`WALL_SIZES`,
     ``wall`` and ``size`` as shown."""
@@ -110,7 +102,7 @@ class Chain(eqx.Module):
     - ``wall``: ``None`` (the default: no wall) or the height [length] of the stroke plane
       over a no-slip wall parallel to it (``inf`` is allowed and equals no wall, so that a
       batch can mix both). Above ``r`` and above the tail's radius ``L e^-gamma``;
-      resistive-force theory only (``jaxswim/_wall.py``, ``docs/theory/wall.md``). The
+      every drag model has it (``jaxswim/_wall.py``, ``docs/theory/wall.md``). The
       swimmer is held in its plane. ``None`` adds nothing to the traced programs.
 
     Generalised coordinates ``q = (x, y, theta, phi_1, .., phi_N)`` (``N + 3``): joint 0,
@@ -178,7 +170,6 @@ class Chain(eqx.Module):
         w = np.asarray(self.wall, float)
         if not np.any(np.isfinite(w)):
             return
-        check_wall_drag(w, self.hydrodynamics)
         sizes = []
         if _is_concrete(self.r):
             sizes.append((WALL_SIZES[0], np.asarray(self.r, float)))

@@ -57,7 +57,7 @@ def _build_parser():
     def wall(sp, unit):
         sp.add_argument("--wall", type=float, default=None, metavar="H",
                         help=f"height of the stroke plane over a no-slip wall, in {unit} "
-                        "(default: no wall; resistive-force theory only)")
+                        "(default: no wall)")
 
     def tail_in_space(sp):  # the filament preset's parameters (conical, near-wall)
         sp.add_argument("--links", type=int, required=True, help="number of links N >= 1")
@@ -104,6 +104,10 @@ def _build_parser():
                      help="also the Floquet multipliers of the orbit in space (out-of-plane "
                      "tilts and twists; RFT only): JSON keys stable_3d, out_of_plane_radius, "
                      "neutral_modes")
+    sim.add_argument("--wall-reaction", action="store_true",
+                     help="with --wall and a bead model: also the mean force along the wall's "
+                     "normal (positive: away from it) and torques about the in-plane axes that "
+                     "hold the stroke in its plane (JSON keys wall_normal_force, wall_torque)")
     sim.add_argument("--throw", action="store_true", help="exit with code 1 and the reason when the result failed (default: report its "
                     "status and reason, exit 0)")
     sim.add_argument("--grad-method", default="implicit",
@@ -485,6 +489,17 @@ def _simulate(args):
     _report_status(out, args.throw, f"residual {float(ss.residual):.1e}")
     if args.stability_3d:
         out.update(_stability_3d(sw, why))
+    if args.wall_reaction:
+        if args.wall is None:
+            raise ValueError("--wall-reaction needs --wall H (the stroke over a wall)")
+        if sw.hydrodynamics.kind == "rft":
+            raise ValueError("--wall-reaction needs --hydrodynamics interacting or beads (in "
+                             "resistive-force theory the out-of-plane force is zero by "
+                             "construction)")
+        re = js.wall_reaction(sw)
+        out.update(wall_normal_force=float(re.mean_normal_force),
+                   wall_torque=[float(v) for v in re.mean_torque],
+                   wall_reaction_status=re.status_name())
     if args.grad and why is not None:
         # the gradients differentiate the collocation orbit, which is not the one reported
         out["grad"] = None

@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._chain import (FILAMENT_RULES, WALL_SIZES, Chain, check_links, check_wall_drag,
+from ._chain import (FILAMENT_RULES, WALL_SIZES, Chain, check_links,
                      filament_chain, filament_reasons, wall_size_reason)
 from ._checks import rule_reasons
 from ._hydro import Hydrodynamics, as_hydrodynamics, hydro_label
@@ -106,10 +106,9 @@ class Family:
         raise NotImplementedError
 
 
-def check_family_wall(wall, hydrodynamics):
+def check_family_wall(wall):
     """A family's ``wall``: ``None``, or a positive height as a float (``inf`` allowed and
-    stored as ``None``, the same model). ``ValueError`` names a bad value, and a wall with
-    a bead model (resistive-force theory only, as :class:`~jaxswim.Chain` rules)."""
+    stored as ``None``, the same model). ``ValueError`` names a bad value."""
     if wall is None:
         return None
     h = _number("wall", wall)
@@ -117,7 +116,6 @@ def check_family_wall(wall, hydrodynamics):
         raise ValueError(f"wall must be a positive height (or None: no wall); got wall={wall!r}")
     if math.isinf(h):
         return None
-    check_wall_drag(h, hydrodynamics)
     return h
 
 
@@ -189,8 +187,8 @@ class PaperCase(Family):
     - ``hydrodynamics``: the drag model, a :class:`~jaxswim.Hydrodynamics` or a kind name
       (``"rft"``, ``"beads"``, ``"interacting"``); default ``Hydrodynamics()``, RFT.
     - ``wall``: ``None`` (default: no wall) or the height of the stroke plane over a no-slip
-      wall, in the case's length unit (:attr:`Chain.wall <jaxswim.Chain>`; resistive-force
-      theory only). A fixed value of the problem, not a design parameter: each height is
+      wall, in the case's length unit (:attr:`Chain.wall <jaxswim.Chain>`; every drag
+      model). A fixed value of the problem, not a design parameter: each height is
       its own compiled program.
     """
 
@@ -213,7 +211,7 @@ class PaperCase(Family):
     def __post_init__(self):
         object.__setattr__(self, "case", canonical_case(self.case))
         object.__setattr__(self, "hydrodynamics", as_hydrodynamics(self.hydrodynamics))
-        object.__setattr__(self, "wall", check_family_wall(self.wall, self.hydrodynamics))
+        object.__setattr__(self, "wall", check_family_wall(self.wall))
 
     def chain(self, p):
         return self.chain_of_case(CASES.index(self.case), p, self.hydrodynamics, self.wall)
@@ -270,7 +268,7 @@ class Filament(Family):
     def __post_init__(self):
         object.__setattr__(self, "links", check_links(self.links))
         object.__setattr__(self, "hydrodynamics", as_hydrodynamics(self.hydrodynamics))
-        object.__setattr__(self, "wall", check_family_wall(self.wall, self.hydrodynamics))
+        object.__setattr__(self, "wall", check_family_wall(self.wall))
 
     def chain(self, p):
         return filament_chain(self.links, p["sp"], p["mn"], p["delta"], p["mh"], p["kappa0"],

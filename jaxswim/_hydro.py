@@ -20,7 +20,10 @@ Three drag models, chosen by :class:`Hydrodynamics` (static: one compilation eac
 
 Motion is planar (centres in ``z = 0``, forces in the plane, torques about ``z``): by the
 reflection symmetry ``z -> -z`` the in-plane block of the 3D mobility is exact, so each
-sphere carries ``(u_x, u_y, omega_z)`` and the grand mobility is ``3 n``-square.
+sphere carries ``(u_x, u_y, omega_z)`` and the grand mobility is ``3 n``-square. Over a
+no-slip wall (``Chain.wall``) that symmetry is gone: each pair's block is built in space
+with the wall's image part and the out-of-plane motion held at zero
+(:func:`wall_grand_mobility_planar`; ``docs/theory/wall.md``, "Bead models over the wall").
 """
 
 from __future__ import annotations
@@ -202,6 +205,102 @@ def pair_coefficients(R, ai, aj):
                  for f, c, i in zip(far, close, inside))
 
 
+def pair_rotation_rr(R, ai, aj):
+    """The ``r r^T`` coefficient ``rR`` of the generalised RPY rotation mobility of sphere
+    ``i`` from sphere ``j`` at centre distance ``R > 0`` (``mu = 1``): ``omega_i = (rI I +
+    rR r r^T) T_j`` in space (``rI`` of :func:`pair_coefficients`). It does not enter the
+    planar motion (``r`` in the plane, torques about its normal) but does the out-of-plane
+    block that a wall couples to it. Apart: ``3 / (16 pi R^3)``; overlapping (Zuk et al.
+    2014): ``3 ((ai - aj)^2 - R^2)^2 (ai^2 + aj^2 + 4 ai aj - R^2) / (512 pi ai^3 aj^3
+    R^3)``, which is Wajnryb et al.'s ``(9 R / 32 a - 3 R^3 / 64 a^3) / (8 pi a^3)`` for
+    equal radii; one inside the other: 0. Continuous across both boundaries."""
+    R2 = R * R
+    R3 = R2 * R
+    d = ai - aj
+    dR = d * d - R2
+    far = 3 / (16 * math.pi * R3)
+    close = 3 * dR * dR * (ai * ai + aj * aj + 4 * ai * aj - R2) / (
+        512 * math.pi * (ai * ai * ai) * (aj * aj * aj) * R3)
+    apart = R >= ai + aj
+    within = R <= jnp.abs(d)
+    return jnp.where(apart, far, jnp.where(within, jnp.zeros_like(R), close))
+
+
+#: the planar motion's components of a sphere's ``(u, omega)`` in space, and the others
+_IN_PLANE, _OUT_OF_PLANE = np.array([0, 1, 5]), np.array([2, 3, 4])
+
+
+def _space_blocks(d, same, ai, aj, height):
+    """The 6x6 mobility blocks ``[[tt, tr], [rt, rr]]`` (``mu = 1``) in space of sphere ``i``
+    (radius ``ai``) from sphere ``j`` (``aj``), both centres at ``height`` over the wall,
+    ``d`` (..., 2) = ``x_i - x_j`` in the plane, ``same`` (...) where ``i`` is ``j``: the
+    generalised RPY tensor (overlaps included) plus the wall's image part
+    (:func:`jaxswim._wall_image.image_entries`, turned from the pair's frame into the
+    lab's); ``height = inf``: the RPY tensor alone. Order ``(u, omega)`` from ``(F, T)``."""
+    from ._wall_image import image_entries
+
+    rho = jnp.sqrt(jnp.sum(d**2, axis=-1) + same)  # 1 for i = j: no 0/0 in gradients
+    ex = jnp.where(same, 1.0, d[..., 0] / rho)
+    ey = jnp.where(same, 0.0, d[..., 1] / rho)
+    tI, tR, rI, c_ij = pair_coefficients(rho, ai, aj)  # u_i from T_j: c_ij T_j x r
+    c_ji = pair_coefficients(rho, aj, ai)[3]  # u_j from T_i, whose transpose is omega_i
+    rR = pair_rotation_rr(rho, ai, aj)
+    tI = jnp.where(same, 1 / (6 * math.pi * ai), tI)
+    rI = jnp.where(same, 1 / (8 * math.pi * ai**3), rI)
+    tR, rR, c_ij, c_ji = (jnp.where(same, 0.0, v) for v in (tR, rR, c_ij, c_ji))
+    zero, one = jnp.zeros_like(ex), jnp.ones_like(ex)
+    r3 = jnp.stack([ex, ey, zero], -1)
+    rr = r3[..., :, None] * r3[..., None, :]
+    cross = jnp.stack([jnp.stack([zero, zero, ey], -1), jnp.stack([zero, zero, -ex], -1),
+                       jnp.stack([-ey, ex, zero], -1)], -2)  # cross @ v = r x v
+    I3 = jnp.eye(3)
+    free = jnp.concatenate([
+        jnp.concatenate([tI[..., None, None] * I3 + tR[..., None, None] * rr,
+                         -c_ij[..., None, None] * cross], -1),
+        jnp.concatenate([-c_ji[..., None, None] * cross,
+                         rI[..., None, None] * I3 + rR[..., None, None] * rr], -1)], -2)
+    far = jnp.isinf(height)
+    h = jnp.where(far, 1.0, height)  # no inf reaches the closed form
+    X = jnp.where(same, 0.0, rho)
+    B = jnp.stack([jnp.broadcast_to(v, X.shape) for v in image_entries(X, h, ai, aj)],
+                  -1).reshape(X.shape + (6, 6)) / (8 * math.pi)
+    turn = jnp.stack([jnp.stack([ex, -ey, zero], -1), jnp.stack([ey, ex, zero], -1),
+                      jnp.stack([zero, zero, one], -1)], -2)  # the pair's frame -> the lab's
+    Q = jnp.zeros(X.shape + (6, 6), d.dtype).at[..., :3, :3].set(turn).at[..., 3:, 3:].set(
+        turn)
+    return free + jnp.where(far, 0.0, Q @ B @ jnp.swapaxes(Q, -1, -2))
+
+
+def wall_grand_mobility_planar(x, a, mask, mu, height):
+    """The planar grand mobility (3n, 3n) of ``n`` spheres with their centres in the plane
+    ``z = height`` over a no-slip wall, held in it (``docs/theory/wall.md``, "Bead models
+    over the wall"): centres ``x`` (n, 2), radii ``a`` (n,), ``mask`` (n, n) a factor on
+    each pair's blocks (1: coupled, 0: not; the diagonal 1). Order ``(u_x, u_y, omega_z)``
+    per sphere as :func:`grand_mobility`.
+
+    In space each pair's 6x6 block is the generalised RPY tensor (overlapping spheres
+    included) plus the wall's image part (:func:`_space_blocks`: the Rotne-Prager-Blake
+    tensor of Swan & Brady 2007 for spheres at one height). The wall couples the planar
+    motion to the out-of-plane one (``u_z, omega_x, omega_y``), which the wall's reaction
+    holds at zero; the planar forces are then the in-plane block of the resistance
+    ``M^-1``, i.e. this mobility is the Schur complement ``M_pp - M_po M_oo^-1 M_op``. For
+    one sphere it is Swan & Brady's sphere held parallel to the wall
+    (:func:`jaxswim._wall.sphere_wall_factors`). ``height = inf``: no wall."""
+    n = x.shape[0]
+    eye = np.eye(n, dtype=bool)
+    M = _space_blocks(x[:, None, :] - x[None, :, :], eye, a[:, None], a[None, :],
+                      height) * mask[..., None, None] / mu
+
+    def part(rows, cols):
+        blk = M[:, :, rows][:, :, :, cols]  # (n, n, 3, 3)
+        return jnp.transpose(blk, (0, 2, 1, 3)).reshape(3 * n, 3 * n)
+
+    pp, po, oo = part(_IN_PLANE, _IN_PLANE), part(_IN_PLANE, _OUT_OF_PLANE), part(
+        _OUT_OF_PLANE, _OUT_OF_PLANE)
+    eff = pp - po @ spd_solve(oo, po.T)
+    return 0.5 * (eff + eff.T)
+
+
 def grand_mobility(x, a, body, interacting: bool, mu):
     """The planar grand mobility ``M`` (3n, 3n) of ``n`` spheres: centres ``x`` (n, 2),
     radii ``a`` (n,), ``body`` (n,) the index of the body each belongs to (static numpy).
@@ -273,9 +372,15 @@ def _swimmer_mobility(ch, hyd: Hydrodynamics, r_c, xb, a, link):
     r = jnp.where(has_cargo, ch.r, a)
     x = jnp.concatenate([r_c[None], xb], axis=0)
     radii = jnp.concatenate([r[None], jnp.full((xb.shape[0],), a)])
+    keep = jnp.where(has_cargo, 1.0, 0.0)
+    if getattr(ch, "wall", None) is not None:  # over a wall (docs/theory/wall.md)
+        cargo = np.arange(x.shape[0]) == 0
+        split = cargo[:, None] ^ cargo[None, :]  # the cargo's pairs with the tail
+        factor = 1.0 if hyd.kind == "interacting" else 0.0
+        mask = jnp.where(split, factor * keep, 1.0)
+        return wall_grand_mobility_planar(x, radii, mask, ch.mu, ch.wall), keep
     M = grand_mobility(x, radii, np.concatenate([[-1], link]), hyd.kind == "interacting",
                        ch.mu)
-    keep = jnp.where(has_cargo, 1.0, 0.0)
     cargo_rows = jnp.asarray(np.arange(3 * x.shape[0]) < 3)
     return M * jnp.where(cargo_rows[:, None] ^ cargo_rows[None, :], keep, 1.0), keep
 
@@ -300,7 +405,8 @@ def bead_drag(ch, hyd: Hydrodynamics, start, t_hat, n_hat, centre, betad, xd, r_
     return _bead_drag(ch, hyd, hyd.beads, *args)
 
 
-def _bead_drag(ch, hyd, beads, start, t_hat, n_hat, centre, betad, xd, r_c, v_c, thd):
+def _tail_spheres(ch, beads, start, t_hat, n_hat, betad, xd):
+    """The tail's spheres: ``(link (n,), radius a, centres (n, 2), velocities (n, 2))``."""
     N = ch.l.shape[0]
     link, index = bead_layout(N, beads)
     a = bead_radius(ch)
@@ -309,6 +415,47 @@ def _bead_drag(ch, hyd, beads, start, t_hat, n_hat, centre, betad, xd, r_c, v_c,
     dseg = ch.l[:, None] * betad[:, None] * n_hat
     before = jnp.cumsum(dseg, axis=0) - dseg
     ub = xd + before[link] + (s * betad[link])[:, None] * n_hat[link]
+    return link, a, xb, ub
+
+
+def bead_wall_reaction(ch, hyd: Hydrodynamics, start, t_hat, n_hat, betad, xd, r_c, v_c, thd):
+    """The fluid's force along the wall's normal and its torques about the in-plane axes
+    ``x`` and ``y`` through joint 0, ``(F_z, T_x, T_y)`` (3,), on a bead-model swimmer held
+    in its stroke plane over the wall (``ch.wall``; ``docs/theory/wall.md``, "Bead models
+    over the wall"): the out-of-plane parts of ``F = -M^-1 U`` of all ``6 n`` rates, the
+    out-of-plane velocities held at zero. The force that holds the swimmer at its height is
+    its negative. Arguments as :func:`bead_drag`'s (relative to joint 0); with
+    ``hyd.extrapolate`` the same Richardson combination."""
+    def one(beads):
+        link, a, xb, ub = _tail_spheres(ch, beads, start, t_hat, n_hat, betad, xd)
+        has_cargo = ch.r > 0
+        keep = jnp.where(has_cargo, 1.0, 0.0)
+        x = jnp.concatenate([r_c[None], xb], axis=0)
+        radii = jnp.concatenate([jnp.where(has_cargo, ch.r, a)[None], jnp.full((xb.shape[0],),
+                                                                                 a)])
+        n = x.shape[0]
+        cargo = np.arange(n) == 0
+        factor = 1.0 if hyd.kind == "interacting" else 0.0
+        mask = jnp.where(cargo[:, None] ^ cargo[None, :], factor * keep, 1.0)
+        M = _space_blocks(x[:, None] - x[None], np.eye(n, dtype=bool), radii[:, None],
+                          radii[None], ch.wall) * mask[..., None, None] / ch.mu
+        M = jnp.transpose(M, (0, 2, 1, 3)).reshape(6 * n, 6 * n)
+        U = jnp.zeros((n, 6), x.dtype).at[0, _IN_PLANE].set(
+            jnp.concatenate([v_c, thd[None]])).at[1:, :2].set(ub).at[1:, 5].set(betad[link])
+        W = -spd_solve(M, U.reshape(-1)).reshape(n, 6)
+        W = W * jnp.where(cargo, keep, 1.0)[:, None]  # a stand-in cargo carries nothing
+        Fz = W[:, 2]
+        return jnp.stack([jnp.sum(Fz), jnp.sum(x[:, 1] * Fz + W[:, 3]),
+                          jnp.sum(-x[:, 0] * Fz + W[:, 4])])
+
+    if hyd.extrapolate:
+        return (4 * one(2 * hyd.beads) - one(hyd.beads)) / 3
+    return one(hyd.beads)
+
+
+def _bead_drag(ch, hyd, beads, start, t_hat, n_hat, centre, betad, xd, r_c, v_c, thd):
+    N = ch.l.shape[0]
+    link, a, xb, ub = _tail_spheres(ch, beads, start, t_hat, n_hat, betad, xd)
     M, keep = _swimmer_mobility(ch, hyd, r_c, xb, a, link)
     U = jnp.concatenate([jnp.concatenate([v_c, thd[None]]),
                          jnp.concatenate([ub, betad[link][:, None]], axis=1).reshape(-1)])
@@ -398,13 +545,9 @@ def frame_resistances(ch, phis, beads: int | None = None):
     cargo's frame by ``phi``."""
     hyd = ch.hydrodynamics
     m = hyd.beads if beads is None else int(beads)
-    length = ch.l[0]
-    a = bead_radius(ch)
-    s = bead_arclength(length, a, m)  # (m,)
-    has_cargo = ch.r > 0
-    r = jnp.where(has_cargo, ch.r, a)
-    keep = jnp.where(has_cargo, 1.0, 0.0)
-    xb = jnp.stack([s, jnp.zeros_like(s)], -1)
+    if getattr(ch, "wall", None) is not None:
+        return _frame_resistances_wall(ch, jnp.asarray(phis), m)
+    length, a, s, r, keep, xb = _table_row(ch, m)
     # D = S D1 S / mu, D1 that of the tail scaled to unit length (it depends on gamma
     # alone), S = diag(l^-1/2, l^-1/2, l^-3/2) per sphere: so D = L L^T with
     # L = S L1 / sqrt(mu), and L1 is computed once for a batch that shares gamma (vmap
@@ -442,6 +585,75 @@ def frame_resistances(ch, phis, beads: int | None = None):
         jnp.concatenate([keep**2 * Si, -keep * SZY], -1),
         jnp.concatenate([-keep * jnp.swapaxes(SZY, 1, 2),
                          R0 + jnp.swapaxes(ZY, 1, 2) @ SZY], -1)], -2)
+    return _to_cargo_frame(Rp, c, sn)
+
+
+def _table_row(ch, m: int):
+    """What the drag table's block inverse needs of one link of ``m`` spheres, in the tail's
+    frame: the link's length, the bead radius, the beads' arclengths (m,), the cargo's radius
+    (the bead radius without a cargo), ``keep`` (1 with a cargo, 0 without) and the beads'
+    centres (m, 2)."""
+    length = ch.l[0]
+    a = bead_radius(ch)
+    s = bead_arclength(length, a, m)
+    has_cargo = ch.r > 0
+    r = jnp.where(has_cargo, ch.r, a)
+    keep = jnp.where(has_cargo, 1.0, 0.0)
+    return length, a, s, r, keep, jnp.stack([s, jnp.zeros_like(s)], -1)
+
+
+def _frame_resistances_wall(ch, phis, m: int):
+    """:func:`frame_resistances` over the wall. The same block inverse in the tail's frame,
+    with each sphere's six rates in space (:func:`_space_blocks`): the tail's block ``D``
+    (6m, 6m) is factored once per design, each bend needs the cargo's rows ``B(phi)`` (6,
+    6m) and the 6x6 Schur complement; the planar rates enter through the in-plane rows
+    only (the out-of-plane ones are held at zero by the wall's reaction), so the planar
+    resistance is the in-plane block of ``M^-1`` as in :func:`wall_grand_mobility_planar`.
+    """
+    hyd = ch.hydrodynamics
+    length, a, s, r, keep, xb = _table_row(ch, m)
+    eye = np.eye(m, dtype=bool)
+    D = _space_blocks(xb[:, None] - xb[None], eye, a, a, ch.wall) / ch.mu  # (m, m, 6, 6)
+    L = jnp.linalg.cholesky(jnp.transpose(D, (0, 2, 1, 3)).reshape(6 * m, 6 * m))
+
+    def half_solve(X):  # L^-1 X
+        return jsl.solve_triangular(L, X, lower=True)
+
+    arm = s - 0.5 * length
+    zero, one = jnp.zeros((m,)), jnp.ones((m,))
+    K = jnp.stack([jnp.stack([one, zero, zero], -1), jnp.stack([zero, one, arm], -1),
+                   jnp.stack([zero, zero, zero], -1), jnp.stack([zero, zero, zero], -1),
+                   jnp.stack([zero, zero, zero], -1), jnp.stack([zero, zero, one], -1)],
+                  axis=1).reshape(6 * m, 3)
+    Y = half_solve(K)
+    R0 = Y.T @ Y  # the tail alone
+    A = _space_blocks(jnp.zeros(2), np.True_, r, r, ch.wall) / ch.mu  # the cargo's own
+    c, sn = jnp.cos(phis), jnp.sin(phis)
+    xc = jnp.stack([-r * c, r * sn], -1)  # (k, 2): the cargo's centre in the tail's frame
+    nb = phis.shape[0]
+    if hyd.kind == "interacting":
+        B = keep * jax.vmap(lambda x: jnp.transpose(_space_blocks(
+            x[None] - xb, np.zeros(m, bool), r, a, ch.wall), (1, 0, 2)).reshape(6, 6 * m)
+        )(xc) / ch.mu  # (k, 6, 6m)
+    else:  # no cargo-tail coupling
+        B = jnp.zeros((nb, 6, 6 * m), xc.dtype)
+    Z = half_solve(jnp.transpose(B, (2, 0, 1)).reshape(6 * m, 6 * nb)).reshape(
+        6 * m, nb, 6).transpose(1, 0, 2)  # (k, 6m, 6)
+    Si = jnp.linalg.inv(A - jnp.einsum("kia,kib->kab", Z, Z))  # (k, 6, 6)
+    ZY = jnp.einsum("kia,ib->kab", Z, Y)  # (k, 6, 3): B D^-1 K
+    SZY = Si @ ZY
+    Rp = jnp.concatenate([
+        jnp.concatenate([keep**2 * Si[:, _IN_PLANE][:, :, _IN_PLANE],
+                         -keep * SZY[:, _IN_PLANE]], -1),
+        jnp.concatenate([-keep * jnp.swapaxes(SZY[:, _IN_PLANE], 1, 2),
+                         R0 + jnp.swapaxes(ZY, 1, 2) @ SZY], -1)], -2)
+    return _to_cargo_frame(Rp, c, sn)
+
+
+def _to_cargo_frame(Rp, c, sn):
+    """The resistances ``Rp`` (k, 6, 6) in the tail's frame turned into the cargo's by the
+    bends' cosines ``c`` and sines ``sn`` (k,)."""
+    nb = c.shape[0]
     zk, ok = jnp.zeros_like(c), jnp.ones_like(c)
     rot = jnp.stack([jnp.stack([c, -sn, zk], -1), jnp.stack([sn, c, zk], -1),
                      jnp.stack([zk, zk, ok], -1)], -2)  # (k, 3, 3)

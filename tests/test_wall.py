@@ -1,4 +1,5 @@
-"""A plane wall under the stroke (resistive-force theory): jaxswim/_wall.py, Chain.wall.
+"""A plane wall under the stroke (resistive-force theory): jaxswim/_wall.py, Chain.wall
+(the bead models over it: tests/test_wall_beads.py).
 
 Oracles: Swan & Brady's self-mobility against exact fractions at h/a = 2, against Faxén's
 exact parallel series (they differ by its -45/256 (a/h)^4 term only) and Lorentz's leading
@@ -141,12 +142,12 @@ def test_chain_refuses_a_wall_through_a_body(swimmer, wall, message):
         swimmer.replace(wall=wall)
 
 
-def test_wall_under_the_tail_and_with_beads_refused():
+def test_wall_under_the_tail_refused_with_every_drag_model():
     ch = js.Chain.filament(4, 3.0, 2.0, np.inf, epsilon=0.5)  # no cargo; tail radius e^-3
-    with pytest.raises(ValueError, match="tail's radius"):
-        ch.replace(wall=0.04)
-    with pytest.raises(ValueError, match="resistive-force theory only"):
-        ch.replace(wall=2.0, hydrodynamics="beads")
+    for kind in js.HYDRODYNAMICS:
+        with pytest.raises(ValueError, match="tail's radius"):
+            ch.replace(wall=0.04, hydrodynamics=kind)
+    assert float(ch.replace(wall=2.0, hydrodynamics="beads").wall) == 2.0
     with pytest.raises(ValueError, match="wall must be above r"):
         js.Chain.filament(4, 3.0, 2.0, 10.0, wall=0.05)
 
@@ -186,8 +187,8 @@ def test_family_wall_is_the_chains_wall():
 def test_family_refuses_a_bad_wall(wall, message):
     with pytest.raises(ValueError, match=message):
         js.PaperCase("i", wall=wall)
-    with pytest.raises(ValueError, match="resistive-force theory only"):
-        js.Filament(4, "beads", wall=1.0)
+    with pytest.raises(ValueError, match=message):
+        js.Filament(4, "beads", wall=wall)
 
 
 def test_family_wall_rule_per_design():
@@ -232,10 +233,14 @@ def test_filament_cli_wall(capsys):
     assert main([*argv, "--wall", "0.01"]) == 2  # under the cargo, r = 0.1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "wall must be above r" in err
-    for extra in (["--wall", "0"], ["--wall", "1", "--hydrodynamics", "beads"]):
-        assert main([*argv, *extra]) == 2
-        err = capsys.readouterr().err.strip()
-        assert len(err.splitlines()) == 1 and "--wall" in err
+    assert main([*argv, "--wall", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--wall" in err
+    # the bead models carry the wall too: the CLI's number is the library's
+    assert main([*argv, "--wall", "1", "--hydrodynamics", "beads"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ch = js.Chain.filament(4, 3.0, 2.0, 10.0, wall=1.0).replace(hydrodynamics="beads")
+    assert out["V"] == pytest.approx(float(js.leading_order(ch).V), rel=1e-10)
 
 
 def test_sweep_cli_wall(capsys, tmp_path, swimmer):

@@ -8,8 +8,13 @@ stroke plane at height ``h`` over a no-slip wall (resistive-force theory,
   heights in units of the cargo radius r, from 1.05 r);
 - the 8-link filament (Sp 3, Mn 2, delta 10, epsilon 1; heights in units of the tail length
   L, from 1.05 r = 0.105 L),
+- the paper's swimmer again with the bead models (12 spheres per link, the drag tabulated at
+  16 bends; ``docs/theory/wall.md``, "Bead models over the wall"): ``"interacting"`` (the
+  cargo and the tail see each other's flow and their images) and ``"beads"`` (each body
+  only itself and its image),
 
-and the fitted rate of the approach to the bulk over the largest heights.
+and the fitted rate of the approach to the bulk over the largest heights (those where
+``1 - V/V_bulk`` exceeds 1e-7, well above the steady state's accuracy).
 """
 
 from __future__ import annotations
@@ -27,14 +32,20 @@ def curves(points=40):
 
     paper = js.Swimmer.nondimensional("i", 0.5, 10.0, 2.0, 3.0, 0.4).chain()
     fil = js.Chain.filament(8, 3.0, 2.0, 10.0, epsilon=1.0)
+    beads = {k: paper.replace(hydrodynamics=js.Hydrodynamics(k, table=16))
+             for k in ("interacting", "beads")}
     out = {}
-    for name, ch, lo, hi in (("paper", paper, 1.05, 1e3), ("filament", fil, 0.105, 1e2)):
+    for name, ch, lo, hi in (("paper", paper, 1.05, 1e3), ("filament", fil, 0.105, 1e2),
+                             ("paper_interacting", beads["interacting"], 1.05, 1e3),
+                             ("paper_beads", beads["beads"], 1.05, 1e3)):
         h = np.geomspace(lo, hi, points)
         V = jax.jit(jax.vmap(lambda w, ch=ch: js.steady_state(ch.replace(wall=w)).V))(
             jnp.asarray(h))
         bulk = float(js.steady_state(ch).V)
         ratio = np.asarray(V) / bulk
-        tail = slice(points - points // 4, points)
+        # the fit over the largest quarter of the heights whose 1 - V/V_bulk stands well above
+        # the steady state's accuracy (about 1e-10 of V)
+        tail = np.flatnonzero(np.abs(1 - ratio) > 1e-7)[-(points // 4):]
         rate = float(np.polyfit(np.log(h[tail]), np.log(np.abs(1 - ratio[tail])), 1)[0])
         out[name] = dict(h=h, ratio=ratio, bulk=bulk, rate=rate)
     return out
@@ -55,8 +66,10 @@ def run(args):
             for h, r in zip(d["h"], d["ratio"]):
                 fh.write(f"{name},{h:.8g},{r:.10g}\n")
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
-    labels = {"paper": "paper's swimmer, Fig. 2(a) (h / r)",
-              "filament": "8-link filament, Sp 3, Mn 2, δ 10 (h / L)"}
+    labels = {"paper": "paper's swimmer, Fig. 2(a), RFT (h / r)",
+              "filament": "8-link filament, Sp 3, Mn 2, δ 10, RFT (h / L)",
+              "paper_interacting": "paper's swimmer, interacting beads (h / r)",
+              "paper_beads": "paper's swimmer, beads without interaction (h / r)"}
     for name, d in data.items():
         ax.semilogx(d["h"], d["ratio"], label=f"{labels[name]}; 1 - V/V∞ ~ h^{d['rate']:.2f}")
     ax.axhline(1.0, color="k", lw=0.5)
