@@ -463,6 +463,13 @@ def _simulate(args):
     sw = _with_wall(js.Swimmer.nondimensional(case, args.omega, args.alpha, args.delta,
                                               args.gamma, args.epsilon).replace(
         hydrodynamics=_hydrodynamics(args)), args)
+    if args.wall_reaction:  # checked before anything is computed
+        if args.wall is None:
+            raise ValueError("--wall-reaction needs --wall H (the stroke over a wall)")
+        if sw.hydrodynamics.kind == "rft":
+            raise ValueError("--wall-reaction needs --hydrodynamics interacting or beads (in "
+                             "resistive-force theory the out-of-plane force is zero by "
+                             "construction)")
     if args.max_steps is not None:
         if args.engine != "shooting":
             raise ValueError(f"--max-steps applies only to --engine shooting; got "
@@ -490,12 +497,6 @@ def _simulate(args):
     if args.stability_3d:
         out.update(_stability_3d(sw, why))
     if args.wall_reaction:
-        if args.wall is None:
-            raise ValueError("--wall-reaction needs --wall H (the stroke over a wall)")
-        if sw.hydrodynamics.kind == "rft":
-            raise ValueError("--wall-reaction needs --hydrodynamics interacting or beads (in "
-                             "resistive-force theory the out-of-plane force is zero by "
-                             "construction)")
         re = js.wall_reaction(sw)
         out.update(wall_normal_force=float(re.mean_normal_force),
                    wall_torque=[float(v) for v in re.mean_torque],

@@ -362,23 +362,33 @@ def bead_arclength(l, a, beads: int):
     return c + (l - 2 * c) * (np.arange(beads) / (beads - 1))
 
 
+def _swimmer_spheres(ch, r_c, xb, a):
+    """The swimmer's spheres, cargo first: centres (n, 2) (the cargo's ``r_c``, the tail's
+    ``xb``), radii (n,) (a stand-in of the bead radius ``a`` without a cargo) and ``keep``
+    (1, or 0 without a cargo: ``r = 0``)."""
+    has_cargo = ch.r > 0
+    radii = jnp.concatenate([jnp.where(has_cargo, ch.r, a)[None], jnp.full((xb.shape[0],), a)])
+    return jnp.concatenate([r_c[None], xb], axis=0), radii, jnp.where(has_cargo, 1.0, 0.0)
+
+
+def _wall_pair_mask(hyd, n: int, keep):
+    """Each pair's factor (n, n) on its blocks over the wall: the cargo's pairs with the
+    tail ``keep`` with the interacting model and 0 with ``"beads"``, every other pair 1."""
+    cargo = np.arange(n) == 0
+    factor = 1.0 if hyd.kind == "interacting" else 0.0
+    return jnp.where(cargo[:, None] ^ cargo[None, :], factor * keep, 1.0)
+
+
 def _swimmer_mobility(ch, hyd: Hydrodynamics, r_c, xb, a, link):
     """The grand mobility of the cargo sphere (centre ``r_c``) and the tail's spheres
     (centres ``xb`` (n, 2), radius ``a``, ``link`` (n,) their links), cargo first, and
     ``keep`` (1, or 0 without a cargo: ``r = 0``). Without a cargo a stand-in sphere of
     radius ``a`` keeps the algebra finite and is decoupled from the tail; its force is to
     be dropped (times ``keep``)."""
-    has_cargo = ch.r > 0
-    r = jnp.where(has_cargo, ch.r, a)
-    x = jnp.concatenate([r_c[None], xb], axis=0)
-    radii = jnp.concatenate([r[None], jnp.full((xb.shape[0],), a)])
-    keep = jnp.where(has_cargo, 1.0, 0.0)
+    x, radii, keep = _swimmer_spheres(ch, r_c, xb, a)
     if getattr(ch, "wall", None) is not None:  # over a wall (docs/theory/wall.md)
-        cargo = np.arange(x.shape[0]) == 0
-        split = cargo[:, None] ^ cargo[None, :]  # the cargo's pairs with the tail
-        factor = 1.0 if hyd.kind == "interacting" else 0.0
-        mask = jnp.where(split, factor * keep, 1.0)
-        return wall_grand_mobility_planar(x, radii, mask, ch.mu, ch.wall), keep
+        return wall_grand_mobility_planar(x, radii, _wall_pair_mask(hyd, x.shape[0], keep),
+                                          ch.mu, ch.wall), keep
     M = grand_mobility(x, radii, np.concatenate([[-1], link]), hyd.kind == "interacting",
                        ch.mu)
     cargo_rows = jnp.asarray(np.arange(3 * x.shape[0]) < 3)
@@ -428,15 +438,10 @@ def bead_wall_reaction(ch, hyd: Hydrodynamics, start, t_hat, n_hat, betad, xd, r
     ``hyd.extrapolate`` the same Richardson combination."""
     def one(beads):
         link, a, xb, ub = _tail_spheres(ch, beads, start, t_hat, n_hat, betad, xd)
-        has_cargo = ch.r > 0
-        keep = jnp.where(has_cargo, 1.0, 0.0)
-        x = jnp.concatenate([r_c[None], xb], axis=0)
-        radii = jnp.concatenate([jnp.where(has_cargo, ch.r, a)[None], jnp.full((xb.shape[0],),
-                                                                                 a)])
+        x, radii, keep = _swimmer_spheres(ch, r_c, xb, a)
         n = x.shape[0]
         cargo = np.arange(n) == 0
-        factor = 1.0 if hyd.kind == "interacting" else 0.0
-        mask = jnp.where(cargo[:, None] ^ cargo[None, :], factor * keep, 1.0)
+        mask = _wall_pair_mask(hyd, n, keep)
         M = _space_blocks(x[:, None] - x[None], np.eye(n, dtype=bool), radii[:, None],
                           radii[None], ch.wall) * mask[..., None, None] / ch.mu
         M = jnp.transpose(M, (0, 2, 1, 3)).reshape(6 * n, 6 * n)
